@@ -1,0 +1,78 @@
+"""Build script for coop_kinematics (ament_python: colcon runs it; pip builds a wheel from it).
+
+The version comes from package.xml, the one place it is written. Every YAML file under
+config/ is installed under share/coop_kinematics/config/ with its sub-folders, so robot
+files added later are shipped without editing this file.
+"""
+
+from pathlib import Path
+from xml.etree import ElementTree
+
+from setuptools import find_packages, setup
+
+PACKAGE_NAME = "coop_kinematics"
+SOURCE_DIR = Path(__file__).resolve().parent
+
+
+def version_from_package_xml() -> str:
+    """Return the <version> text of package.xml next to this file."""
+    version = ElementTree.parse(SOURCE_DIR / "package.xml").getroot().findtext("version")
+    if not version:
+        raise SystemExit("package.xml: missing <version>")
+    return version.strip()
+
+
+def config_data_files() -> list[tuple[str, list[str]]]:
+    """Return (install directory, [source files]) for every config/**/*.yaml.
+
+    Source paths are relative to this file's directory (setuptools requires relative
+    data_files paths); the install directory mirrors the file's folder under
+    share/coop_kinematics/.
+    """
+    by_directory: dict[str, list[str]] = {}
+    for path in sorted((SOURCE_DIR / "config").glob("**/*.yaml")):
+        relative = path.relative_to(SOURCE_DIR)
+        install_dir = (Path("share") / PACKAGE_NAME / relative.parent).as_posix()
+        by_directory.setdefault(install_dir, []).append(relative.as_posix())
+    return sorted(by_directory.items())
+
+
+setup(
+    name=PACKAGE_NAME,
+    version=version_from_package_xml(),
+    description=(
+        "Product-of-exponentials kinematics of serial robots and of two cooperating "
+        "robots, with ROS 2 Jazzy nodes"
+    ),
+    license="Apache-2.0",
+    maintainer="coop-kinematics maintainers",
+    maintainer_email="maintainers@coop-kinematics.dev",
+    python_requires=">=3.11",
+    packages=find_packages(include=[PACKAGE_NAME, f"{PACKAGE_NAME}.*"]),
+    data_files=[
+        ("share/ament_index/resource_index/packages", [f"resource/{PACKAGE_NAME}"]),
+        (f"share/{PACKAGE_NAME}", ["package.xml"]),
+        *config_data_files(),
+    ],
+    # The pinned versions live in requirements/; these are the run-time needs for pip users.
+    # ROS itself (rclpy, message packages) comes from a sourced ROS 2 Jazzy install or the
+    # "ros" extra (PyPI wheels), so a system install's rclpy is never shadowed.
+    install_requires=["numpy", "sympy", "PyYAML"],
+    extras_require={
+        "ros": [
+            "ros-jazzy-rclpy[fastrtps]",
+            "ros-jazzy-common-interfaces",
+            "ros-jazzy-ament-index-python",
+        ],
+    },
+    zip_safe=False,
+    entry_points={
+        "console_scripts": [
+            "robot_kinematics = coop_kinematics.ros.robot_node:main",
+            "cooperation = coop_kinematics.ros.cooperation_node:main",
+            "joint_state_sim = coop_kinematics.ros.sim_node:main",
+            "coop_demo = coop_kinematics.ros.demo:main",
+            "derive = coop_kinematics.cli.derive:main",
+        ],
+    },
+)
