@@ -1,0 +1,87 @@
+"""Suite-wide set-up: ROS 2 isolation first, then shared pytest settings.
+
+Isolation runs at import time, before any test module (or the package's own
+``coop_kinematics.testing`` harness) can import rclpy: this process reserves a ROS domain id
+no other concurrent test run on this machine holds, and restricts discovery to localhost.
+Subprocesses started by tests inherit both. See coop_kinematics/testing/isolation.py.
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import sys
+from pathlib import Path
+
+import pytest
+
+
+def _load_isolation_module():
+    """Load coop_kinematics/testing/isolation.py by path, without importing its packages.
+
+    Importing ``coop_kinematics.testing`` would run that package's ``__init__`` first, which
+    may import rclpy; loading the file on its own keeps this step ROS-free.
+    """
+    path = Path(__file__).resolve().parents[1] / "coop_kinematics" / "testing" / "isolation.py"
+    spec = importlib.util.spec_from_file_location("_coop_kinematics_test_isolation", path)
+    if spec is None or spec.loader is None:
+        raise ImportError(f"cannot load {path}")
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while it executes
+    spec.loader.exec_module(module)
+    return module
+
+
+_isolation = _load_isolation_module()
+
+# Held for the whole test process: the flock is released when the process exits.
+ROS_DOMAIN_RESERVATION = _isolation.isolate_ros_environment()
+
+
+def _register_hypothesis_profiles() -> None:
+    """Profiles: "coop" (default) and "fuzz" (`make fuzz`, `--hypothesis-profile=fuzz`).
+
+    Neither has a deadline: tests make no timing assertions, and this machine is shared.
+    Under CI (CI set) the default profile is derandomized so a CI run is reproducible.
+    """
+    try:
+        from hypothesis import HealthCheck, settings
+    except ImportError:  # hypothesis is a test requirement; tests that use it will say so
+        return
+    settings.register_profile(
+        "coop",
+        deadline=None,
+        print_blob=True,
+        derandomize=bool(os.environ.get("CI")),
+    )
+    settings.register_profile(
+        "fuzz",
+        deadline=None,
+        print_blob=True,
+        max_examples=5000,
+        suppress_health_check=[HealthCheck.too_slow],
+    )
+    settings.load_profile(os.environ.get("HYPOTHESIS_PROFILE", "coop"))
+
+
+_register_hypothesis_profiles()
+
+
+@pytest.fixture(scope="session")
+def ros_domain_reservation():
+    """This test process's DomainReservation (``.locked`` is False for an explicit override)."""
+    return ROS_DOMAIN_RESERVATION
+
+
+@pytest.fixture(scope="session")
+def ros_domain_id() -> int:
+    """The ROS domain id reserved for this test process (also in ROS_DOMAIN_ID)."""
+    return ROS_DOMAIN_RESERVATION.domain_id
+
+
+def pytest_report_header(config: pytest.Config) -> str:
+    """Show the isolation in pytest's header, so a cross-talk report can be checked."""
+    return (
+        f"ROS_DOMAIN_ID={os.environ['ROS_DOMAIN_ID']} "
+        f"ROS_AUTOMATIC_DISCOVERY_RANGE={os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE']}"
+    )

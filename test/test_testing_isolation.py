@@ -1,0 +1,219 @@
+"""ROS domain reservation: concurrent test runs on one machine get different domain ids."""
+
+from __future__ import annotations
+
+import importlib.util
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+ISOLATION_FILE = (
+    Path(__file__).resolve().parents[1] / "coop_kinematics" / "testing" / "isolation.py"
+)
+
+
+def _load_isolation():
+    spec = importlib.util.spec_from_file_location("_isolation_under_test", ISOLATION_FILE)
+    assert spec is not None and spec.loader is not None
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # dataclasses look their module up while it executes
+    spec.loader.exec_module(module)
+    return module
+
+
+isolation = _load_isolation()
+
+# A child process that isolates its environment the way test/conftest.py does, prints the
+# domain id it got, and keeps its reservation until its stdin is closed.
+HOLDER_SCRIPT = textwrap.dedent(
+    """
+    import importlib.util, os, sys
+    spec = importlib.util.spec_from_file_location("iso", sys.argv[1])
+    iso = importlib.util.module_from_spec(spec)
+    sys.modules["iso"] = iso
+    spec.loader.exec_module(iso)
+    lock_dir = sys.argv[2] if len(sys.argv) > 2 else None
+    reservation = iso.isolate_ros_environment(lock_dir=lock_dir)
+    print(os.environ["ROS_DOMAIN_ID"], os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"], flush=True)
+    sys.stdin.readline()
+    """
+)
+
+
+def _child_env_without_override() -> dict[str, str]:
+    """This process's environment minus the override, as a fresh `make test` would see it."""
+    env = dict(os.environ)
+    env.pop(isolation.DOMAIN_ID_OVERRIDE_VARIABLE, None)
+    return env
+
+
+class _Holder:
+    """A running HOLDER_SCRIPT process and the domain id it reported."""
+
+    def __init__(self, lock_dir: Path | None = None) -> None:
+        args = [sys.executable, "-c", HOLDER_SCRIPT, str(ISOLATION_FILE)]
+        if lock_dir is not None:
+            args.append(str(lock_dir))
+        self.process = subprocess.Popen(
+            args,
+            stdin=subprocess.PIPE,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+            env=_child_env_without_override(),
+        )
+        assert self.process.stdout is not None
+        line = self.process.stdout.readline()
+        if not line:
+            _, stderr = self.process.communicate(timeout=60)
+            pytest.fail(f"holder process printed nothing; stderr:\n{stderr}")
+        domain_text, self.discovery_range = line.split()
+        self.domain_id = int(domain_text)
+
+    def stop(self) -> None:
+        """Close stdin so the holder exits, and wait for it (its lock is then released)."""
+        if self.process.poll() is None:
+            self.process.communicate(input="\n", timeout=60)
+
+
+@pytest.fixture
+def holders():
+    started: list[_Holder] = []
+
+    def start(lock_dir: Path | None = None) -> _Holder:
+        holder = _Holder(lock_dir)
+        started.append(holder)
+        return holder
+
+    yield start
+    for holder in started:
+        holder.stop()
+
+
+def test_two_concurrent_runs_get_different_domain_ids_from_the_machine_wide_locks(
+    holders, ros_domain_reservation
+):
+    first = holders()
+    second = holders()
+    assert first.domain_id != second.domain_id
+    for holder in (first, second):
+        assert holder.domain_id in isolation.RESERVABLE_DOMAIN_IDS
+        assert holder.discovery_range == "LOCALHOST"
+    # This test process holds its own reservation (unless it was given one explicitly), so
+    # neither child may share it; the lock is visible to a fresh open of the same file.
+    if ros_domain_reservation.locked:
+        assert ros_domain_reservation.domain_id not in (first.domain_id, second.domain_id)
+        assert isolation._try_lock(ros_domain_reservation.lock_path) is None
+
+
+def test_reservations_in_a_private_lock_dir_take_the_lowest_free_ids_in_order(
+    holders, tmp_path
+):
+    first = holders(tmp_path)
+    second = holders(tmp_path)
+    assert (first.domain_id, second.domain_id) == (1, 2)
+    assert (tmp_path / "coop_kinematics-domain-1.lock").read_text() == (
+        f"{first.process.pid}\n"
+    )
+
+
+def test_an_id_is_free_again_once_its_holder_process_has_exited(holders, tmp_path):
+    first = holders(tmp_path)
+    assert first.domain_id == 1
+    first.stop()
+    assert first.process.returncode == 0
+    reservation = isolation.reserve_domain_id(lock_dir=tmp_path)
+    try:
+        assert reservation.domain_id == 1
+    finally:
+        reservation.release()
+
+
+def test_reservation_fails_with_a_clear_message_when_every_candidate_is_held(tmp_path):
+    a = isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
+    b = isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
+    try:
+        assert (a.domain_id, b.domain_id) == (5, 6)
+        with pytest.raises(isolation.DomainReservationError, match="set COOP_KINEMATICS_TEST"):
+            isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
+        a.release()
+        assert not a.locked
+        again = isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
+        assert again.domain_id == 5
+        again.release()
+    finally:
+        a.release()
+        b.release()
+
+
+def test_reserving_an_id_outside_the_ros_range_is_refused(tmp_path):
+    with pytest.raises(isolation.DomainReservationError, match=r"233 is outside 0\.\.232"):
+        isolation.reserve_domain_id([233], lock_dir=tmp_path)
+
+
+def test_isolate_ros_environment_sets_domain_and_localhost_and_clears_wider_discovery(
+    tmp_path,
+):
+    env = {
+        "ROS_DOMAIN_ID": "0",
+        "ROS_LOCALHOST_ONLY": "0",
+        "ROS_STATIC_PEERS": "192.0.2.7",
+        "ROS_DISCOVERY_SERVER": "127.0.0.1:11811",
+        "UNRELATED": "kept",
+    }
+    reservation = isolation.isolate_ros_environment(env, lock_dir=tmp_path)
+    try:
+        assert reservation.domain_id == 1
+        assert reservation.locked
+        assert env == {
+            "ROS_DOMAIN_ID": "1",
+            "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
+            "COOP_KINEMATICS_TEST_DOMAIN_ID": "1",
+            "UNRELATED": "kept",
+        }
+    finally:
+        reservation.release()
+
+
+def test_an_explicit_override_is_used_as_is_without_a_lock(tmp_path):
+    env = {"COOP_KINEMATICS_TEST_DOMAIN_ID": " 42 "}
+    reservation = isolation.isolate_ros_environment(env, lock_dir=tmp_path)
+    assert reservation.domain_id == 42
+    assert not reservation.locked
+    assert env["ROS_DOMAIN_ID"] == "42"
+    assert list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [("abc", r"'abc' is not an integer"), ("233", r"233 is outside the ROS range 0\.\.232")],
+)
+def test_a_malformed_override_is_refused_naming_the_variable(tmp_path, value, message):
+    env = {"COOP_KINEMATICS_TEST_DOMAIN_ID": value}
+    with pytest.raises(isolation.DomainReservationError, match=message) as excinfo:
+        isolation.isolate_ros_environment(env, lock_dir=tmp_path)
+    assert "COOP_KINEMATICS_TEST_DOMAIN_ID" in str(excinfo.value)
+
+
+def test_this_test_process_holds_its_domain_and_rclpy_in_a_subprocess_uses_it(ros_domain_id):
+    assert os.environ["ROS_DOMAIN_ID"] == str(ros_domain_id)
+    assert os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"] == "LOCALHOST"
+    script = textwrap.dedent(
+        """
+        import rclpy
+        rclpy.init()
+        try:
+            print(rclpy.get_default_context().get_domain_id())
+        finally:
+            rclpy.shutdown()
+        """
+    )
+    result = subprocess.run(
+        [sys.executable, "-c", script], capture_output=True, text=True, timeout=120
+    )
+    assert result.returncode == 0, result.stderr
+    assert int(result.stdout.split()[-1]) == ros_domain_id
