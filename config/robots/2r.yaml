@@ -1,0 +1,21 @@
+# The 2R robot of seed 001, eqs. 22-48: it holds the workpiece {S}.
+# q5 rotates about y0 through the base origin, q6 about the (rotated) z axis
+# through the same origin; the point G is at (0, 0, d7) and the workpiece frame
+# {S} at (a8, -b8, d7 + d8), oriented like {0}, at the zero configuration, so
+# R_S0 = Ry(q5) Rz(q6) and p_S = Ry(q5) (Rz(q6) (a8, -b8, 0) + (0, 0, d7 + d8)).
+# The paper gives the lengths as symbols; the values are plausible dimensions of
+# a small positioner, chosen here.
+name: 2r
+description: 2R workpiece robot of seed 001 (q5 about y0, q6 about z; part frame S)
+lengths:
+  d7: 0.45   # height of G
+  d8: 0.15   # height of the part frame above G
+  a8: 0.12   # part frame offset along x
+  b8: 0.08   # part frame offset along -y
+base_frame: base_link
+tip_frame: part
+joints:
+  - {name: q5, type: R, axis: [0, 1, 0], point: [0, 0, 0]}
+  - {name: q6, type: R, axis: [0, 0, 1], point: [0, 0, 0]}
+tip:
+  position: [a8, -b8, d7 + d8]

@@ -1,0 +1,21 @@
+# The 3R articulated arm of seed 000 ("The kinematic model of 3R robot based on
+# function exponentials"), Table 1: the matrix of nominal geometry.
+# The paper gives the lengths only as symbols; the values below are plausible
+# dimensions of a small articulated arm (base height 0.45 m, reach about 0.6 m),
+# chosen here, not taken from the paper.
+name: 3r
+description: 3R arm of seed 000 (Table 1); tool frame turned +90 deg about z0 (eq. 37)
+lengths:
+  l0: 0.45   # height of joints 1-3 above the base
+  l1: 0.15   # x offset of joints 2 and 3
+  l2: 0.40   # y offset of joint 3
+  l3: 0.25   # tool length along z0 beyond joint 3
+base_frame: base_link
+tip_frame: tool
+joints:
+  - {name: q1, type: R, axis: [0, 1, 0], point: [0, 0, l0]}
+  - {name: q2, type: R, axis: [1, 0, 0], point: [l1, 0, l0]}
+  - {name: q3, type: R, axis: [0, 0, 1], point: [l1, l2, l0]}
+tip:
+  position: [l1, l2, l0 + l3]   # eq. 38 at q = 0
+  rpy: [0, 0, pi/2]             # x_tool along y0, y_tool along -x0: reproduces eq. 37

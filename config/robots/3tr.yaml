@@ -1,0 +1,24 @@
+# The 3TR robot of seed 001 ("The kinematic equations of two robots of the type
+# 3TR-2R in cooperation movements"), eqs. 2-21: it holds the tool {T}.
+# Three translations (q1 along y0, q2 along -z0, q3 along x0) and a rotation q4
+# about z0 through the tool point, so that 0v_T = (qd3, qd1, -qd2) and
+# 0w_T = (0, 0, qd4), R_T0 = Rz(q4) (eqs. 4-11, 20-21).
+# The paper does not give the tool point's zero-configuration position (any fixed
+# offset is consistent with its equations); the values below are a plausible
+# gantry work point chosen here. The translation joints' frames start at the tool
+# point too.
+name: 3tr
+description: 3TR tool robot of seed 001 (q1 y0, q2 -z0, q3 x0 translations; q4 about z0)
+lengths:
+  lx: 0.60   # tool point at q = 0
+  ly: 0.25
+  lz: 0.90
+base_frame: base_link
+tip_frame: tool
+joints:
+  - {name: q1, type: T, axis: [0, 1, 0], point: [lx, ly, lz]}
+  - {name: q2, type: T, axis: [0, 0, -1], point: [lx, ly, lz]}
+  - {name: q3, type: T, axis: [1, 0, 0], point: [lx, ly, lz]}
+  - {name: q4, type: R, axis: [0, 0, 1], point: [lx, ly, lz]}
+tip:
+  position: [lx, ly, lz]
