@@ -1,0 +1,105 @@
+# Two commands do all the set-up on a machine with Python 3.11+ and the package registries:
+#   make demo   creates .venv if missing, installs everything, runs the cooperation demo
+#   make test   the same set-up, then ruff and the whole pytest suite
+# Re-running when nothing changed does not reinstall: the install is recorded in a stamp
+# file that depends on the pinned requirements (requirements/*.txt, the one place versions
+# are written), setup.py, setup.cfg and package.xml. The package is installed editable, so
+# code changes need no reinstall.
+#
+# With a sourced ROS 2 Jazzy (ROS_DISTRO=jazzy), the venv is made with
+# --system-site-packages and uses that rclpy, its messages and its numpy; the ROS wheels
+# (requirements/ros-wheels.txt) are skipped.
+
+PYTHON ?= python3
+VENV ?= .venv
+PIP_ARGS ?= --progress-bar off
+PYTEST_ARGS ?=
+DEMO_ARGS ?=
+
+VENV_PYTHON := $(VENV)/bin/python
+
+ifeq ($(ROS_DISTRO),jazzy)
+ROS_SOURCE := system
+VENV_ARGS := --system-site-packages
+SYSTEM_SITE_PACKAGES := true
+REQUIREMENTS := requirements/base.txt requirements/dev.txt
+else
+ROS_SOURCE := wheels
+VENV_ARGS :=
+SYSTEM_SITE_PACKAGES := false
+REQUIREMENTS := requirements/ros-wheels.txt requirements/base.txt requirements/dev.txt
+endif
+
+STAMP := $(VENV)/.installed-$(ROS_SOURCE)
+
+.DEFAULT_GOAL := help
+.PHONY: help setup demo test lint bench bench-quick fuzz clean distclean
+
+help:
+	@echo "make demo         set up .venv if needed, run the cooperation demo (coop_demo)"
+	@echo "make test         set up .venv if needed, run ruff and the whole test suite"
+	@echo "make lint         ruff check"
+	@echo "make bench        benchmarks (bench/run.py); make bench-quick for a short run"
+	@echo "make fuzz         long randomized reliability tests (pytest -m fuzz)"
+	@echo "make clean        remove build output and caches; make distclean also removes $(VENV)"
+	@echo "Variables: PYTHON=$(PYTHON) VENV=$(VENV) ROS from: $(ROS_SOURCE)"
+
+setup: $(STAMP)
+
+$(VENV_PYTHON):
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null || { \
+	  echo "error: Python 3.11 or newer is needed to create $(VENV), but PYTHON=$(PYTHON)" \
+	       "is '$$($(PYTHON) --version 2>&1 || echo not found)'. Run e.g. make test PYTHON=python3.11" >&2; \
+	  exit 1; }
+	$(PYTHON) -m venv $(VENV_ARGS) $(VENV)
+
+$(STAMP): $(REQUIREMENTS) setup.py setup.cfg package.xml | $(VENV_PYTHON)
+	@grep -q "^include-system-site-packages = $(SYSTEM_SITE_PACKAGES)" $(VENV)/pyvenv.cfg || { \
+	  echo "error: $(VENV) was not made for ROS from '$(ROS_SOURCE)'" \
+	       "(include-system-site-packages should be $(SYSTEM_SITE_PACKAGES));" \
+	       "remove it (make distclean) and run make again" >&2; \
+	  exit 1; }
+	@# colcon run in the repository must not look inside the venv.
+	@touch $(VENV)/COLCON_IGNORE
+	$(VENV_PYTHON) -m pip install $(PIP_ARGS) $(addprefix -r ,$(REQUIREMENTS))
+	@# Editable, built with the pinned setuptools; pyproject.toml makes pip use PEP 660
+	@# (console scripts in $(VENV)/bin), never `setup.py develop`.
+	$(VENV_PYTHON) -m pip install $(PIP_ARGS) --no-deps --no-build-isolation -e .
+	@rm -f $(VENV)/.installed-*
+	@touch $@
+
+demo: $(STAMP)
+	$(VENV)/bin/coop_demo $(DEMO_ARGS)
+
+# Lint and tests both run, so one failing does not hide the other; the exit code is the
+# first non-zero one (pytest's 5, "no tests collected", counts as a failure).
+test: $(STAMP)
+	@status=0; \
+	echo "$(VENV)/bin/ruff check ."; \
+	$(VENV)/bin/ruff check . || status=$$?; \
+	echo "$(VENV_PYTHON) -m pytest test/ $(PYTEST_ARGS)"; \
+	$(VENV_PYTHON) -m pytest test/ $(PYTEST_ARGS) || { rc=$$?; [ $$status -ne 0 ] || status=$$rc; }; \
+	exit $$status
+
+lint: $(STAMP)
+	$(VENV)/bin/ruff check .
+
+# Benchmarks: bench/run.py (written with the benchmark issue); --quick is the short run.
+bench: $(STAMP)
+	$(VENV_PYTHON) bench/run.py
+
+bench-quick: $(STAMP)
+	$(VENV_PYTHON) bench/run.py --quick
+
+# Fuzz: tests marked @pytest.mark.fuzz (marker registered in pyproject.toml, e.g. in
+# test/test_reliability_fuzz.py) with the long hypothesis profile from test/conftest.py.
+# `make test` runs the same tests with the default (short) profile.
+fuzz: $(STAMP)
+	$(VENV_PYTHON) -m pytest test/ -m fuzz --hypothesis-profile=fuzz $(PYTEST_ARGS)
+
+clean:
+	rm -rf build install log dist .pytest_cache .ruff_cache .hypothesis *.egg-info
+	find . -path ./$(VENV) -prune -o -name __pycache__ -type d -prune -exec rm -rf {} +
+
+distclean: clean
+	rm -rf $(VENV)
