@@ -80,9 +80,10 @@ def pinocchio_model_from_arrays(
 
     Inputs (base frame, zero configuration): joint types "R"/"T", unit axes k_i (n,3), points
     p_i on the axes (n,3), tip position (3,) and rotation (3,3), optional joint-frame
-    orientations (n,3,3) (identity when None). Joint i of the Pinocchio model sits at
-    (frame_rotations[i], p_i) at q = 0 and turns about / slides along k_i, so Pinocchio's joint
-    frame i is our frame {i} and the added OP_FRAME ``tip_frame`` is our {n+1}.
+    orientations (n,3,3) (identity when None). Joint i of the Pinocchio model (named
+    joint_names[i], with a JOINT frame of that name) sits at (frame_rotations[i], p_i) at q = 0
+    and turns about / slides along k_i, so Pinocchio's joint frame i is our frame {i} and the
+    added OP_FRAME ``tip_frame`` is our {n+1}.
     Returns (model, tip frame id).
     """
     axes = np.asarray(axes, dtype=float).reshape(-1, 3)
@@ -105,6 +106,7 @@ def pinocchio_model_from_arrays(
         parent = model.addJoint(parent, joint_model, parent_world.inverse() * world,
                                 joint_names[i])
         model.appendBodyToJoint(parent, pin.Inertia.Zero(), pin.SE3.Identity())
+        model.addJointFrame(parent)
         parent_world = world
     tip_world = pin.SE3(np.asarray(tip_rotation, dtype=float), np.asarray(tip_position, float))
     frame_id = model.addFrame(
@@ -242,11 +244,15 @@ def pinocchio_kinematics(
     pin.computeJointJacobians(model, data, q)
     pin.computeJointJacobiansTimeVariation(model, data, q, qd)
     pin.updateFramePlacements(model, data)
+
+    def six_by_nv(matrix: np.ndarray) -> np.ndarray:  # eigenpy squeezes (6, 1) to (6,)
+        return np.array(matrix, dtype=float).reshape(6, model.nv)
+
     return {
         "pose": data.oMf[frame_id].homogeneous.copy(),
-        "jacobian": pin.getFrameJacobian(model, data, frame_id, lwa).copy(),
-        "jacobian_local": pin.getFrameJacobian(model, data, frame_id, local).copy(),
-        "jacobian_dot": pin.getFrameJacobianTimeVariation(model, data, frame_id, lwa).copy(),
+        "jacobian": six_by_nv(pin.getFrameJacobian(model, data, frame_id, lwa)),
+        "jacobian_local": six_by_nv(pin.getFrameJacobian(model, data, frame_id, local)),
+        "jacobian_dot": six_by_nv(pin.getFrameJacobianTimeVariation(model, data, frame_id, lwa)),
         "twist": pin.getFrameVelocity(model, data, frame_id, lwa).vector.copy(),
         "twist_local": pin.getFrameVelocity(model, data, frame_id, local).vector.copy(),
         "accel": pin.getFrameClassicalAcceleration(model, data, frame_id, lwa).vector.copy(),
@@ -257,4 +263,7 @@ def pinocchio_kinematics(
 
 def joint_frame_id(model: pin.Model, joint_name: str) -> int:
     """Frame id of Pinocchio's frame for joint ``joint_name`` (our frame {i} for that joint)."""
-    return model.getFrameId(joint_name, pin.FrameType.JOINT)
+    frame_id = model.getFrameId(joint_name, pin.FrameType.JOINT)
+    if frame_id >= model.nframes:
+        raise KeyError(f"the Pinocchio model has no joint frame {joint_name!r}")
+    return frame_id
