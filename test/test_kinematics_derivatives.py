@@ -1,0 +1,156 @@
+"""Time derivatives by finite differences, batch = per-state, and symbolic = numeric.
+
+Along the trajectory q(t) = q0 + qd0 t + qdd t^2 / 2 (so qd(t) = qd0 + qdd t):
+d(position)/dt = twist[:3], (dR/dt) R^T = {omega x}, dJ/dt = jacobian_dot and
+d(twist)/dt = accel, each by a 4th-order central difference.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import sympy
+from kinematics_cases import BUILTIN_ROBOTS, builtin, random_chain, random_states
+
+from coop_kinematics import load_robot
+
+H = 1e-4
+
+
+def central_difference(f, h: float = H) -> np.ndarray:
+    return (f(-2 * h) - 8 * f(-h) + 8 * f(h) - f(2 * h)) / (12 * h)
+
+
+def robots():
+    rng = np.random.default_rng(5)
+    yield from (builtin(name) for name in BUILTIN_ROBOTS)
+    for n in (1, 3, 5, 7):
+        yield random_chain(rng, n, name=f"random{n}")
+
+
+@pytest.mark.parametrize("robot", list(robots()), ids=repr)
+def test_derivatives_match_finite_differences(robot) -> None:
+    rng = np.random.default_rng(17)
+    for q0, qd0, qdd in zip(*random_states(rng, robot.n_joints, 25), strict=True):
+
+        def at(t, q0=q0, qd0=qd0, qdd=qdd):
+            return robot.kinematics(q0 + qd0 * t + 0.5 * qdd * t * t, qd0 + qdd * t, qdd)
+
+        st = at(0.0)
+        v = central_difference(lambda t, at=at: at(t).position)
+        np.testing.assert_allclose(st.twist[:3], v, atol=1e-8)
+        r_dot = central_difference(lambda t, at=at: at(t).rotation)
+        omega_skew = r_dot @ st.rotation.T
+        omega = np.array([omega_skew[2, 1], omega_skew[0, 2], omega_skew[1, 0]])
+        np.testing.assert_allclose(st.twist[3:], omega, atol=1e-8)
+        np.testing.assert_allclose(
+            st.jacobian_dot, central_difference(lambda t, at=at: at(t).jacobian), atol=1e-8
+        )
+        np.testing.assert_allclose(
+            st.accel, central_difference(lambda t, at=at: at(t).twist), atol=1e-7
+        )
+        rt = st.rotation.T
+        np.testing.assert_allclose(st.twist_local, np.r_[rt @ st.twist[:3], rt @ st.twist[3:]])
+        np.testing.assert_allclose(st.accel_local, np.r_[rt @ st.accel[:3], rt @ st.accel[3:]])
+        np.testing.assert_allclose(st.twist, st.jacobian @ qd0, atol=1e-14)
+
+
+@pytest.mark.parametrize("robot", list(robots()), ids=repr)
+def test_batch_equals_per_state(robot) -> None:
+    rng = np.random.default_rng(23)
+    q, qd, qdd = random_states(rng, robot.n_joints, 50)
+    for frame in (None, 1, robot.n_joints):
+        batch = robot.kinematics_batch(q, qd, qdd, frame=frame)
+        assert len(batch) == 50
+        for i in range(50):
+            one = robot.kinematics(q[i], qd[i], qdd[i], frame=frame)
+            for field in (
+                "pose",
+                "jacobian",
+                "jacobian_local",
+                "jacobian_dot",
+                "twist",
+                "twist_local",
+                "accel",
+                "accel_local",
+            ):
+                np.testing.assert_allclose(
+                    getattr(batch, field)[i], getattr(one, field), rtol=0, atol=1e-14
+                )
+
+
+@pytest.mark.parametrize("name", BUILTIN_ROBOTS)
+@pytest.mark.parametrize("frame", [None, 1, 2])
+def test_symbolic_forms_equal_numeric_values(name: str, frame) -> None:
+    robot = load_robot(name)
+    sym = robot.symbolic(frame=frame)
+    rng = np.random.default_rng(3)
+    for q, qd, qdd in zip(*random_states(rng, robot.n_joints, 5), strict=True):
+        values = sym.substitutions(robot)
+        values.update(zip(sym.q, q, strict=True))
+        values.update(zip(sym.qd, qd, strict=True))
+        values.update(zip(sym.qdd, qdd, strict=True))
+        st = robot.kinematics(q, qd, qdd, frame=frame)
+        for field in (
+            "pose",
+            "jacobian",
+            "jacobian_local",
+            "jacobian_dot",
+            "twist",
+            "twist_local",
+            "accel",
+            "accel_local",
+        ):
+            exact = np.array(getattr(sym, field).subs(values).evalf(), dtype=float)
+            np.testing.assert_allclose(
+                exact.reshape(getattr(st, field).shape),
+                getattr(st, field),
+                atol=1e-12,
+                err_msg=f"{name} frame {frame} {field}",
+            )
+
+
+def test_symbolic_uses_paper_joint_numbers_and_length_symbols() -> None:
+    sym = load_robot("2r").symbolic()
+    assert [str(s) for s in sym.q] == ["q5", "q6"]
+    assert [str(s) for s in sym.qdd] == ["qdd5", "qdd6"]
+    assert set(sym.lengths) == {"a8", "b8", "d7", "d8"}
+    q5, q6 = sym.q
+    a8, b8, d7, d8 = (sym.lengths[k] for k in ("a8", "b8", "d7", "d8"))
+    # p_S = Ry(q5) (Rz(q6) (a8, -b8, 0) + (0, 0, d7 + d8)) (seed-notes, robot 3)
+    expected_y = a8 * sympy.sin(q6) - b8 * sympy.cos(q6)
+    assert sympy.simplify(sym.position[1] - expected_y) == 0
+
+
+def test_frame_selection_by_number_and_name() -> None:
+    robot = load_robot("3r")
+    q = [0.3, -0.4, 0.5]
+    tip = robot.kinematics(q)
+    assert tip.frame == 4 and tip.frame_name == "tool"
+    by_name = robot.kinematics(q, frame="q3")
+    by_number = robot.kinematics(q, frame=3)
+    np.testing.assert_array_equal(by_name.pose, by_number.pose)
+    # frame {3} sits on joint 3's axis point (l1, l2, l0) moved by joints 1 and 2
+    assert by_number.frame == 3
+    assert np.allclose(by_number.jacobian[:, 2], [0, 0, 0, *by_number.rotation[:, 2]])
+    frames = robot.frame_kinematics(q)
+    assert [f.frame for f in frames] == [1, 2, 3, 4]
+    np.testing.assert_array_equal(frames[3].pose, tip.pose)
+    for bad in (0, 5, "nope", True, 2.0):
+        with pytest.raises(ValueError):
+            robot.kinematics(q, frame=bad)
+
+
+def test_wrong_state_shapes_are_refused_with_the_joint_names() -> None:
+    robot = load_robot("3r")
+    with pytest.raises(ValueError, match="q1, q2, q3"):
+        robot.kinematics([0.0, 0.0])
+    with pytest.raises(ValueError, match="qd"):
+        robot.kinematics([0.0, 0.0, 0.0], qd=[1.0])
+    with pytest.raises(ValueError, match=r"\(N, 3\)"):
+        robot.kinematics_batch(np.zeros((4, 3)), np.zeros((5, 3)))
+
+
+def test_zero_velocity_defaults() -> None:
+    st = load_robot("2r").kinematics([0.2, 0.1])
+    assert not st.twist.any() and not st.accel.any() and not st.jacobian_dot.any()
