@@ -117,7 +117,12 @@ def test_symbolic_uses_paper_joint_numbers_and_length_symbols() -> None:
     assert set(sym.lengths) == {"a8", "b8", "d7", "d8"}
     q5, q6 = sym.q
     a8, b8, d7, d8 = (sym.lengths[k] for k in ("a8", "b8", "d7", "d8"))
-    assert sympy.simplify(sym.position[0].subs(q6, 0) - (a8 + (d7 + d8) * sympy.sin(q5))) == 0
+    assert (
+        sympy.simplify(
+            sym.position[0].subs(q6, 0) - (a8 * sympy.cos(q5) + (d7 + d8) * sympy.sin(q5))
+        )
+        == 0
+    )
     # p_S = Ry(q5) (Rz(q6) (a8, -b8, 0) + (0, 0, d7 + d8)) (seed-notes, robot 3)
     expected_y = a8 * sympy.sin(q6) - b8 * sympy.cos(q6)
     assert sympy.simplify(sym.position[1] - expected_y) == 0
