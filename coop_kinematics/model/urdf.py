@@ -22,6 +22,7 @@ axes that are not unit length are normalised (as urdfdom does).
 from __future__ import annotations
 
 import math
+import re
 import threading
 from dataclasses import dataclass
 from pathlib import Path
@@ -148,7 +149,8 @@ def _parse_urdf(xml: str | bytes, source: str) -> tuple[Any, tuple[str, ...]]:
     try:
         root = etree.fromstring(data, parser)
     except etree.XMLSyntaxError as exc:
-        raise RobotFileError(source, "xml", f"not well-formed XML: {_one_line(exc)}") from None
+        message = re.sub(r"\s*\(<string>, line \d+\)$", "", _one_line(exc))
+        raise RobotFileError(source, "xml", f"not well-formed XML: {message}") from None
     if root.getroottree().docinfo.doctype:
         raise RobotFileError(source, "xml", "DOCTYPE declarations are not accepted in a URDF")
     if root.tag != "robot":
