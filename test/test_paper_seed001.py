@@ -33,12 +33,32 @@ _GENERIC_QDD = {"qdd1": -0.4, "qdd2": 0.8, "qdd3": 0.1, "qdd4": 0.6, "qdd5": 0.7
 
 # --------------------------------------------------------------------------- helpers
 def _is_zero(expr: sp.Expr) -> bool:
-    """True when sympy proves ``expr`` identically zero (cheap steps first)."""
-    expr = sp.expand(expr)
+    """True when ``expr`` is identically zero.
+
+    Exact and fast for the polynomials in sin/cos of the joint symbols that kinematics gives:
+    sin q_k, cos q_k become symbols s_k, c_k and the polynomial is reduced modulo the ideal of
+    s_k^2 + c_k^2 - 1 (already a Groebner basis: the leading terms are coprime), whose
+    remainder is zero exactly when the trigonometric expression is. Anything else falls back
+    to ``sympy.simplify``.
+    """
+    expr = sp.expand(sp.expand_trig(sp.sympify(expr)))
     if expr == 0:
         return True
-    if sp.expand(sp.trigsimp(expr)) == 0:
-        return True
+    funcs = expr.atoms(sp.sin, sp.cos)
+    angles = {f.args[0] for f in funcs}
+    if all(a.is_Symbol for a in angles):
+        subs, ideal, gens = {}, [], []
+        for a in sorted(angles, key=str):
+            s_, c_ = sp.Dummy(f"s_{a}"), sp.Dummy(f"c_{a}")
+            subs[sp.sin(a)], subs[sp.cos(a)] = s_, c_
+            ideal.append(s_**2 + c_**2 - 1)
+            gens += [s_, c_]
+        poly = sp.expand(expr.xreplace(subs))
+        if not poly.atoms(sp.Function) and poly.is_polynomial(*gens):
+            if not gens:
+                return poly == 0
+            _, remainder = sp.reduced(poly, ideal, *gens, order="lex")
+            return sp.expand(remainder) == 0
     return sp.simplify(expr) == 0
 
 
