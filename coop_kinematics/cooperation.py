@@ -99,17 +99,17 @@ class SymbolicCooperation:
     lengths: dict
 
 
-def _skew(x: FloatArray) -> FloatArray:
-    """3x3 matrix ``{x x}`` with ``{x x} y = x cross y``."""
-    x0, x1, x2 = x.tolist()
+def _skew_list(x: list[float]) -> FloatArray:
+    """3x3 ``{x x}`` from three floats."""
+    x0, x1, x2 = x
     return np.array([[0.0, -x2, x1], [x2, 0.0, -x0], [-x1, x0, 0.0]])
 
 
-def _cross(x: FloatArray, y: FloatArray) -> FloatArray:
-    """Cross product of two 3-vectors (cheaper than np.cross for one vector)."""
-    x0, x1, x2 = x.tolist()
-    y0, y1, y2 = y.tolist()
-    return np.array([x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0])
+def _cross_list(x: list[float], y: list[float]) -> list[float]:
+    """Cross product of two 3-vectors given as float lists."""
+    x0, x1, x2 = x
+    y0, y1, y2 = y
+    return [x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0]
 
 
 def _cross_batch(x: FloatArray, y: FloatArray) -> FloatArray:
@@ -199,101 +199,70 @@ class Cooperation:
         Use this when the per-robot states are already at hand (the ROS node computes
         them once). Inputs: ``tool_state``/``part_state`` with ``pose``,
         ``twist``, ``accel``, ``jacobian``, ``jacobian_dot`` in each robot's base.
+
+        Method (all in the part robot's base, a fixed frame): with the shift
+        ``P(d) = [[I, -{d x}], [0, I]]`` (moves a twist's reference point from the
+        part's origin to the tool's), ``V_rel = V_T - P V_S`` is ``[R_S u; dw]`` and
+        ``M = [J_T, -P J_S]`` its Jacobian; their derivatives are
+        ``A_T - P A_S - Pdot V_S`` and ``[Jdot_T, -P Jdot_S - Pdot J_S]``;
+        expressing in {S} is ``R_S^T`` per 3-block, whose derivative adds
+        ``-{w_S x}`` (``d/dt (R_S^T X) = R_S^T (Xdot - {w_S x} X)``).
         """
         nt = self.n_tool
-        # Tool quantities as a 3 x (5 + 4 nt) block, columns:
-        # p, v, w, a, alpha, Jv (nt), Jw (nt), Jdot_v (nt), Jdot_w (nt)
-        xt = np.empty((3, 5 + 4 * nt))
-        xt[:, 0] = tool_state.pose[:3, 3]
-        xt[:, 1:3] = tool_state.twist.reshape(2, 3).T
-        xt[:, 3:5] = tool_state.accel.reshape(2, 3).T
-        xt[:, 5:5 + 2 * nt] = tool_state.jacobian.reshape(2, 3, nt).transpose(1, 0, 2) \
-            .reshape(3, 2 * nt)
-        xt[:, 5 + 2 * nt:] = tool_state.jacobian_dot.reshape(2, 3, nt).transpose(1, 0, 2) \
-            .reshape(3, 2 * nt)
-        rot_t = tool_state.pose[:3, :3]
+        k = 1 + self.n_joints
+        # Column layout of the 6-row work matrices (k = 1 + n):
+        #   0: twist | 1..n: Jacobian | k: accel | k+1..2k-1: Jacobian derivative |
+        #   2k: twist (uncorrected, for eq. 51's first term) | 2k+1: origin (rows 0-2)
+        tool = np.zeros((6, 2 * k + 2))
+        tool[:, 0] = tool_state.twist
+        tool[:, 1:1 + nt] = tool_state.jacobian
+        tool[:, k] = tool_state.accel
+        tool[:, k + 1:k + 1 + nt] = tool_state.jacobian_dot
+        tool[:, 2 * k] = tool_state.twist
+        tool_pose = tool_state.pose
+        tool[:3, 2 * k + 1] = tool_pose[:3, 3]
+        rot_t = tool_pose[:3, :3]
         if not self._base_identity:
-            xt = self._base_rot @ xt
-            xt[:, 0] += self._base_pos
+            tool = (self._base_rot @ tool.reshape(2, 3, 2 * k + 2)).reshape(6, 2 * k + 2)
+            tool[:3, 2 * k + 1] += self._base_pos
             rot_t = self._base_rot @ rot_t
-        p_t = xt[:, 0]
-        v_t, w_t, a_t, al_t = xt[:, 1], xt[:, 2], xt[:, 3], xt[:, 4]
-        jv_t = xt[:, 5:5 + nt]
-        jw_t = xt[:, 5 + nt:5 + 2 * nt]
-        jdv_t = xt[:, 5 + 2 * nt:5 + 3 * nt]
-        jdw_t = xt[:, 5 + 3 * nt:]
+        part = np.zeros((6, 2 * k + 2))
+        part[:, 0] = part_state.twist
+        part[:, 1 + nt:k] = part_state.jacobian
+        part[:, k] = part_state.accel
+        part[:, k + 1 + nt:2 * k] = part_state.jacobian_dot
+        part[:, 2 * k] = part_state.twist
+        part_pose = part_state.pose
+        part[:3, 2 * k + 1] = part_pose[:3, 3]
+        rot_s_t = part_pose[:3, :3].T
 
-        pose_s = part_state.pose
-        rot_s = pose_s[:3, :3]
-        p_s = pose_s[:3, 3]
-        tw_s = part_state.twist
-        ac_s = part_state.accel
-        v_s, w_s = tw_s[:3], tw_s[3:]
-        a_s, al_s = ac_s[:3], ac_s[3:]
-        jac_s = part_state.jacobian
-        jdot_s = part_state.jacobian_dot
-        jv_s, jw_s = jac_s[:3], jac_s[3:]
-        jdv_s, jdw_s = jdot_s[:3], jdot_s[3:]
-
-        d = p_t - p_s
-        dv = v_t - v_s
-        dw = w_t - w_s
-        da = a_t - a_s
-        dal = al_t - al_s
-        ws_x_d = _cross(w_s, d)
-        ws_x_dv = _cross(w_s, dv)
-        u = dv - ws_x_d                                   # R_S (d/dt S p_TS)
-        acc_lin = da - _cross(al_s, d) - 2.0 * ws_x_dv + _cross(w_s, ws_x_d)
-        acc_ang = dal - _cross(w_s, dw)
-
-        sk_d = _skew(d)
-        sk_ws = _skew(w_s)
-        n = self.n_joints
-        # Jacobian in the fixed frame before the final rotation R_S^T:
-        # rows 0-2 linear, 3-5 angular.
-        m = np.empty((6, n))
-        m[:3, :nt] = jv_t
-        m[:3, nt:] = sk_d @ jw_s - jv_s
-        m[3:, :nt] = jw_t
-        m[3:, nt:] = -jw_s
-        mdot = np.empty((6, n))
-        mdot[:3, :nt] = jdv_t
-        mdot[:3, nt:] = _skew(dv) @ jw_s + sk_d @ jdw_s - jdv_s
-        mdot[3:, :nt] = jdw_t
-        mdot[3:, nt:] = -jdw_s
-        # d/dt (R_S^T X) = R_S^T (Xdot - {w_S x} X)
-        mdot[:3] -= sk_ws @ m[:3]
-        mdot[3:] -= sk_ws @ m[3:]
-
-        # One rotation R_S^T for every fixed-frame vector, columns:
-        # d, u, dw, acc_lin, acc_ang, dv, m (n cols x 2), mdot (n cols x 2)
-        cols = np.empty((3, 6 + 4 * n))
-        cols[:, 0] = d
-        cols[:, 1] = u
-        cols[:, 2] = dw
-        cols[:, 3] = acc_lin
-        cols[:, 4] = acc_ang
-        cols[:, 5] = dv
-        cols[:, 6:6 + n] = m[:3]
-        cols[:, 6 + n:6 + 2 * n] = m[3:]
-        cols[:, 6 + 2 * n:6 + 3 * n] = mdot[:3]
-        cols[:, 6 + 3 * n:] = mdot[3:]
-        rot_s_t = rot_s.T
-        out = rot_s_t @ cols
+        d = (tool[:3, 2 * k + 1] - part[:3, 2 * k + 1]).tolist()
+        dv = (tool[:3, 0] - part[:3, 0]).tolist()
+        w_s = part[3:, 0].tolist()
+        w_t = tool[3:, 0].tolist()
+        z = tool - part
+        # -P(d) S = -S + [{d x} S_ang; 0] on the twist, Jacobian and derivative columns
+        z[:3, :2 * k] += _skew_list(d) @ part[3:, :2 * k]
+        # -Pdot S = [{dv x} S_ang; 0] on the derivative columns
+        z[:3, k:2 * k] += _skew_list(dv) @ part[3:, :k]
+        # d/dt of R_S^T X adds -{w_S x} X (per 3-block)
+        z6 = z.reshape(2, 3, 2 * k + 2)
+        z6[:, :, k:2 * k] -= _skew_list(w_s) @ z6[:, :, :k]
+        out = (rot_s_t @ z6).reshape(6, 2 * k + 2)
 
         pose = np.eye(4)
         pose[:3, :3] = rot_s_t @ rot_t
-        pose[:3, 3] = out[:, 0]
-        twist = np.concatenate((out[:, 1], out[:, 2]))
-        accel = np.concatenate((out[:, 3], out[:, 4]))
-        first = np.concatenate((out[:, 5], out[:, 2]))
-        jac = np.concatenate((out[:, 6:6 + n], out[:, 6 + n:6 + 2 * n]))
-        jdot = np.concatenate((out[:, 6 + 2 * n:6 + 3 * n], out[:, 6 + 3 * n:]))
-        # The part seen from the tool, in {T} (eqs. 54-62).
-        part_in_t = rot_t.T @ np.stack((_cross(w_t, d) - dv, -dw), axis=1)
+        pose[:3, 3] = out[:3, 2 * k + 1]
+        # the part seen from the tool, in {T} (eqs. 54-62): R_T^T [w_T x d - dv; -dw]
+        wt_x_d = _cross_list(w_t, d)
+        dw = z[3:, 0].tolist()
+        part_in_t = rot_t.T @ np.array([[wt_x_d[0] - dv[0], -dw[0]], [wt_x_d[1] - dv[1], -dw[1]],
+                                        [wt_x_d[2] - dv[2], -dw[2]]])
         twist_part = part_in_t.T.reshape(6)
-        return CooperationState(pose=pose, twist=twist, twist_part=twist_part, accel=accel,
-                                jacobian=jac, jacobian_dot=jdot, twist_first_term=first)
+        return CooperationState(pose=pose, twist=out[:, 0], twist_part=twist_part,
+                                accel=out[:, k], jacobian=out[:, 1:k],
+                                jacobian_dot=out[:, k + 1:2 * k],
+                                twist_first_term=out[:, 2 * k])
 
     # ------------------------------------------------------------------- batch
     def evaluate_batch(self, q_tool: ArrayLike, qd_tool: ArrayLike | None,
@@ -317,78 +286,63 @@ class Cooperation:
         return self.combine_batch(bt, bs)
 
     def combine_batch(self, tool_batch: Any, part_batch: Any) -> CooperationState:
-        """:meth:`combine` over N states (fields with a leading N axis)."""
+        """:meth:`combine` over N states (fields with a leading N axis).
+
+        Same method and column layout as :meth:`combine`, with (N, 3, 3) rotations and
+        skew matrices; each step is one vectorised operation over all N states.
+        """
         nt = self.n_tool
-        rot_t = np.asarray(tool_batch.pose)[:, :3, :3]
-        p_t = np.asarray(tool_batch.pose)[:, :3, 3]
-        tw_t = np.asarray(tool_batch.twist)
-        ac_t = np.asarray(tool_batch.accel)
-        jac_t = np.asarray(tool_batch.jacobian)
-        jdot_t = np.asarray(tool_batch.jacobian_dot)
+        k = 1 + self.n_joints
+        c = 2 * k + 2
+        tool_pose = np.asarray(tool_batch.pose)
+        part_pose = np.asarray(part_batch.pose)
+        nb = tool_pose.shape[0]
+        tool = np.zeros((nb, 6, c))
+        tool[:, :, 0] = tool_batch.twist
+        tool[:, :, 1:1 + nt] = tool_batch.jacobian
+        tool[:, :, k] = tool_batch.accel
+        tool[:, :, k + 1:k + 1 + nt] = tool_batch.jacobian_dot
+        tool[:, :, 2 * k] = tool_batch.twist
+        tool[:, :3, 2 * k + 1] = tool_pose[:, :3, 3]
+        rot_t = tool_pose[:, :3, :3]
         if not self._base_identity:
-            rb = self._base_rot
-            rot_t = rb @ rot_t
-            p_t = p_t @ rb.T + self._base_pos
-            tw_t = np.concatenate((tw_t[:, :3] @ rb.T, tw_t[:, 3:] @ rb.T), axis=1)
-            ac_t = np.concatenate((ac_t[:, :3] @ rb.T, ac_t[:, 3:] @ rb.T), axis=1)
-            jac_t = np.concatenate((rb @ jac_t[:, :3], rb @ jac_t[:, 3:]), axis=1)
-            jdot_t = np.concatenate((rb @ jdot_t[:, :3], rb @ jdot_t[:, 3:]), axis=1)
-        pose_s = np.asarray(part_batch.pose)
-        rot_s = pose_s[:, :3, :3]
-        p_s = pose_s[:, :3, 3]
-        tw_s = np.asarray(part_batch.twist)
-        ac_s = np.asarray(part_batch.accel)
-        jac_s = np.asarray(part_batch.jacobian)
-        jdot_s = np.asarray(part_batch.jacobian_dot)
-        w_s, al_s = tw_s[:, 3:], ac_s[:, 3:]
+            tool = (self._base_rot @ tool.reshape(nb * 2, 3, c)).reshape(nb, 6, c)
+            tool[:, :3, 2 * k + 1] += self._base_pos
+            rot_t = self._base_rot @ rot_t
+        part = np.zeros((nb, 6, c))
+        part[:, :, 0] = part_batch.twist
+        part[:, :, 1 + nt:k] = part_batch.jacobian
+        part[:, :, k] = part_batch.accel
+        part[:, :, k + 1 + nt:2 * k] = part_batch.jacobian_dot
+        part[:, :, 2 * k] = part_batch.twist
+        part[:, :3, 2 * k + 1] = part_pose[:, :3, 3]
+        rot_s_t = np.swapaxes(part_pose[:, :3, :3], 1, 2)
 
-        d = p_t - p_s
-        dv = tw_t[:, :3] - tw_s[:, :3]
-        dw = tw_t[:, 3:] - w_s
-        da = ac_t[:, :3] - ac_s[:, :3]
-        dal = ac_t[:, 3:] - al_s
-        ws_x_d = _cross_batch(w_s, d)
-        u = dv - ws_x_d
-        acc_lin = (da - _cross_batch(al_s, d) - 2.0 * _cross_batch(w_s, dv)
-                   + _cross_batch(w_s, ws_x_d))
-        acc_ang = dal - _cross_batch(w_s, dw)
+        d = tool[:, :3, 2 * k + 1] - part[:, :3, 2 * k + 1]
+        dv = tool[:, :3, 0] - part[:, :3, 0]
+        z = tool - part
+        z[:, :3, :2 * k] += _skew_batch(d) @ part[:, 3:, :2 * k]
+        z[:, :3, k:2 * k] += _skew_batch(dv) @ part[:, 3:, :k]
+        sk_ws = _skew_batch(part[:, 3:, 0])
+        z[:, :3, k:2 * k] -= sk_ws @ z[:, :3, :k]
+        z[:, 3:, k:2 * k] -= sk_ws @ z[:, 3:, :k]
+        out = np.empty_like(z)
+        out[:, :3] = rot_s_t @ z[:, :3]
+        out[:, 3:] = rot_s_t @ z[:, 3:]
 
-        nb = d.shape[0]
-        n = self.n_joints
-        sk_d = _skew_batch(d)
-        sk_ws = _skew_batch(w_s)
-        jw_s = jac_s[:, 3:]
-        m = np.empty((nb, 6, n))
-        m[:, :3, :nt] = jac_t[:, :3]
-        m[:, :3, nt:] = sk_d @ jw_s - jac_s[:, :3]
-        m[:, 3:, :nt] = jac_t[:, 3:]
-        m[:, 3:, nt:] = -jw_s
-        mdot = np.empty((nb, 6, n))
-        mdot[:, :3, :nt] = jdot_t[:, :3]
-        mdot[:, :3, nt:] = _skew_batch(dv) @ jw_s + sk_d @ jdot_s[:, 3:] - jdot_s[:, :3]
-        mdot[:, 3:, :nt] = jdot_t[:, 3:]
-        mdot[:, 3:, nt:] = -jdot_s[:, 3:]
-        mdot[:, :3] -= sk_ws @ m[:, :3]
-        mdot[:, 3:] -= sk_ws @ m[:, 3:]
-
-        rst = np.swapaxes(rot_s, 1, 2)
-        # Rotate every vector by R_S^T at once: (N, 3, k) stacks.
-        vecs = np.stack((d, u, dw, acc_lin, acc_ang, dv), axis=2)       # (N, 3, 6)
-        vecs = rst @ vecs
         pose = np.zeros((nb, 4, 4))
-        pose[:, :3, :3] = rst @ rot_t
-        pose[:, :3, 3] = vecs[:, :, 0]
+        pose[:, :3, :3] = rot_s_t @ rot_t
+        pose[:, :3, 3] = out[:, :3, 2 * k + 1]
         pose[:, 3, 3] = 1.0
-        twist = np.concatenate((vecs[:, :, 1], vecs[:, :, 2]), axis=1)
-        accel = np.concatenate((vecs[:, :, 3], vecs[:, :, 4]), axis=1)
-        first = np.concatenate((vecs[:, :, 5], vecs[:, :, 2]), axis=1)
-        jac = np.concatenate((rst @ m[:, :3], rst @ m[:, 3:]), axis=1)
-        jdot = np.concatenate((rst @ mdot[:, :3], rst @ mdot[:, 3:]), axis=1)
-        rtt = np.swapaxes(rot_t, 1, 2)
-        part = rtt @ np.stack((_cross_batch(tw_t[:, 3:], d) - dv, -dw), axis=2)
-        twist_part = np.concatenate((part[:, :, 0], part[:, :, 1]), axis=1)
-        return CooperationState(pose=pose, twist=twist, twist_part=twist_part, accel=accel,
-                                jacobian=jac, jacobian_dot=jdot, twist_first_term=first)
+        world = np.empty((nb, 3, 2))
+        world[:, :, 0] = _cross_batch(tool[:, 3:, 0], d) - dv
+        world[:, :, 1] = -z[:, 3:, 0]
+        part_in_t = np.swapaxes(rot_t, 1, 2) @ world
+        twist_part = np.swapaxes(part_in_t, 1, 2).reshape(nb, 6)
+        return CooperationState(pose=pose, twist=out[:, :, 0], twist_part=twist_part,
+                                accel=out[:, :, k], jacobian=out[:, :, 1:k],
+                                jacobian_dot=out[:, :, k + 1:2 * k],
+                                twist_first_term=out[:, :, 2 * k])
 
     # ---------------------------------------------------------------- symbolic
     def symbolic(self) -> SymbolicCooperation:
