@@ -32,6 +32,7 @@ from coop_kinematics.model.urdf import (
     robot_to_urdf,
     rpy_from_rotation,
     urdf_chain_from_string,
+    urdf_rotation,
 )
 
 FIELDS = ("pose", "jacobian", "jacobian_local", "jacobian_dot", "twist", "twist_local", "accel",
@@ -238,3 +239,22 @@ def test_load_robot_dispatches_urdf_paths() -> None:
     direct = robot_from_urdf_file(path, base, tip)
     assert robot.joint_names == direct.joint_names
     np.testing.assert_array_equal(robot.axes, direct.axes)
+
+
+def test_urdf_rotation_is_rpy_with_exact_right_angles() -> None:
+    rng = np.random.default_rng(3)
+    for rpy in rng.uniform(-np.pi, np.pi, size=(200, 3)):
+        np.testing.assert_allclose(urdf_rotation(*rpy), rotation_from_rpy(*rpy), atol=1e-15)
+    # multiples of pi/2 give exact 0 / +-1 entries (cos(pi/2) = 6e-17 is snapped) ...
+    quarter = urdf_rotation(np.pi / 2, -np.pi, 3 * np.pi / 2)
+    assert set(np.unique(quarter)) <= {-1.0, 0.0, 1.0}
+    # ... but angles the URDF wrote slightly off pi keep their geometry
+    assert urdf_rotation(3.14159265359, 0.0, 0.0)[2, 1] == pytest.approx(np.sin(3.14159265359))
+
+
+def test_panda_axes_come_out_axis_aligned() -> None:
+    base, tip, _ = example_robot_chain("panda")
+    robot = robot_from_urdf_file(example_robot_urdf("panda"), base, tip)
+    np.testing.assert_array_equal(robot.axes, [[0, 0, 1], [0, 1, 0], [0, 0, 1], [0, -1, 0],
+                                               [0, 0, 1], [0, -1, 0], [0, 0, -1]])
+    np.testing.assert_array_equal(robot.points[:, 1], np.zeros(7))

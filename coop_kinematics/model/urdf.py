@@ -16,7 +16,7 @@ Refused, each with one line naming the source and what is wrong: XML that is not
 or has a DOCTYPE, a root element other than ``<robot>``, unknown links, a tip that is not
 below the base, floating / planar / mimic joints on the chain, zero or non-finite axes and
 origins, a chain without a moving joint. A missing ``<axis>`` means (1, 0, 0) (URDF spec);
-axes that are not unit length are normalised (as urdfdom does).
+axes that are not unit length are normalised (as Pinocchio does).
 """
 
 from __future__ import annotations
@@ -34,11 +34,12 @@ from urdf_parser_py import urdf as urdf_model
 from urdf_parser_py import xml_reflection
 
 from coop_kinematics.model.errors import RobotFileError
-from coop_kinematics.model.robot import Robot, rotation_from_rpy
+from coop_kinematics.model.robot import Robot
 
 _MOVING_TYPES = {"revolute": "R", "continuous": "R", "prismatic": "T"}
 _REFUSED_TYPES = ("floating", "planar")
 _AXIS_TOLERANCE = 1e-12
+_SNAP = 1e-15
 # urdf_parser_py reports unknown tags (vendor extensions, ros2_control, ...) through a
 # module-level callback that prints to stderr; it is swapped for one collecting them while a
 # document is read, under this lock.
@@ -278,9 +279,41 @@ def _origin_transform(joint: Any, source: str) -> np.ndarray:
     rpy = _finite_vector(origin.rpy if origin else None, (0.0, 0.0, 0.0), source, key,
                          "origin rpy")
     transform = np.eye(4)
-    transform[:3, :3] = rotation_from_rpy(*rpy)
+    transform[:3, :3] = urdf_rotation(*rpy)
     transform[:3, 3] = xyz
     return transform
+
+
+def _cos_sin(angle: float) -> tuple[float, float]:
+    """cos and sin of an angle, with cos(pi/2) = 6e-17 and sin(pi) = 1e-16 made exact.
+
+    Only values below 1e-15 are snapped (the rounding of cos/sin near a multiple of pi/2);
+    sin(3.14159265359) = -2e-13 stays, as it is geometry the URDF wrote.
+    """
+    c, s = math.cos(angle), math.sin(angle)
+    if abs(c) < _SNAP:
+        return 0.0, math.copysign(1.0, s)
+    if abs(s) < _SNAP:
+        return math.copysign(1.0, c), 0.0
+    return c, s
+
+
+def urdf_rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    """URDF rpy rotation Rz(yaw) Ry(pitch) Rx(roll), with exact 0 and +-1 for multiples of pi/2.
+
+    Same matrix as ``rotation_from_rpy`` up to rounding; rpy written as multiples of pi/2
+    give exactly axis-aligned frames, so no 1e-17 noise reaches axes, points and closed forms.
+    """
+    cr, sr = _cos_sin(roll)
+    cp, sp = _cos_sin(pitch)
+    cy, sy = _cos_sin(yaw)
+    return np.array(
+        [
+            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+            [-sp, cp * sr, cp * cr],
+        ]
+    ) + 0.0
 
 
 def _joint_axis(joint: Any, source: str) -> np.ndarray:
