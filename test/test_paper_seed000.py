@@ -350,6 +350,8 @@ def test_seed000_eq47_jacobian_column1_of_frame3(frames, s):
     assert_equal_elementwise(sp.Matrix(frames[3].jacobian)[:, 0], printed, "0J_1 of frame {3}")
     tool = sp.Matrix(frames[4].jacobian)[:, 0]
     assert_differs_numerically(tool[0], printed[0], frames[4], "0J_1 row 1 of the tool")
+    l3_term = s.l3 * sp.Matrix([s.c1 * s.c2, 0, -s.s1 * s.c2, 0, 0, 0])
+    assert_equal_elementwise(tool, printed + l3_term, "0J_1 of the tool")
 
 
 def test_seed000_eq49_jacobian_column3_of_frame3(frames, s):
@@ -375,3 +377,22 @@ def test_seed000_eq30_linear_velocity_is_jacobian_times_qd(frames):
         assert_equal_elementwise(sp.Matrix(sym.jacobian) * qd, sp.Matrix(sym.twist),
                                  f"J qd of frame {key}")
 
+
+
+def test_seed000_unnumbered_rotation_product_after_eq49(frames, exponentials, s):
+    """The unnumbered display after the first eq. (49), e^{sum_k {k_k x} q_k Delta_k}, prints
+    the entries of R_40 (eq. 37). The product of the three rotation exponentials is
+    Ry(q1) Rx(q2) Rz(q3); R_40 is that times R_40^(0) = Rz(pi/2), so the display shows R_40,
+    not the exponential product (whose (1,1) entry is c1 c3 + s1 s2 s3)."""
+    rotation_product = exponentials[0][:3, :3] * exponentials[1][:3, :3] * exponentials[2][:3, :3]
+    expected = sp.Matrix([
+        [s.c1 * s.c3 + s.s1 * s.s2 * s.s3, s.s1 * s.s2 * s.c3 - s.c1 * s.s3, s.s1 * s.c2],
+        [s.c2 * s.s3, s.c2 * s.c3, -s.s2],
+        [s.c1 * s.s2 * s.s3 - s.s1 * s.c3, s.c1 * s.s2 * s.c3 + s.s1 * s.s3, s.c1 * s.c2],
+    ])
+    assert_equal_elementwise(rotation_product, expected, "e^{sum k x q}")
+    printed_11 = s.c3 * s.s1 * s.s2 - s.c1 * s.s3  # the display's (1,1) entry = R_40[1,1]
+    assert_differs_numerically(rotation_product[0, 0], printed_11, frames[4], "display (1,1)")
+    quarter_turn = sp.Matrix([[0, -1, 0], [1, 0, 0], [0, 0, 1]])  # Rz(pi/2)
+    assert_equal_elementwise(rotation_product * quarter_turn, sp.Matrix(frames[4].pose)[:3, :3],
+                             "e^{sum k x q} R_40^(0)")
