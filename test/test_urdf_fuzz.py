@@ -1,0 +1,107 @@
+"""Fuzz: mutated URDF text gives a finite Robot or one RobotFileError line, nothing else.
+
+A valid 3-joint URDF is mutated (slices deleted, markup inserted, numbers and joint types
+replaced by hostile values, real robot descriptions truncated) and read with
+``robot_from_urdf_string``. The default run tries hypothesis' default number of examples per
+test; ``make fuzz`` (HYPOTHESIS_PROFILE=fuzz) tries 5000.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+from pinocchio_reference import example_robot_chain, example_robot_urdf
+
+from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.model.robot import Robot
+from coop_kinematics.model.urdf import robot_from_urdf_string
+
+pytestmark = pytest.mark.fuzz
+
+SOURCE = "fz.urdf"
+VALID = """<?xml version="1.0"?>
+<robot name="fz">
+  <link name="a"/><link name="b"/><link name="c"/><link name="d"/><link name="tip"/>
+  <joint name="j1" type="revolute"><parent link="a"/><child link="b"/>
+    <origin xyz="0 0 0.4" rpy="0 0 1.5707963267948966"/><axis xyz="0 1 0"/>
+    <limit effort="1" velocity="1" lower="-1" upper="1"/></joint>
+  <joint name="j2" type="prismatic"><parent link="b"/><child link="c"/>
+    <origin xyz="0.3 0 0" rpy="0.1 0.2 0.3"/><axis xyz="1 0 0"/>
+    <limit effort="1" velocity="1" lower="-1" upper="1"/></joint>
+  <joint name="j3" type="continuous"><parent link="c"/><child link="d"/>
+    <origin xyz="0 0.2 0"/><axis xyz="0 0 1"/></joint>
+  <joint name="t" type="fixed"><parent link="d"/><child link="tip"/>
+    <origin xyz="0 0 0.1" rpy="3.14159 0 0"/></joint>
+</robot>
+"""
+HOSTILE_VALUES = ["nan", "inf", "-inf", "1e400", "", " ", "1 2", "1 2 3 4", "abc", "0 0 0",
+                  "&amp;", "&x;", "\u00e9", "1,2,3", "0x10", "--1", "1e-320 0 0"]
+JOINT_TYPES = ["revolute", "continuous", "prismatic", "fixed", "floating", "planar", "ball",
+               "", "REVOLUTE"]
+MARKUP = ["<", ">", "</joint>", "<joint>", '"', "&", "<!DOCTYPE x>", "<link/>",
+          '<mimic joint="j1"/>', '<axis xyz="0 0 0"/>', "<![CDATA[", "<?pi?>", "\x00", "\ufffe"]
+
+
+def _check_outcome(text: str | bytes, base: str | None, tip: str | None) -> None:
+    try:
+        robot = robot_from_urdf_string(text, base, tip, source=SOURCE)
+    except RobotFileError as exc:
+        message = str(exc)
+        assert message.startswith(f"{SOURCE}: "), message
+        assert "\n" not in message and len(message) < 600, message
+        return
+    assert isinstance(robot, Robot)
+    assert robot.n_joints >= 1
+    for values in (robot.axes, robot.points, robot.frame_poses_zero, robot.tip_pose_zero):
+        assert np.all(np.isfinite(values))
+    np.testing.assert_allclose(np.linalg.norm(robot.axes, axis=1), 1.0, atol=1e-12)
+
+
+@st.composite
+def mutated_urdf(draw: st.DrawFn) -> str:
+    text = VALID
+    for _ in range(draw(st.integers(1, 3))):
+        kind = draw(st.sampled_from(["delete", "insert", "value", "type"]))
+        if kind == "delete":
+            start = draw(st.integers(0, len(text) - 1))
+            text = text[:start] + text[start + draw(st.integers(1, 40)):]
+        elif kind == "insert":
+            at = draw(st.integers(0, len(text)))
+            piece = draw(st.sampled_from(MARKUP) | st.text(max_size=8))
+            text = text[:at] + piece + text[at:]
+        elif kind == "value":
+            quotes = [i for i, ch in enumerate(text) if ch == '"']
+            if len(quotes) >= 2:
+                k = draw(st.integers(0, len(quotes) // 2 - 1)) * 2
+                i, j = quotes[k], quotes[k + 1]
+                text = text[: i + 1] + draw(st.sampled_from(HOSTILE_VALUES)) + text[j:]
+        else:
+            for name in ("revolute", "prismatic", "continuous"):
+                if draw(st.booleans()):
+                    text = text.replace(f'type="{name}"',
+                                        f'type="{draw(st.sampled_from(JOINT_TYPES))}"', 1)
+    return text
+
+
+@given(text=mutated_urdf(), ends=st.sampled_from([("a", "tip"), (None, None), ("b", "d"),
+                                                   ("tip", "a"), ("a", "zz")]))
+def test_mutated_urdf_gives_a_robot_or_one_line(text: str, ends: tuple[str | None, str | None]
+                                                ) -> None:
+    _check_outcome(text, *ends)
+
+
+@given(fraction=st.floats(0.0, 1.0), as_bytes=st.booleans())
+def test_truncated_real_description_gives_a_robot_or_one_line(fraction: float,
+                                                              as_bytes: bool) -> None:
+    data = example_robot_urdf("panda").read_bytes()
+    base, tip, _ = example_robot_chain("panda")
+    cut = data[: int(len(data) * fraction)]
+    _check_outcome(cut if as_bytes else cut.decode("utf-8", errors="replace"), base, tip)
+
+
+def test_valid_base_text_is_a_robot() -> None:
+    robot = robot_from_urdf_string(VALID, "a", "tip", source=SOURCE)
+    assert robot.joint_names == ("j1", "j2", "j3")
+    assert robot.joint_types == ("R", "T", "R")
