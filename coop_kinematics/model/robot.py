@@ -27,10 +27,12 @@ import numpy as np
 from coop_kinematics.model.expressions import Expression
 
 if TYPE_CHECKING:
+    from coop_kinematics.kinematics.codegen import FastEvaluator
     from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
     from coop_kinematics.kinematics.symbolic import SymbolicKinematics
 
 JointType = Literal["R", "T"]
+KinematicsMethod = Literal["auto", "fast", "reference"]
 Vec3Expr = tuple[Expression, Expression, Expression]
 
 _ZERO = Expression.constant(0.0)
@@ -209,14 +211,46 @@ class Robot:
         qd: Sequence[float] | np.ndarray | None = None,
         qdd: Sequence[float] | np.ndarray | None = None,
         frame: int | str | None = None,
+        method: KinematicsMethod = "auto",
     ) -> KinematicState:
         """Pose, Jacobians, twists and classical accelerations of one frame (default: tip).
 
-        See :func:`coop_kinematics.kinematics.chain.frame_kinematics`.
+        ``method``: ``"reference"`` is the generic algorithm
+        (:func:`coop_kinematics.kinematics.chain.frame_kinematics`); ``"fast"`` the
+        generated evaluator (:meth:`fast_evaluator`, prepared on first use); ``"auto"``
+        the fast one when :meth:`fast_evaluator` has prepared it for this frame, else the
+        reference. Both give the same numbers to 1e-12.
         """
+        evaluator = self._evaluator_for(frame, method)
+        if evaluator is not None:
+            return evaluator.state(q, qd, qdd)
         from coop_kinematics.kinematics.chain import frame_kinematics
 
         return frame_kinematics(self, q, qd, qdd, frame)
+
+    def fast_evaluator(
+        self, frame: int | str | None = None, use_numba: bool | None = None
+    ) -> FastEvaluator:
+        """The generated evaluator of one frame, kept on the robot (built once; compiled with
+        numba when available, see :mod:`coop_kinematics.kinematics.codegen`).
+
+        ``ev = robot.fast_evaluator(); out = ev.new_buffers(); ev(q, qd, qdd, out)`` fills
+        ``out.pose``, ``out.jacobian``, ... in place without allocating.
+        """
+        from coop_kinematics.kinematics.codegen import fast_evaluator
+
+        evaluator = fast_evaluator(self, frame, use_numba)
+        self._derived[("prepared", evaluator.frame)] = evaluator
+        return evaluator
+
+    def _evaluator_for(self, frame: int | str | None, method: str) -> FastEvaluator | None:
+        if method == "reference":
+            return None
+        if method == "fast":
+            return self.fast_evaluator(frame)
+        if method == "auto":
+            return self._derived.get(("prepared", self.frame_index(frame)))
+        raise ValueError(f"method must be 'auto', 'fast' or 'reference'; got {method!r}")
 
     def frame_kinematics(
         self,
@@ -238,8 +272,13 @@ class Robot:
         qd: np.ndarray | None = None,
         qdd: np.ndarray | None = None,
         frame: int | str | None = None,
+        method: KinematicsMethod = "auto",
     ) -> KinematicStateBatch:
-        """N states at once: the same fields as :meth:`kinematics` with a leading N axis."""
+        """N states at once: the same fields as :meth:`kinematics` with a leading N axis
+        (``method`` as there)."""
+        evaluator = self._evaluator_for(frame, method)
+        if evaluator is not None:
+            return evaluator.batch(q, qd, qdd)
         from coop_kinematics.kinematics.chain import frame_kinematics_batch
 
         return frame_kinematics_batch(self, q, qd, qdd, frame)
