@@ -1,0 +1,165 @@
+"""Counters and ``diagnostic_msgs/DiagnosticArray`` building for the package's nodes.
+
+What this module offers:
+
+- ``OK``, ``WARN``, ``ERROR``, ``STALE``: DiagnosticStatus levels as ``bytes`` (the
+  Python type of the ``byte`` field), e.g. ``status.level == ERROR``.
+- ``DiagnosticsCounter``: accepted / rejected-by-reason / dropped counts, the last
+  rejection, and the input rate over the last report period. ``accept()``,
+  ``reject(reason, detail)``, ``drop(count)``; ``period_snapshot(now_ns)`` returns the
+  counts of the period just ended and starts the next.
+- ``manipulability(jacobian)``: (w, inverse condition number) from the singular values.
+- ``DiagnosticsPublisher(node, name, hardware_id, build, period_s=1.0)``: creates the
+  absolute ``/diagnostics`` publisher and a timer; every period it calls
+  ``build(status)`` with a reused ``DiagnosticStatus`` (``name``, ``hardware_id`` set)
+  which fills ``level``, ``message`` and ``values`` (``status.values = [KeyValue...]``)
+  and publishes the array stamped with the node clock.
+- ``key_values(pairs)``: list of ``KeyValue`` from ``(key, value)`` pairs (``str(value)``).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+
+__all__ = [
+    "ERROR",
+    "OK",
+    "STALE",
+    "WARN",
+    "DiagnosticsCounter",
+    "DiagnosticsPublisher",
+    "PeriodCounts",
+    "key_values",
+    "manipulability",
+]
+
+OK = DiagnosticStatus.OK
+WARN = DiagnosticStatus.WARN
+ERROR = DiagnosticStatus.ERROR
+STALE = DiagnosticStatus.STALE
+
+
+@dataclass
+class PeriodCounts:
+    """Counts of one report period (returned by ``DiagnosticsCounter.period_snapshot``)."""
+
+    accepted: int
+    rejected: int
+    dropped: int
+    duration_s: float
+
+    @property
+    def received(self) -> int:
+        """Messages taken by the callback in the period (accepted + rejected)."""
+        return self.accepted + self.rejected
+
+    @property
+    def input_rate_hz(self) -> float:
+        """Messages received per second over the period (0 for an empty period)."""
+        return self.received / self.duration_s if self.duration_s > 0 else 0.0
+
+
+@dataclass
+class DiagnosticsCounter:
+    """Totals since start plus per-period counts for a rate and a level."""
+
+    accepted: int = 0
+    rejected: int = 0
+    dropped: int = 0
+    rejected_by_reason: dict[str, int] = field(default_factory=dict)
+    last_reason: str = ""
+    last_detail: str = ""
+    _period_start_ns: int | None = None
+    _period_accepted: int = 0
+    _period_rejected: int = 0
+    _period_dropped: int = 0
+
+    def accept(self) -> None:
+        """Count one accepted message."""
+        self.accepted += 1
+
+    def reject(self, reason: str, detail: str) -> None:
+        """Count one rejected message under ``reason`` (a str / str-enum code)."""
+        key = str(getattr(reason, "value", reason))
+        self.rejected += 1
+        self.rejected_by_reason[key] = self.rejected_by_reason.get(key, 0) + 1
+        self.last_reason = key
+        self.last_detail = detail
+
+    def drop(self, count: int = 1) -> None:
+        """Count input lost before the callback (e.g. overwritten in a full queue)."""
+        self.dropped += count
+
+    def period_snapshot(self, now_ns: int) -> PeriodCounts:
+        """Counts since the previous call (or since the first call) and start a new period."""
+        start = self._period_start_ns if self._period_start_ns is not None else now_ns
+        counts = PeriodCounts(
+            accepted=self.accepted - self._period_accepted,
+            rejected=self.rejected - self._period_rejected,
+            dropped=self.dropped - self._period_dropped,
+            duration_s=(now_ns - start) * 1e-9,
+        )
+        self._period_start_ns = now_ns
+        self._period_accepted = self.accepted
+        self._period_rejected = self.rejected
+        self._period_dropped = self.dropped
+        return counts
+
+
+def manipulability(jacobian: np.ndarray) -> tuple[float, float]:
+    """Manipulability of a (6, n) Jacobian: ``(w, inverse condition number)``.
+
+    w is the product of the singular values (Yoshikawa's sqrt(det(J J^T)) generalised
+    to n < 6 as sqrt(det(J^T J))); the inverse condition number is sigma_min /
+    sigma_max in [0, 1] (0 at a singular configuration). Both mix metres and radians
+    when the Jacobian does; they are indicators, not physical quantities.
+    """
+    sigma = np.linalg.svd(jacobian, compute_uv=False)
+    if sigma.size == 0 or sigma[0] == 0.0:
+        return 0.0, 0.0
+    return float(np.prod(sigma)), float(sigma[-1] / sigma[0])
+
+
+def key_values(pairs: Iterable[tuple[str, object]]) -> list[KeyValue]:
+    """``KeyValue`` messages from ``(key, value)`` pairs (values through ``str``)."""
+    return [KeyValue(key=k, value=str(v)) for k, v in pairs]
+
+
+class DiagnosticsPublisher:
+    """Publish one DiagnosticStatus on ``/diagnostics`` every ``period_s`` seconds.
+
+    name: the status name (convention: ``"<node fully qualified name>: <topic>"``).
+    build: called with the reused ``DiagnosticStatus``; sets level, message, values.
+    """
+
+    def __init__(
+        self,
+        node,
+        name: str,
+        hardware_id: str,
+        build: Callable[[DiagnosticStatus], None],
+        period_s: float = 1.0,
+        qos_depth: int = 10,
+    ) -> None:
+        self._node = node
+        self._build = build
+        self.status = DiagnosticStatus(name=name, hardware_id=hardware_id)
+        self._array = DiagnosticArray()
+        self._array.status = [self.status]
+        self._pub = node.create_publisher(DiagnosticArray, "/diagnostics", qos_depth)
+        self._timer = node.create_timer(period_s, self.publish_now)
+
+    def publish_now(self) -> None:
+        """Build and publish the status now (the timer calls this)."""
+        self._build(self.status)
+        self._array.header.stamp = self._node.get_clock().now().to_msg()
+        self._pub.publish(self._array)
+
+    def destroy(self) -> None:
+        """Destroy the timer and the publisher."""
+        self._node.destroy_timer(self._timer)
+        self._node.destroy_publisher(self._pub)

@@ -1,0 +1,111 @@
+"""Executor choice and the common ``main`` of the package's node executables.
+
+What this module offers:
+
+- ``EXECUTOR_CHOICES = ("events", "single_threaded")`` and ``DEFAULT_EXECUTOR``
+  (``"events"``: ``rclpy.experimental.EventsExecutor``, chosen on the measurement in
+  docs/benchmarks.md "Executors"; ``"single_threaded"`` is rclpy's
+  SingleThreadedExecutor).
+- ``make_executor(name, context=None)``.
+- ``spin_until_shutdown(executor, context=None, should_stop=None)``: a ``spin_once``
+  loop. Use it instead of ``executor.spin()``: on this rclpy (7.1.6) the EventsExecutor's
+  ``spin()`` busy-polls (about a third of a core while idle) and never returns to Python,
+  so Ctrl-C is not seen; its ``spin_once(timeout)`` loop idles at ~0 CPU and is
+  interruptible.
+- ``run_node_main(build_node, args, prog)``: the body of a node's ``main(args=None)``:
+  ``rclpy.init(args)``, ``node = build_node()``, spin it on the executor named by the
+  node's ``executor`` parameter (if it has one), and return the exit code: 0 after
+  Ctrl-C / SIGTERM / ``ExternalShutdownException``; 2 with one line on stderr for a
+  ``ConfigurationError``, a ``RobotFileError`` or invalid ``--ros-args``.
+"""
+
+from __future__ import annotations
+
+import sys
+from collections.abc import Callable
+
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+
+from coop_kinematics.ros.params import ConfigurationError
+
+__all__ = [
+    "DEFAULT_EXECUTOR",
+    "EXECUTOR_CHOICES",
+    "make_executor",
+    "run_node_main",
+    "spin_until_shutdown",
+]
+
+EXECUTOR_CHOICES = ("events", "single_threaded")
+DEFAULT_EXECUTOR = "events"
+
+
+def make_executor(name: str = DEFAULT_EXECUTOR, context=None):
+    """A new executor: ``"events"`` (EventsExecutor) or ``"single_threaded"``."""
+    if name == "events":
+        from rclpy.experimental import EventsExecutor
+
+        return EventsExecutor(context=context)
+    if name == "single_threaded":
+        return SingleThreadedExecutor(context=context)
+    raise ValueError(f"executor must be one of {EXECUTOR_CHOICES}, got {name!r}")
+
+
+def spin_until_shutdown(
+    executor,
+    context=None,
+    should_stop: Callable[[], bool] | None = None,
+    period_s: float = 0.1,
+) -> None:
+    """Run ``executor.spin_once(period_s)`` until the context shuts down or ``should_stop()``."""
+    if context is None:
+        context = rclpy.get_default_context()
+    while context.ok() and not (should_stop is not None and should_stop()):
+        executor.spin_once(timeout_sec=period_s)
+
+
+def _configuration_error_types() -> tuple[type[BaseException], ...]:
+    types: list[type[BaseException]] = [ConfigurationError]
+    try:
+        from coop_kinematics import RobotFileError
+
+        types.append(RobotFileError)
+    except ImportError:  # the core is importable in every install; keep the ROS layer usable
+        pass
+    return tuple(types)
+
+
+def run_node_main(build_node: Callable[[], object], args: list[str] | None, prog: str) -> int:
+    """Run one node until shutdown; return the process exit code (0 or 2)."""
+    config_errors = _configuration_error_types()
+    node = None
+    executor = None
+    try:
+        try:
+            rclpy.init(args=args)
+        except rclpy.exceptions.ROSInterruptException:
+            return 0
+        except Exception as exc:  # rcl refuses malformed --ros-args with RCLError
+            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
+            print(f"{prog}: error: invalid arguments: {first}", file=sys.stderr)
+            return 2
+        node = build_node()
+        name = DEFAULT_EXECUTOR
+        if node.has_parameter("executor"):
+            name = node.get_parameter("executor").value
+        executor = make_executor(name)
+        executor.add_node(node)
+        spin_until_shutdown(executor)
+    except config_errors as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return 0

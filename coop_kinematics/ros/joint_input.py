@@ -1,0 +1,323 @@
+"""JointState validation, name matching and qd/qdd estimation (no node, no I/O).
+
+What this module offers:
+
+- ``RejectReason``: the reason codes (``str`` enum) under which a JointState is refused:
+  ``missing_joint``, ``length_mismatch``, ``duplicate_name``, ``non_finite``,
+  ``non_finite_result``.
+- ``Rejection(reason, detail)``: what ``JointStateAdapter.update`` returns for a refused
+  message; ``detail`` is one human-readable line (e.g. ``"joint 'q2' missing"``).
+- ``EstimatorConfig(acceleration_mode, cutoff_hz, max_gap_s)``: estimator settings.
+- ``DerivativeEstimator``: the qd/qdd estimator alone (numpy, stamps in ns).
+- ``JointStateAdapter(joint_names, config)``: validates a ``sensor_msgs/JointState``
+  against a robot's joint names and, if valid, fills ``adapter.q``, ``adapter.qd``,
+  ``adapter.qdd`` (numpy arrays in the model's joint order, overwritten in place by the
+  next ``update``: copy them if you keep them).
+
+Validation (like robot_state_publisher: joints matched by name in any order, names the
+model does not have are ignored):
+
+- ``duplicate_name``: a name occurs twice anywhere in ``msg.name``.
+- ``length_mismatch``: ``len(position) != len(name)``, or ``velocity`` is non-empty
+  and ``len(velocity) != len(name)``. ``effort`` is not used and not checked.
+- ``missing_joint``: one of the model's joints is not in ``msg.name``.
+- ``non_finite``: a position or velocity of one of the model's joints is NaN or
+  infinite (values of ignored joints are not looked at), or the estimated qd/qdd
+  overflow (then the estimator is also reset).
+- ``non_finite_result``: not produced here; for callers whose computation from a valid
+  state overflows (huge values): nodes count it under this code.
+A rejected message changes nothing in the adapter (the estimator state is untouched).
+
+Estimation (stamps are the messages' header stamps, in ns):
+
+- Velocities: taken from the message when it has them (``velocity_source ==
+  "message"``). Without them (``"positions"``), qd is the derivative at the newest
+  sample of the quadratic through the last three (q, t) samples (non-uniform
+  three-point backward difference, exact when the joint acceleration is constant);
+  with only two samples the two-point difference; with one sample qd = 0.
+- Accelerations (``acceleration_mode == "estimate"``): the finite difference of
+  successive velocities ``r_k = (qd_k - qd_{k-1}) / dt_k`` passed through a first-order
+  low-pass filter, discretised exactly for non-uniform steps:
+  ``qdd_k = qdd_{k-1} + a_k (r_k - qdd_{k-1})``, ``a_k = 1 - exp(-2 pi f_c dt_k)``;
+  ``f_c`` is ``cutoff_hz`` (``0`` = no filtering, ``a_k = 1``). The filter starts at
+  the first finite difference. With constant joint accelerations the finite
+  differences are exact, so the estimate converges to them (error shrinks by
+  ``1 - a_k`` per step). ``acceleration_mode == "zero"``: qdd = 0 always.
+- Reset: a stamp equal to or earlier than the previous one, a step longer than
+  ``max_gap_s``, or a switch between messages with and without velocities restarts the
+  estimator from the current sample. After a reset: first sample qdd = 0 (and qd = 0
+  if estimated from positions), second sample qdd = the first finite difference, and
+  so on. ``samples_since_reset`` counts them (1 = the reset sample).
+"""
+
+from __future__ import annotations
+
+import enum
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+__all__ = [
+    "ACCELERATION_MODES",
+    "DerivativeEstimator",
+    "EstimatorConfig",
+    "JointStateAdapter",
+    "RejectReason",
+    "Rejection",
+]
+
+ACCELERATION_MODES = ("estimate", "zero")
+
+
+class RejectReason(enum.StrEnum):
+    """Why a JointState was refused (the value is the diagnostics key)."""
+
+    MISSING_JOINT = "missing_joint"
+    LENGTH_MISMATCH = "length_mismatch"
+    DUPLICATE_NAME = "duplicate_name"
+    NON_FINITE = "non_finite"
+    NON_FINITE_RESULT = "non_finite_result"
+
+
+@dataclass(frozen=True)
+class Rejection:
+    """A refused message: reason code and one line saying exactly what was wrong."""
+
+    reason: RejectReason
+    detail: str
+
+
+@dataclass(frozen=True)
+class EstimatorConfig:
+    """Estimator settings.
+
+    acceleration_mode: ``"estimate"`` (filtered finite differences) or ``"zero"``.
+    cutoff_hz: low-pass cutoff (Hz) of the qdd filter, ``>= 0``; ``0`` = unfiltered.
+    max_gap_s: a step between stamps longer than this (s, ``> 0``) resets the estimator.
+    """
+
+    acceleration_mode: str = "estimate"
+    cutoff_hz: float = 20.0
+    max_gap_s: float = 0.5
+
+    def __post_init__(self) -> None:
+        if self.acceleration_mode not in ACCELERATION_MODES:
+            raise ValueError(
+                f"acceleration_mode must be one of {ACCELERATION_MODES}, "
+                f"got {self.acceleration_mode!r}"
+            )
+        if not (math.isfinite(self.cutoff_hz) and self.cutoff_hz >= 0.0):
+            raise ValueError(f"cutoff_hz must be finite and >= 0, got {self.cutoff_hz}")
+        if not (math.isfinite(self.max_gap_s) and self.max_gap_s > 0.0):
+            raise ValueError(f"max_gap_s must be finite and > 0, got {self.max_gap_s}")
+
+
+class DerivativeEstimator:
+    """qd (optionally) and qdd from successive stamped samples; see the module docstring.
+
+    ``update(stamp_ns, q, qd_or_None)`` writes ``self.qd`` and ``self.qdd`` in place.
+    ``reset_count`` counts resets caused by stamps or a velocity-source switch.
+    """
+
+    def __init__(self, n_joints: int, config: EstimatorConfig | None = None) -> None:
+        self.n = n_joints
+        self.config = config or EstimatorConfig()
+        self.qd = np.zeros(n_joints)
+        self.qdd = np.zeros(n_joints)
+        self._q_hist = np.zeros((3, n_joints))  # rows: newest, previous, the one before
+        self._t_hist = [0, 0, 0]  # ns, same order
+        self._qd_prev = np.zeros(n_joints)
+        self._raw = np.zeros(n_joints)
+        self.samples_since_reset = 0
+        self.reset_count = 0
+        self.last_reset_cause = ""
+        self._had_velocity: bool | None = None
+
+    def reset(self, cause: str = "") -> None:
+        """Forget the history; the next sample is treated as the first one."""
+        self.samples_since_reset = 0
+        self._had_velocity = None
+        if cause:
+            self.reset_count += 1
+            self.last_reset_cause = cause
+
+    def update(self, stamp_ns: int, q: np.ndarray, qd: np.ndarray | None) -> None:
+        """Take one valid sample: positions ``q``, velocities ``qd`` or None (estimate)."""
+        has_velocity = qd is not None
+        if self.samples_since_reset > 0:
+            dt_ns = stamp_ns - self._t_hist[0]
+            if dt_ns <= 0:
+                self.reset("repeated stamp" if dt_ns == 0 else "backwards stamp")
+            elif dt_ns * 1e-9 > self.config.max_gap_s:
+                self.reset(f"gap of {dt_ns * 1e-9:.3f} s")
+            elif has_velocity != self._had_velocity:
+                self.reset("velocity source changed")
+        self._had_velocity = has_velocity
+        k = self.samples_since_reset
+        # shift the position history (only needed when estimating qd from positions)
+        hist = self._q_hist
+        t = self._t_hist
+        if not has_velocity:
+            hist[2] = hist[1]
+            hist[1] = hist[0]
+            hist[0] = q
+        t[2] = t[1]
+        t[1] = t[0]
+        t[0] = stamp_ns
+        # velocities
+        if has_velocity:
+            self.qd[...] = qd
+        elif k == 0:
+            self.qd.fill(0.0)
+        elif k == 1:
+            np.subtract(hist[0], hist[1], out=self.qd)
+            self.qd *= 1e9 / (t[0] - t[1])
+        else:
+            h2 = (t[0] - t[1]) * 1e-9
+            h1 = (t[1] - t[2]) * 1e-9
+            c0 = (2.0 * h2 + h1) / (h2 * (h1 + h2))
+            c1 = -(h1 + h2) / (h1 * h2)
+            c2 = h2 / (h1 * (h1 + h2))
+            np.multiply(hist[0], c0, out=self.qd)
+            self.qd += c1 * hist[1]
+            self.qd += c2 * hist[2]
+        # accelerations
+        if self.config.acceleration_mode == "zero" or k == 0:
+            self.qdd.fill(0.0)
+        else:
+            dt = (t[0] - t[1]) * 1e-9
+            np.subtract(self.qd, self._qd_prev, out=self._raw)
+            self._raw /= dt
+            if k == 1 or self.config.cutoff_hz == 0.0:
+                self.qdd[...] = self._raw
+            else:
+                alpha = 1.0 - math.exp(-2.0 * math.pi * self.config.cutoff_hz * dt)
+                self._raw -= self.qdd
+                self._raw *= alpha
+                self.qdd += self._raw
+        self._qd_prev[...] = self.qd
+        self.samples_since_reset = k + 1
+
+
+class JointStateAdapter:
+    """Validate JointState messages against a model's joints and estimate qd/qdd.
+
+    joint_names: the model's joint names, in model order (``robot.joint_names``).
+    ``update(msg, stamp_ns)`` returns None and fills ``q``, ``qd``, ``qdd`` when the
+    message is valid, else a ``Rejection``. ``velocity_source`` is ``"message"`` or
+    ``"positions"`` for the last accepted message (``""`` before the first).
+    The name-to-index match is cached: messages repeating the previous message's name
+    list cost one list comparison.
+    """
+
+    def __init__(self, joint_names: Sequence[str], config: EstimatorConfig | None = None):
+        self.joint_names = tuple(joint_names)
+        if len(set(self.joint_names)) != len(self.joint_names):
+            raise ValueError(f"duplicate joint names in model: {self.joint_names}")
+        self.n = len(self.joint_names)
+        self.estimator = DerivativeEstimator(self.n, config)
+        self.q = np.zeros(self.n)
+        self._q_in = np.zeros(self.n)
+        self._qd_in = np.zeros(self.n)
+        self._cached_names: list[str] | None = None
+        self._cached_index: np.ndarray | None = None
+        self._cached_rejection: Rejection | None = None
+        self.velocity_source = ""
+
+    @property
+    def qd(self) -> np.ndarray:
+        """Joint velocities of the last accepted message (model order)."""
+        return self.estimator.qd
+
+    @property
+    def qdd(self) -> np.ndarray:
+        """Joint accelerations of the last accepted message (model order)."""
+        return self.estimator.qdd
+
+    @property
+    def config(self) -> EstimatorConfig:
+        """The estimator settings in use."""
+        return self.estimator.config
+
+    @config.setter
+    def config(self, value: EstimatorConfig) -> None:
+        self.estimator.config = value
+
+    def reset(self, cause: str = "") -> None:
+        """Restart the estimator (e.g. after a configuration change)."""
+        self.estimator.reset(cause)
+
+    def _match(self, names: list[str]) -> Rejection | None:
+        if self._cached_names is not None and names == self._cached_names:
+            return self._cached_rejection
+        rejection: Rejection | None = None
+        index = None
+        positions: dict[str, int] = {}
+        for i, name in enumerate(names):
+            if name in positions:
+                rejection = Rejection(RejectReason.DUPLICATE_NAME, f"joint name {name!r} repeated")
+                break
+            positions[name] = i
+        if rejection is None:
+            missing = [name for name in self.joint_names if name not in positions]
+            if missing:
+                listed = ", ".join(repr(m) for m in missing)
+                rejection = Rejection(RejectReason.MISSING_JOINT, f"joint(s) {listed} missing")
+            else:
+                index = np.array([positions[name] for name in self.joint_names], dtype=np.intp)
+        self._cached_names = list(names)
+        self._cached_index = index
+        self._cached_rejection = rejection
+        return rejection
+
+    def validate(self, msg) -> Rejection | None:
+        """Check ``msg`` (a ``sensor_msgs/JointState``) without changing any state."""
+        n_names = len(msg.name)
+        n_pos = len(msg.position)
+        n_vel = len(msg.velocity)
+        if n_pos != n_names or (n_vel != 0 and n_vel != n_names):
+            vel = f", {n_vel} velocities" if n_vel else ""
+            return Rejection(
+                RejectReason.LENGTH_MISMATCH, f"{n_names} names, {n_pos} positions{vel}"
+            )
+        rejection = self._match(msg.name)
+        if rejection is not None:
+            return rejection
+        return None
+
+    def update(self, msg, stamp_ns: int) -> Rejection | None:
+        """Validate ``msg``; if valid take it as the sample at ``stamp_ns`` (ns)."""
+        rejection = self.validate(msg)
+        if rejection is not None:
+            return rejection
+        index = self._cached_index
+        q = self._q_in
+        np.take(np.frombuffer(msg.position, dtype=np.float64), index, out=q)
+        has_velocity = len(msg.velocity) != 0
+        qd_in = self._qd_in
+        if has_velocity:
+            np.take(np.frombuffer(msg.velocity, dtype=np.float64), index, out=qd_in)
+        # sum is NaN/inf iff a term is NaN/inf (or the finite sum overflows: also refused)
+        total = float(q.sum()) + (float(qd_in.sum()) if has_velocity else 0.0)
+        if not math.isfinite(total):
+            bad = [
+                name
+                for name, a, b in zip(
+                    self.joint_names, q, qd_in if has_velocity else q, strict=True
+                )
+                if not (math.isfinite(a) and math.isfinite(b))
+            ]
+            which = ", ".join(repr(b) for b in bad) if bad else "(sum overflows)"
+            return Rejection(RejectReason.NON_FINITE, f"non-finite value for joint(s) {which}")
+        estimator = self.estimator
+        estimator.update(stamp_ns, q, qd_in if has_velocity else None)
+        if not math.isfinite(float(estimator.qd.sum()) + float(estimator.qdd.sum())):
+            estimator.reset("non-finite estimate")
+            return Rejection(
+                RejectReason.NON_FINITE, "estimated qd/qdd not finite (values too large)"
+            )
+        self.q[...] = q
+        self.velocity_source = "message" if has_velocity else "positions"
+        return None

@@ -1,0 +1,239 @@
+"""Parameter declaration with descriptions, ranges and validation; configuration errors.
+
+What this module offers:
+
+- ``ConfigurationError``: a bad configuration, with a one-line message naming the
+  parameter (or file) and what is wrong. Node constructors raise it; ``executors.
+  run_node_main`` prints it as one line and exits with code 2.
+- ``ParameterSpec(name, default, description, ...)``: one parameter: ``minimum`` /
+  ``maximum`` (numbers: a range ``ros2 param describe`` shows and rclpy enforces),
+  ``choices`` (strings, or each element of a string array), ``check`` (a function
+  value -> error text or None), ``read_only`` (structural parameters: True).
+- ``declare_parameters(node, specs) -> dict``: declares all of them and returns their
+  validated values; raises ``ConfigurationError`` on a wrong type, an out-of-range or
+  otherwise invalid value.
+- ``install_runtime_validation(node, specs, apply)``: refuses invalid runtime changes
+  with a reason (``SetParametersResult.reason``); valid ones are passed as a dict to
+  ``apply(changes)``, which may refuse with an error string too.
+
+Defaults must not be empty lists (rclpy cannot infer their element type).
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import dataclass
+from typing import Any
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    ParameterType,
+    SetParametersResult,
+)
+from rclpy.exceptions import (
+    InvalidParameterTypeException,
+    InvalidParameterValueException,
+    ParameterException,
+)
+from rclpy.parameter import Parameter
+
+__all__ = [
+    "ConfigurationError",
+    "ParameterSpec",
+    "declare_parameters",
+    "install_runtime_validation",
+    "validate_parameter_value",
+]
+
+
+class ConfigurationError(Exception):
+    """A configuration problem; ``str(error)`` is one line naming parameter/file and key."""
+
+
+_TYPE_NAMES = {
+    ParameterType.PARAMETER_BOOL: "bool",
+    ParameterType.PARAMETER_INTEGER: "integer",
+    ParameterType.PARAMETER_DOUBLE: "double",
+    ParameterType.PARAMETER_STRING: "string",
+    ParameterType.PARAMETER_STRING_ARRAY: "string array",
+    ParameterType.PARAMETER_DOUBLE_ARRAY: "double array",
+    ParameterType.PARAMETER_INTEGER_ARRAY: "integer array",
+    ParameterType.PARAMETER_BOOL_ARRAY: "bool array",
+}
+
+
+def _parameter_type(default: Any) -> int:
+    if isinstance(default, bool):
+        return ParameterType.PARAMETER_BOOL
+    if isinstance(default, int):
+        return ParameterType.PARAMETER_INTEGER
+    if isinstance(default, float):
+        return ParameterType.PARAMETER_DOUBLE
+    if isinstance(default, str):
+        return ParameterType.PARAMETER_STRING
+    if isinstance(default, (list, tuple)) and default:
+        first = default[0]
+        if isinstance(first, str):
+            return ParameterType.PARAMETER_STRING_ARRAY
+        if isinstance(first, float):
+            return ParameterType.PARAMETER_DOUBLE_ARRAY
+        if isinstance(first, bool):
+            return ParameterType.PARAMETER_BOOL_ARRAY
+        if isinstance(first, int):
+            return ParameterType.PARAMETER_INTEGER_ARRAY
+    raise TypeError(f"unsupported parameter default {default!r}")
+
+
+@dataclass(frozen=True)
+class ParameterSpec:
+    """One declared parameter; see the module docstring."""
+
+    name: str
+    default: Any
+    description: str
+    read_only: bool = True
+    minimum: float | None = None
+    maximum: float | None = None
+    choices: tuple[str, ...] | None = None
+    check: Callable[[Any], str | None] | None = None
+    constraints: str = ""
+
+    @property
+    def type(self) -> int:
+        """The rcl_interfaces ParameterType of the parameter."""
+        return _parameter_type(self.default)
+
+    def descriptor(self) -> ParameterDescriptor:
+        """The ParameterDescriptor (description, ranges, constraints text, read_only)."""
+        ptype = self.type
+        constraints = [self.constraints] if self.constraints else []
+        if self.choices:
+            constraints.append("one of: " + ", ".join(self.choices))
+        descriptor = ParameterDescriptor(
+            name=self.name,
+            type=ptype,
+            description=self.description,
+            additional_constraints="; ".join(constraints),
+            read_only=self.read_only,
+        )
+        if self.minimum is not None or self.maximum is not None:
+            if ptype in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
+                descriptor.floating_point_range = [
+                    FloatingPointRange(
+                        from_value=float(-math.inf if self.minimum is None else self.minimum),
+                        to_value=float(math.inf if self.maximum is None else self.maximum),
+                        step=0.0,
+                    )
+                ]
+            elif ptype in (
+                ParameterType.PARAMETER_INTEGER,
+                ParameterType.PARAMETER_INTEGER_ARRAY,
+            ):
+                descriptor.integer_range = [
+                    IntegerRange(
+                        from_value=int(-(2**63) if self.minimum is None else self.minimum),
+                        to_value=int(2**63 - 1 if self.maximum is None else self.maximum),
+                        step=1,
+                    )
+                ]
+        return descriptor
+
+
+def validate_parameter_value(spec: ParameterSpec, value: Any) -> str | None:
+    """Error text if ``value`` is invalid for ``spec`` (beyond rclpy's type/range), else None."""
+    values: Iterable[Any]
+    if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
+        values = list(value)
+    else:
+        values = [value]
+    for v in values:
+        if (
+            isinstance(v, float)
+            and not math.isfinite(v)
+            and (spec.minimum is not None or spec.maximum is not None)
+        ):
+            return f"{v} is not a finite number"
+        if spec.minimum is not None and isinstance(v, (int, float)) and v < spec.minimum:
+            return f"{v} is below the minimum {spec.minimum}"
+        if spec.maximum is not None and isinstance(v, (int, float)) and v > spec.maximum:
+            return f"{v} is above the maximum {spec.maximum}"
+        if spec.choices is not None and v not in spec.choices:
+            return f"{v!r} is not one of: {', '.join(spec.choices)}"
+    if spec.check is not None:
+        return spec.check(value)
+    return None
+
+
+def _describe_value(value: Any) -> str:
+    if isinstance(value, Parameter):
+        return f"{value.value!r} ({_TYPE_NAMES.get(value.type_.value, value.type_.name)})"
+    return repr(value)
+
+
+def declare_parameters(node, specs: Sequence[ParameterSpec]) -> dict[str, Any]:
+    """Declare ``specs`` on ``node``; return ``{name: value}``; raise ConfigurationError."""
+    values: dict[str, Any] = {}
+    for spec in specs:
+        try:
+            param = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+        except InvalidParameterTypeException as exc:
+            override = node._parameter_overrides.get(spec.name)
+            shown = _describe_value(override) if override is not None else ""
+            raise ConfigurationError(
+                f"parameter '{spec.name}': expected {_TYPE_NAMES[spec.type]}, got {shown}".rstrip()
+            ) from exc
+        except InvalidParameterValueException as exc:
+            override = node._parameter_overrides.get(spec.name)
+            value = override.value if override is not None else spec.default
+            problem = validate_parameter_value(spec, value) or "value refused"
+            raise ConfigurationError(f"parameter '{spec.name}': {problem}") from exc
+        except ParameterException as exc:
+            raise ConfigurationError(f"parameter '{spec.name}': {exc}") from exc
+        value = param.value
+        if isinstance(value, tuple) or hasattr(value, "tolist"):
+            value = list(value)
+        problem = validate_parameter_value(spec, value)
+        if problem is not None:
+            raise ConfigurationError(f"parameter '{spec.name}': {problem}")
+        values[spec.name] = value
+    return values
+
+
+def install_runtime_validation(
+    node,
+    specs: Sequence[ParameterSpec],
+    apply: Callable[[dict[str, Any]], str | None] | None = None,
+) -> None:
+    """Refuse invalid runtime parameter changes; pass valid changes to ``apply``."""
+    by_name = {spec.name: spec for spec in specs}
+
+    def on_set(parameters: list[Parameter]) -> SetParametersResult:
+        changes: dict[str, Any] = {}
+        for param in parameters:
+            spec = by_name.get(param.name)
+            if spec is None:
+                continue
+            if param.type_.value != spec.type:
+                return SetParametersResult(
+                    successful=False,
+                    reason=f"parameter '{param.name}': expected {_TYPE_NAMES[spec.type]}",
+                )
+            value = param.value
+            if isinstance(value, tuple) or hasattr(value, "tolist"):
+                value = list(value)
+            problem = validate_parameter_value(spec, value)
+            if problem is not None:
+                return SetParametersResult(
+                    successful=False, reason=f"parameter '{param.name}': {problem}"
+                )
+            changes[param.name] = value
+        if changes and apply is not None:
+            problem = apply(changes)
+            if problem is not None:
+                return SetParametersResult(successful=False, reason=problem)
+        return SetParametersResult(successful=True)
+
+    node.add_on_set_parameters_callback(on_set)

@@ -1,0 +1,446 @@
+"""``robot_kinematics``: JointState in; tip pose, twists, accelerations and Jacobian out.
+
+One process per robot; all topic names are relative (``-r __ns:=/tool_robot``).
+
+- Subscribes ``joint_states`` (sensor_msgs/JointState; QoS ``joint_states_qos``).
+- Publishes, stamped with the input stamp (a zero stamp is replaced by the node clock,
+  with a warning once), only the topics listed in ``outputs``:
+  ``pose`` (PoseStamped, base frame), ``twist`` / ``twist_local`` (TwistStamped, base /
+  tip frame), ``accel`` / ``accel_local`` (AccelStamped, classical linear acceleration
+  and d(omega)/dt, base / tip frame), ``jacobian`` (Float64MultiArray, 6 x n base-frame
+  Jacobian, row-major, dims ``rows`` and ``cols``, columns in the model's joint order).
+- ``/diagnostics`` every ``diagnostics_period`` s: status ``"<node fqn>: kinematics"``,
+  hardware_id = robot name.
+
+``RobotKinematicsNode(**node_kwargs)`` takes rclpy ``Node`` keyword arguments
+(``context``, ``namespace``, ``parameter_overrides``, ``cli_args``, ...) so the
+testing harness can run it in-process. ``PARAMETERS`` lists the parameter specs.
+``main(args=None)`` is the console script.
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from coop_kinematics import RobotFileError, load_robot
+from coop_kinematics.ros.convert import (
+    MatrixMessage,
+    fill_accel,
+    fill_pose,
+    fill_twist,
+)
+from coop_kinematics.ros.diagnostics import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsCounter,
+    DiagnosticsPublisher,
+    key_values,
+    manipulability,
+)
+from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
+from coop_kinematics.ros.joint_input import (
+    ACCELERATION_MODES,
+    EstimatorConfig,
+    JointStateAdapter,
+    RejectReason,
+)
+from coop_kinematics.ros.params import (
+    ConfigurationError,
+    ParameterSpec,
+    declare_parameters,
+    install_runtime_validation,
+)
+from coop_kinematics.ros.qos import INPUT_QOS_CHOICES, joint_state_qos, output_qos
+
+__all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
+
+OUTPUTS = ("pose", "twist", "twist_local", "accel", "accel_local", "jacobian")
+INTERNAL_ERROR = "internal_error"
+
+
+def _check_outputs(value: list[str]) -> str | None:
+    if len(set(value)) != len(value):
+        return f"{value} lists a topic twice"
+    return None
+
+
+PARAMETERS = (
+    ParameterSpec(
+        "robot",
+        "3r",
+        "Robot model: a built-in name (3r, 3tr, 2r) or the path of a .yaml/.urdf robot file.",
+    ),
+    ParameterSpec(
+        "base_frame", "", "frame_id of base-frame outputs; empty: the robot file's base frame."
+    ),
+    ParameterSpec(
+        "tip_frame", "", "frame_id of tip-frame (_local) outputs; empty: the robot's tip frame."
+    ),
+    ParameterSpec(
+        "outputs",
+        list(OUTPUTS),
+        "Topics to create and publish; topics not listed are neither created nor computed.",
+        choices=OUTPUTS,
+        check=_check_outputs,
+    ),
+    ParameterSpec(
+        "acceleration_mode",
+        "estimate",
+        "How qdd is obtained: 'estimate' (low-pass filtered finite differences of velocities "
+        "over header stamps) or 'zero' (qdd = 0).",
+        read_only=False,
+        choices=ACCELERATION_MODES,
+    ),
+    ParameterSpec(
+        "acceleration_cutoff_hz",
+        20.0,
+        "Cutoff (Hz) of the first-order low-pass filter on velocity differences; 0 = unfiltered.",
+        read_only=False,
+        minimum=0.0,
+        maximum=1.0e6,
+    ),
+    ParameterSpec(
+        "estimator_max_gap",
+        0.5,
+        "A step between input stamps longer than this (s) resets the qd/qdd estimator.",
+        read_only=False,
+        minimum=1.0e-6,
+        maximum=3600.0,
+    ),
+    ParameterSpec(
+        "joint_states_qos",
+        "sensor_data",
+        "joint_states subscription QoS: 'sensor_data' (best effort, matches every publisher) "
+        "or 'reliable'.",
+        choices=INPUT_QOS_CHOICES,
+    ),
+    ParameterSpec(
+        "joint_states_depth",
+        5,
+        "joint_states queue depth (keep last): under overload the oldest input is dropped.",
+        minimum=1,
+        maximum=10000,
+    ),
+    ParameterSpec(
+        "output_depth",
+        10,
+        "Queue depth (keep last) of the output publishers.",
+        minimum=1,
+        maximum=10000,
+    ),
+    ParameterSpec(
+        "executor",
+        DEFAULT_EXECUTOR,
+        "Executor of the console script: 'events' (rclpy EventsExecutor) or 'single_threaded'.",
+        choices=EXECUTOR_CHOICES,
+    ),
+    ParameterSpec(
+        "diagnostics_period",
+        1.0,
+        "Period (s) of the /diagnostics status.",
+        minimum=0.01,
+        maximum=3600.0,
+    ),
+    ParameterSpec(
+        "singularity_threshold",
+        0.05,
+        "Diagnostics WARN when the Jacobian's inverse condition number (sigma_min/sigma_max) "
+        "is below this.",
+        read_only=False,
+        minimum=0.0,
+        maximum=1.0,
+    ),
+)
+
+
+class RobotKinematicsNode(Node):
+    """The robot_kinematics node (see the module docstring)."""
+
+    def __init__(self, node_name: str = "robot_kinematics", **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
+        values = declare_parameters(self, PARAMETERS)
+        try:
+            self.robot = load_robot(values["robot"])
+        except RobotFileError as exc:
+            raise ConfigurationError(f"parameter 'robot': {exc}") from exc
+        self.base_frame = values["base_frame"] or self.robot.base_frame
+        self.tip_frame = values["tip_frame"] or self.robot.tip_frame
+        self.outputs = tuple(values["outputs"])
+        self.singularity_threshold = values["singularity_threshold"]
+        try:
+            config = EstimatorConfig(
+                acceleration_mode=values["acceleration_mode"],
+                cutoff_hz=values["acceleration_cutoff_hz"],
+                max_gap_s=values["estimator_max_gap"],
+            )
+        except ValueError as exc:
+            raise ConfigurationError(f"estimator parameters: {exc}") from exc
+        self.adapter = JointStateAdapter(self.robot.joint_names, config)
+        self.counter = DiagnosticsCounter()
+        self._zero_stamp_warned = False
+        self.zero_stamps = 0
+        self._need_qd = any(
+            o in self.outputs for o in ("twist", "twist_local", "accel", "accel_local")
+        )
+        self._need_qdd = any(o in self.outputs for o in ("accel", "accel_local"))
+
+        depth = values["output_depth"]
+        qos = output_qos(depth)
+        self._pose_msg = PoseStamped()
+        self._pose_msg.header.frame_id = self.base_frame
+        self._twist_msg = TwistStamped()
+        self._twist_msg.header.frame_id = self.base_frame
+        self._twist_local_msg = TwistStamped()
+        self._twist_local_msg.header.frame_id = self.tip_frame
+        self._accel_msg = AccelStamped()
+        self._accel_msg.header.frame_id = self.base_frame
+        self._accel_local_msg = AccelStamped()
+        self._accel_local_msg.header.frame_id = self.tip_frame
+        self._jacobian = MatrixMessage(6, self.robot.n_joints)
+        types = {
+            "pose": PoseStamped,
+            "twist": TwistStamped,
+            "twist_local": TwistStamped,
+            "accel": AccelStamped,
+            "accel_local": AccelStamped,
+            "jacobian": Float64MultiArray,
+        }
+        self.output_publishers = {
+            name: self.create_publisher(types[name], name, qos) for name in self.outputs
+        }
+        pubs = self.output_publishers
+        self._pub_pose = pubs.get("pose")
+        self._pub_twist = pubs.get("twist")
+        self._pub_twist_local = pubs.get("twist_local")
+        self._pub_accel = pubs.get("accel")
+        self._pub_accel_local = pubs.get("accel_local")
+        self._pub_jacobian = pubs.get("jacobian")
+
+        callbacks = SubscriptionEventCallbacks(message_lost=self._on_message_lost)
+        self.subscription = self.create_subscription(
+            JointState,
+            "joint_states",
+            self._on_joint_state,
+            joint_state_qos(values["joint_states_qos"], values["joint_states_depth"]),
+            event_callbacks=callbacks,
+        )
+        self.diagnostics = DiagnosticsPublisher(
+            self,
+            f"{self.get_fully_qualified_name()}: kinematics",
+            self.robot.name,
+            self._fill_status,
+            period_s=values["diagnostics_period"],
+        )
+        install_runtime_validation(self, PARAMETERS, self._apply_parameters)
+        self.get_logger().info(
+            f"robot '{self.robot.name}' joints {list(self.robot.joint_names)}; "
+            f"publishing {list(self.outputs)} in frames {self.base_frame}/{self.tip_frame}"
+        )
+
+    # -- runtime parameters --------------------------------------------------------------
+
+    def _apply_parameters(self, changes: dict) -> str | None:
+        config = self.adapter.config
+        try:
+            new = EstimatorConfig(
+                acceleration_mode=changes.get("acceleration_mode", config.acceleration_mode),
+                cutoff_hz=changes.get("acceleration_cutoff_hz", config.cutoff_hz),
+                max_gap_s=changes.get("estimator_max_gap", config.max_gap_s),
+            )
+        except ValueError as exc:
+            return str(exc)
+        if new != config:
+            self.adapter.config = new
+            self.adapter.reset("parameters changed")
+        if "singularity_threshold" in changes:
+            self.singularity_threshold = changes["singularity_threshold"]
+        return None
+
+    # -- hot path ------------------------------------------------------------------------
+
+    def _on_message_lost(self, info) -> None:
+        self.counter.drop(info.total_count_change)
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        try:
+            self._process(msg)
+        except Exception as exc:  # the node never dies on input: count and report it
+            self.counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
+            self.get_logger().error(
+                f"joint_states processing failed: {type(exc).__name__}: {exc}",
+                throttle_duration_sec=1.0,
+            )
+
+    def _process(self, msg: JointState) -> None:
+        stamp = msg.header.stamp
+        if stamp.sec == 0 and stamp.nanosec == 0:
+            stamp = self.get_clock().now().to_msg()
+            self.zero_stamps += 1
+            if not self._zero_stamp_warned:
+                self._zero_stamp_warned = True
+                self.get_logger().warning(
+                    "joint_states with a zero stamp: outputs are stamped with the node clock"
+                )
+        adapter = self.adapter
+        rejection = adapter.update(msg, stamp.sec * 1_000_000_000 + stamp.nanosec)
+        if rejection is not None:
+            self._reject(rejection.reason.value, rejection.detail)
+            return
+        st = self.robot.kinematics(
+            adapter.q,
+            adapter.qd if self._need_qd else None,
+            adapter.qdd if self._need_qdd else None,
+        )
+        # nothing non-finite is published: the sum of a NaN/inf-containing set is NaN/inf
+        total = 0.0
+        if self._pub_pose is not None:
+            total += float(st.pose.sum())
+        if self._pub_twist is not None or self._pub_twist_local is not None:
+            total += float(st.twist.sum()) + float(st.twist_local.sum())
+        if self._pub_accel is not None or self._pub_accel_local is not None:
+            total += float(st.accel.sum()) + float(st.accel_local.sum())
+        if self._pub_jacobian is not None:
+            total += float(st.jacobian.sum())
+        if not math.isfinite(total):
+            self._reject(
+                RejectReason.NON_FINITE_RESULT.value,
+                "kinematics of this joint state is not finite (values too large)",
+            )
+            return
+        if self._pub_pose is not None:
+            m = self._pose_msg
+            m.header.stamp = stamp
+            fill_pose(m, st.pose)
+            self._pub_pose.publish(m)
+        if self._pub_twist is not None:
+            m = self._twist_msg
+            m.header.stamp = stamp
+            fill_twist(m, st.twist)
+            self._pub_twist.publish(m)
+        if self._pub_twist_local is not None:
+            m = self._twist_local_msg
+            m.header.stamp = stamp
+            fill_twist(m, st.twist_local)
+            self._pub_twist_local.publish(m)
+        if self._pub_accel is not None:
+            m = self._accel_msg
+            m.header.stamp = stamp
+            fill_accel(m, st.accel)
+            self._pub_accel.publish(m)
+        if self._pub_accel_local is not None:
+            m = self._accel_local_msg
+            m.header.stamp = stamp
+            fill_accel(m, st.accel_local)
+            self._pub_accel_local.publish(m)
+        if self._pub_jacobian is not None:
+            self._pub_jacobian.publish(self._jacobian.write(st.jacobian))
+        self.counter.accept()
+
+    def _reject(self, reason: str, detail: str) -> None:
+        self.counter.reject(reason, detail)
+        self.get_logger().warning(
+            f"joint_states rejected ({reason}): {detail}", throttle_duration_sec=1.0
+        )
+
+    # -- diagnostics ---------------------------------------------------------------------
+
+    def velocity_source_text(self) -> str:
+        """How qd is obtained for the last accepted message (diagnostics value)."""
+        source = self.adapter.velocity_source
+        if source == "message":
+            return "from JointState.velocity"
+        if source == "positions":
+            return "estimated from positions (3-point backward difference over stamps)"
+        return "no input yet"
+
+    def acceleration_source_text(self) -> str:
+        """How qdd is obtained (diagnostics value)."""
+        config = self.adapter.config
+        if config.acceleration_mode == "zero":
+            return "zero (acceleration_mode=zero)"
+        cutoff = "unfiltered" if config.cutoff_hz == 0 else f"{config.cutoff_hz:g} Hz low-pass"
+        return f"estimated from velocity differences ({cutoff})"
+
+    def _fill_status(self, status: DiagnosticStatus) -> None:
+        counter = self.counter
+        period = counter.period_snapshot(self.get_clock().now().nanoseconds)
+        problems: list[str] = []
+        level = OK
+        inv_cond_text = "n/a"
+        w_text = "n/a"
+        if counter.accepted > 0:
+            w, inv_cond = manipulability(self.robot.kinematics(self.adapter.q).jacobian)
+            w_text, inv_cond_text = f"{w:.6g}", f"{inv_cond:.6g}"
+            if inv_cond < self.singularity_threshold:
+                level = WARN
+                problems.append(
+                    f"near a singular configuration (inverse condition number {inv_cond:.3g})"
+                )
+        if period.received == 0:
+            level = max(level, WARN)
+            problems.append(
+                "no joint_states received"
+                if counter.accepted + counter.rejected == 0
+                else "no joint_states in the last period"
+            )
+        elif period.accepted == 0:
+            level = ERROR
+            problems.append(
+                f"all {period.rejected} joint_states rejected "
+                f"(last: {counter.last_reason}: {counter.last_detail})"
+            )
+        elif period.rejected > 0:
+            level = max(level, WARN)
+            problems.append(
+                f"{period.rejected} of {period.received} joint_states rejected "
+                f"(last: {counter.last_reason}: {counter.last_detail})"
+            )
+        if period.dropped > 0:
+            level = max(level, WARN)
+            problems.append(f"{period.dropped} joint_states dropped (input queue overflow)")
+        status.level = level
+        status.message = "; ".join(problems) if problems else "ok"
+        estimator = self.adapter.estimator
+        pairs = [
+            ("robot", self.robot.name),
+            ("joints", ",".join(self.robot.joint_names)),
+            ("outputs", ",".join(self.outputs)),
+            ("accepted", counter.accepted),
+            ("rejected", counter.rejected),
+        ]
+        reasons = [r.value for r in RejectReason] + [INTERNAL_ERROR]
+        pairs += [(f"rejected.{r}", counter.rejected_by_reason.get(r, 0)) for r in reasons]
+        pairs += [
+            (
+                "last_rejection",
+                f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else "",
+            ),
+            ("dropped", counter.dropped),
+            ("input_rate_hz", f"{period.input_rate_hz:.3f}"),
+            ("velocity_source", self.velocity_source_text()),
+            ("acceleration_source", self.acceleration_source_text()),
+            ("estimator_resets", estimator.reset_count),
+            ("last_estimator_reset", estimator.last_reset_cause),
+            ("zero_stamps", self.zero_stamps),
+            ("manipulability", w_text),
+            ("inverse_condition_number", inv_cond_text),
+        ]
+        status.values = key_values(pairs)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``robot_kinematics``: returns 0 on shutdown, 2 on bad configuration."""
+    return run_node_main(RobotKinematicsNode, args, "robot_kinematics")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
