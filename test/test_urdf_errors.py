@@ -124,6 +124,12 @@ def test_xml_declaration_with_encoding_is_accepted_in_a_string() -> None:
     assert robot_from_urdf_string(text, "a", "b").joint_names == ("j1",)
 
 
+def test_empty_link_names_mean_not_given() -> None:
+    # ROS string parameters left unset arrive as ""
+    text = robot(R_AB, joint("j2", "prismatic", "b", "c"))
+    assert robot_from_urdf_string(text, "", "").joint_names == ("j1", "j2")
+
+
 def test_default_source_is_robot_description() -> None:
     with pytest.raises(RobotFileError, match=r"^robot_description: tip_link: no link 'zz'"):
         robot_from_urdf_string(robot(R_AB), "a", "zz")

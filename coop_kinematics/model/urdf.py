@@ -122,7 +122,11 @@ def urdf_chain_from_string(
     tip_link: str | None = None,
     source: str = "robot_description",
 ) -> UrdfChain:
-    """Parse URDF text and reduce it to the base_link -> tip_link chain (see module doc)."""
+    """Parse URDF text and reduce it to the base_link -> tip_link chain (see module doc).
+
+    An empty base_link / tip_link (a ROS string parameter left unset) means "not given".
+    """
+    base_link, tip_link = base_link or None, tip_link or None
     document, ignored = _parse_urdf(xml, source)
     links = [link.name for link in document.links]
     _check_tree(document, links, source)
