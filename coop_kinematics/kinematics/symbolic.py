@@ -126,15 +126,24 @@ def _vec(exprs: tuple[Expression, ...], symbols: dict[str, sympy.Symbol]) -> sym
 
 
 def _unit(v: sympy.Matrix) -> sympy.Matrix:
-    norm2 = sympy.nsimplify(sympy.expand(v.dot(v)))
-    return v if norm2 == 1 else v / sympy.sqrt(norm2)
+    norm2 = sympy.expand(v.dot(v))
+    if norm2 == 1 or (norm2.is_Float and abs(float(norm2) - 1.0) < 1e-12):
+        return v
+    return v / sympy.sqrt(norm2)
 
 
 def _rotation_zero(
     rpy: tuple[Expression, ...], matrix, symbols: dict[str, sympy.Symbol]
 ) -> sympy.Matrix:
-    if matrix is not None:
-        return sympy.Matrix(3, 3, [sympy.Rational(repr(float(x))) for x in matrix.ravel()])
+    if matrix is not None:  # measured orientation (URDF, arrays): Floats, exact 0 and +-1
+        return sympy.Matrix(
+            3,
+            3,
+            [
+                sympy.Integer(int(x)) if float(x).is_integer() else sympy.Float(float(x))
+                for x in matrix.ravel()
+            ],
+        )
     return rotation_from_rpy_symbolic(*[e.to_sympy(symbols) for e in rpy])
 
 
@@ -159,7 +168,10 @@ def trig_canonical(expr: sympy.Expr) -> sympy.Expr:
             * sympy.sin(e.base.args[0]) ** (e.exp % 2)
         ),
     )
-    return sympy.expand(expr)
+    expr = sympy.expand(expr)
+    if expr.has(sympy.Float):  # measured geometry (URDF): drop rounding dust below 1e-12
+        expr = expr.xreplace({f: 0 for f in expr.atoms(sympy.Float) if abs(f) < 1e-12})
+    return expr
 
 
 def _tidy(expr: sympy.Expr, simplify: bool) -> sympy.Expr:

@@ -42,6 +42,7 @@ class ExpressionError(ValueError):
 class Number:
     text: str  # as written, so that the symbolic value is exact (0.1 -> 1/10)
     value: float
+    exact: bool = True  # False: a measured float (URDF), kept as a sympy Float
 
 
 @dataclass(frozen=True)
@@ -78,10 +79,15 @@ class Expression:
     text: str
 
     @staticmethod
-    def constant(value: float) -> Expression:
-        """An expression that is a plain number (used for URDF and programmatic robots)."""
+    def constant(value: float, exact: bool = False) -> Expression:
+        """An expression that is a plain number.
+
+        ``exact=True`` (numbers written in robot files) makes its symbolic value the
+        exact decimal (``0.45 -> 9/20``); otherwise (URDF, arrays) it is a sympy
+        Float, which keeps closed forms of measured geometry short.
+        """
         v = float(value)
-        return Expression(Number(repr(v), v), repr(v))
+        return Expression(Number(repr(v), v, exact), repr(v))
 
     def symbols(self) -> frozenset[str]:
         """The length symbols the expression uses."""
@@ -241,10 +247,13 @@ def _to_sympy(node: Node, symbols: Mapping[str, sympy.Symbol]) -> sympy.Expr:
     import sympy
 
     if isinstance(node, Number):
-        try:
-            return sympy.Rational(node.text)
-        except (TypeError, ValueError):
-            return sympy.Float(node.value)
+        if not node.exact:
+            return (
+                sympy.Integer(int(node.value))
+                if node.value.is_integer()
+                else sympy.Float(node.value)
+            )
+        return sympy.Rational(node.text)
     if isinstance(node, Name):
         return sympy.pi if node.name == "pi" else symbols[node.name]
     if isinstance(node, Negate):

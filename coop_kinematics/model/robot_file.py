@@ -283,7 +283,7 @@ class _Reader:
         if isinstance(value, bool):
             self.fail(key, f"must be a number or an expression, got {value!r}")
         if isinstance(value, (int, float)):
-            return Expression.constant(self.finite_number(value, key))
+            return Expression.constant(self.finite_number(value, key), exact=True)
         if not isinstance(value, str):
             self.fail(key, f"must be a number or an expression, got {type(value).__name__}")
         try:
