@@ -157,8 +157,9 @@ class MatrixMessage:
             MultiArrayDimension(label="cols", size=cols, stride=cols),
         ]
         self.msg.layout.data_offset = 0
-        self._buffer = array.array("d", bytes(8 * rows * cols))
-        self.msg.data = self._buffer
+        self.msg.data = array.array("d", bytes(8 * rows * cols))
+        # the setter may copy: share memory with the array the message actually holds
+        self._buffer = self.msg.data
         self.view = np.frombuffer(self._buffer, dtype=np.float64).reshape(rows, cols)
 
     def write(self, matrix: np.ndarray) -> Float64MultiArray:

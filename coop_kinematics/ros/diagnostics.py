@@ -111,12 +111,12 @@ class DiagnosticsCounter:
 
 
 def manipulability(jacobian: np.ndarray) -> tuple[float, float]:
-    """Manipulability of a (6, n) Jacobian: ``(w, inverse condition number)``.
+    """Manipulability of an (m, n) Jacobian (or some of its rows): ``(w, inverse condition)``.
 
-    w is the product of the singular values (Yoshikawa's sqrt(det(J J^T)) generalised
-    to n < 6 as sqrt(det(J^T J))); the inverse condition number is sigma_min /
-    sigma_max in [0, 1] (0 at a singular configuration). Both mix metres and radians
-    when the Jacobian does; they are indicators, not physical quantities.
+    w is the product of the min(m, n) singular values (Yoshikawa's sqrt(det(J J^T)) for
+    n >= m, sqrt(det(J^T J)) for n < m); the inverse condition number is sigma_min /
+    sigma_max in [0, 1] (0 at a singular configuration). Mixing linear and angular rows
+    mixes metres and radians: the robot node passes the linear rows only.
     """
     sigma = np.linalg.svd(jacobian, compute_uv=False)
     if sigma.size == 0 or sigma[0] == 0.0:

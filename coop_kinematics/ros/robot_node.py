@@ -23,6 +23,7 @@ from __future__ import annotations
 import math
 import sys
 
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from rclpy.event_handler import SubscriptionEventCallbacks
@@ -117,6 +118,13 @@ PARAMETERS = (
         maximum=3600.0,
     ),
     ParameterSpec(
+        "kinematics_method",
+        "fast",
+        "Kinematics evaluator: 'fast' (generated closed forms, filled in place) or "
+        "'reference' (the generic matrix-exponential sweep); same numbers to 1e-12.",
+        choices=("fast", "reference"),
+    ),
+    ParameterSpec(
         "joint_states_qos",
         "sensor_data",
         "joint_states subscription QoS: 'sensor_data' (best effort, matches every publisher) "
@@ -153,8 +161,8 @@ PARAMETERS = (
     ParameterSpec(
         "singularity_threshold",
         0.05,
-        "Diagnostics WARN when the Jacobian's inverse condition number (sigma_min/sigma_max) "
-        "is below this.",
+        "Diagnostics WARN when the inverse condition number (sigma_min/sigma_max) of the "
+        "Jacobian's linear rows (tip-point velocity) is below this.",
         read_only=False,
         minimum=0.0,
         maximum=1.0,
@@ -192,6 +200,11 @@ class RobotKinematicsNode(Node):
             o in self.outputs for o in ("twist", "twist_local", "accel", "accel_local")
         )
         self._need_qdd = any(o in self.outputs for o in ("accel", "accel_local"))
+        self._zeros = np.zeros(self.robot.n_joints)
+        self._evaluator = None
+        if values["kinematics_method"] == "fast":
+            self._evaluator = self.robot.fast_evaluator()
+            self._buffers = self._evaluator.new_buffers()
 
         depth = values["output_depth"]
         qos = output_qos(depth)
@@ -295,11 +308,13 @@ class RobotKinematicsNode(Node):
         if rejection is not None:
             self._reject(rejection.reason.value, rejection.detail)
             return
-        st = self.robot.kinematics(
-            adapter.q,
-            adapter.qd if self._need_qd else None,
-            adapter.qdd if self._need_qdd else None,
-        )
+        qd = adapter.qd if self._need_qd else self._zeros
+        qdd = adapter.qdd if self._need_qdd else self._zeros
+        if self._evaluator is not None:
+            st = self._buffers
+            self._evaluator(adapter.q, qd, qdd, st)
+        else:
+            st = self.robot.kinematics(adapter.q, qd, qdd, method="reference")
         # nothing non-finite is published: the sum of a NaN/inf-containing set is NaN/inf
         total = 0.0
         if self._pub_pose is not None:
@@ -378,7 +393,10 @@ class RobotKinematicsNode(Node):
         inv_cond_text = "n/a"
         w_text = "n/a"
         if counter.accepted > 0:
-            w, inv_cond = manipulability(self.robot.kinematics(self.adapter.q).jacobian)
+            jacobian = self.robot.kinematics(self.adapter.q, method="reference").jacobian
+            # linear rows: how well the tip point can be moved (the 6 x n Jacobian of a
+            # 3-joint arm keeps rank 3 even where the tip point cannot move in a direction)
+            w, inv_cond = manipulability(jacobian[:3])
             w_text, inv_cond_text = f"{w:.6g}", f"{inv_cond:.6g}"
             if inv_cond < self.singularity_threshold:
                 level = WARN
@@ -431,8 +449,8 @@ class RobotKinematicsNode(Node):
             ("estimator_resets", estimator.reset_count),
             ("last_estimator_reset", estimator.last_reset_cause),
             ("zero_stamps", self.zero_stamps),
-            ("manipulability", w_text),
-            ("inverse_condition_number", inv_cond_text),
+            ("manipulability_linear", w_text),
+            ("inverse_condition_number_linear", inv_cond_text),
         ]
         status.values = key_values(pairs)
 

@@ -1,0 +1,181 @@
+"""``joint_state_sim``: JointState for a robot along a smooth sum-of-sines trajectory.
+
+The embedded stand-in for a real robot (demo, tests). Publishes ``joint_states``
+(sensor_msgs/JointState, relative name, reliable, keep last 10) at ``rate_hz``, joints
+named as the robot model names them, stamped with the node clock, with exact velocities
+(and exact accelerations available from ``SineTrajectory``; JointState has no field
+for them).
+
+Trajectory, with t = (stamp - start stamp) in seconds, K = len(amplitudes):
+``q_i(t) = offset_i + sum_k A_k sin(2 pi f_k t + phi_ik)``,
+``phi_ik = 2 pi (i K + k) / (n K)`` (joint i = 0..n-1), so the joints move differently;
+``qd`` and ``qdd`` are its exact derivatives.
+
+What this module offers: ``SineTrajectory(amplitudes, frequencies_hz, offsets, n)``
+with ``evaluate(t) -> (q, qd, qdd)``; ``JointStateSimNode(**node_kwargs)`` (its
+``trajectory`` and ``origin_ns`` attributes give the exact values of any published
+message); ``main(args=None)`` (console script).
+"""
+
+from __future__ import annotations
+
+import array
+import math
+import sys
+from collections.abc import Sequence
+
+import numpy as np
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+
+from coop_kinematics import RobotFileError, load_robot
+from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
+from coop_kinematics.ros.params import ConfigurationError, ParameterSpec, declare_parameters
+from coop_kinematics.ros.qos import output_qos
+
+__all__ = ["PARAMETERS", "JointStateSimNode", "SineTrajectory", "main"]
+
+
+class SineTrajectory:
+    """Per-joint sums of sines (see the module docstring); exact derivatives."""
+
+    def __init__(
+        self,
+        amplitudes: Sequence[float],
+        frequencies_hz: Sequence[float],
+        offsets: Sequence[float],
+        n_joints: int,
+    ) -> None:
+        amplitudes = np.asarray(amplitudes, dtype=float)
+        frequencies = np.asarray(frequencies_hz, dtype=float)
+        if amplitudes.shape != frequencies.shape or amplitudes.ndim != 1:
+            raise ValueError(
+                f"amplitudes ({amplitudes.size}) and frequencies_hz ({frequencies.size}) "
+                "must have the same length"
+            )
+        offsets = np.asarray(offsets, dtype=float)
+        if offsets.size == 1:
+            offsets = np.full(n_joints, float(offsets.reshape(-1)[0]))
+        if offsets.shape != (n_joints,):
+            raise ValueError(f"offsets must have 1 or {n_joints} values, got {offsets.size}")
+        self.n = n_joints
+        self.amplitudes = amplitudes
+        self.omegas = 2.0 * math.pi * frequencies
+        self.offsets = offsets
+        k = amplitudes.size
+        index = np.arange(n_joints)[:, None] * k + np.arange(k)[None, :]
+        self.phases = 2.0 * math.pi * index / (n_joints * max(k, 1))  # (n, K)
+
+    def evaluate(self, t: float) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """(q, qd, qdd) at time ``t`` (s), each of shape (n,)."""
+        angle = self.omegas[None, :] * t + self.phases
+        s, c = np.sin(angle), np.cos(angle)
+        a, w = self.amplitudes, self.omegas
+        q = self.offsets + s @ a
+        qd = c @ (a * w)
+        qdd = -(s @ (a * w * w))
+        return q, qd, qdd
+
+
+def _finite_list(value: list[float]) -> str | None:
+    if not all(math.isfinite(v) for v in value):
+        return f"{value} contains a non-finite number"
+    return None
+
+
+def _frequencies(value: list[float]) -> str | None:
+    if not all(math.isfinite(v) and v >= 0.0 for v in value):
+        return f"{value}: frequencies must be finite and >= 0"
+    return None
+
+
+PARAMETERS = (
+    ParameterSpec(
+        "robot", "3r", "Robot model: a built-in name (3r, 3tr, 2r) or a .yaml/.urdf path."
+    ),
+    ParameterSpec("rate_hz", 100.0, "Publishing rate (Hz).", minimum=0.1, maximum=100000.0),
+    ParameterSpec(
+        "amplitudes",
+        [0.4, 0.1],
+        "Amplitudes A_k of the sines (rad for rotation joints, m for translations).",
+        check=_finite_list,
+    ),
+    ParameterSpec(
+        "frequencies_hz",
+        [0.2, 0.7],
+        "Frequencies f_k (Hz) of the sines; as many as amplitudes.",
+        check=_frequencies,
+    ),
+    ParameterSpec(
+        "offsets",
+        [0.0],
+        "Per-joint offsets (one value for all joints, or one per joint).",
+        check=_finite_list,
+    ),
+    ParameterSpec(
+        "publish_velocity",
+        True,
+        "Publish exact velocities (false: positions only, to exercise estimation).",
+    ),
+    ParameterSpec(
+        "executor",
+        DEFAULT_EXECUTOR,
+        "Executor of the console script: 'events' or 'single_threaded'.",
+        choices=EXECUTOR_CHOICES,
+    ),
+)
+
+
+class JointStateSimNode(Node):
+    """The joint_state_sim node (see the module docstring)."""
+
+    def __init__(self, node_name: str = "joint_state_sim", **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
+        values = declare_parameters(self, PARAMETERS)
+        try:
+            self.robot = load_robot(values["robot"])
+        except RobotFileError as exc:
+            raise ConfigurationError(f"parameter 'robot': {exc}") from exc
+        n = self.robot.n_joints
+        try:
+            self.trajectory = SineTrajectory(
+                values["amplitudes"], values["frequencies_hz"], values["offsets"], n
+            )
+        except ValueError as exc:
+            raise ConfigurationError(f"parameters 'amplitudes'/'frequencies_hz'/'offsets': {exc}")
+        self.publish_velocity = values["publish_velocity"]
+        self._msg = JointState()
+        self._msg.name = list(self.robot.joint_names)
+        # the setters may copy: keep the arrays the message actually holds
+        self._msg.position = array.array("d", bytes(8 * n))
+        self._position = self._msg.position
+        self._velocity = array.array("d", bytes(8 * n))
+        if self.publish_velocity:
+            self._msg.velocity = self._velocity
+            self._velocity = self._msg.velocity
+        self._position_view = np.frombuffer(self._position, dtype=np.float64)
+        self._velocity_view = np.frombuffer(self._velocity, dtype=np.float64)
+        self.publisher = self.create_publisher(JointState, "joint_states", output_qos(10))
+        self.origin_ns = self.get_clock().now().nanoseconds
+        self.published = 0
+        self.timer = self.create_timer(1.0 / values["rate_hz"], self._tick)
+
+    def _tick(self) -> None:
+        now_ns = self.get_clock().now().nanoseconds
+        q, qd, _ = self.trajectory.evaluate((now_ns - self.origin_ns) * 1e-9)
+        self._position_view[...] = q
+        if self.publish_velocity:
+            self._velocity_view[...] = qd
+        stamp = self._msg.header.stamp
+        stamp.sec, stamp.nanosec = divmod(now_ns, 1_000_000_000)
+        self.publisher.publish(self._msg)
+        self.published += 1
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``joint_state_sim``: returns 0 on shutdown, 2 on bad configuration."""
+    return run_node_main(JointStateSimNode, args, "joint_state_sim")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

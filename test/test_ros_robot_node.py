@@ -1,0 +1,395 @@
+"""robot_kinematics through real DDS (in-process, coop_kinematics.testing harness)."""
+
+import math
+
+import numpy as np
+import pytest
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
+from rclpy.parameter import Parameter
+from rclpy.parameter_client import AsyncParameterClient
+from rclpy.qos import QoSProfile, ReliabilityPolicy
+from std_msgs.msg import Float64MultiArray
+
+from coop_kinematics import load_robot
+from coop_kinematics.ros.convert import (
+    accel_to_array,
+    matrix_from_multiarray,
+    pose_to_matrix,
+    twist_to_array,
+)
+from coop_kinematics.ros.diagnostics import ERROR, WARN
+from coop_kinematics.ros.joint_input import DerivativeEstimator, EstimatorConfig
+from coop_kinematics.ros.params import ConfigurationError
+from coop_kinematics.ros.robot_node import OUTPUTS, RobotKinematicsNode
+from coop_kinematics.testing import RosHarness, joint_state
+
+S = 1_000_000_000
+TYPES = {
+    "pose": PoseStamped,
+    "twist": TwistStamped,
+    "twist_local": TwistStamped,
+    "accel": AccelStamped,
+    "accel_local": AccelStamped,
+    "jacobian": Float64MultiArray,
+}
+
+
+@pytest.fixture(scope="module")
+def ros():
+    with RosHarness() as harness:
+        yield harness
+
+
+class Rig:
+    """A robot node in its own namespace, its input publisher and output collectors."""
+
+    def __init__(self, ros, namespace, parameters=None, outputs=OUTPUTS, **kwargs):
+        self.ros = ros
+        self.node = ros.start_node(
+            RobotKinematicsNode, namespace=namespace, parameters=parameters, **kwargs
+        )
+        self.ns = namespace
+        self.out = {name: ros.collect(f"{namespace}/{name}", TYPES[name]) for name in outputs}
+        self.pub = ros.publisher(f"{namespace}/joint_states")
+        ros.wait_for_matching(self.pub, *self.out.values())
+
+    def send(self, msg, expect_output=True):
+        """Publish one JointState and wait until the node has taken it."""
+        counter = self.node.counter
+        before = counter.accepted + counter.rejected
+        counts = {k: len(c.messages) for k, c in self.out.items()}
+        self.pub.publish(msg)
+        self.ros.wait_until(
+            lambda: counter.accepted + counter.rejected > before, what="node took the message"
+        )
+        if expect_output:
+            for name, collector in self.out.items():
+                collector.wait_for(counts[name] + 1)
+
+    def last(self, name):
+        return self.out[name].messages[-1]
+
+    def close(self):
+        self.ros.stop_node(self.node)
+
+
+def assert_outputs_match(rig, robot, q, qd, qdd, stamp_ns, tol=1e-9):
+    st = robot.kinematics(q, qd, qdd, method="reference")
+    sec, nanosec = divmod(stamp_ns, S)
+    for name in ("pose", "twist", "twist_local", "accel", "accel_local"):
+        header = rig.last(name).header
+        assert (header.stamp.sec, header.stamp.nanosec) == (sec, nanosec), name
+        expected_frame = robot.tip_frame if name.endswith("_local") else robot.base_frame
+        assert header.frame_id == expected_frame, name
+    np.testing.assert_allclose(pose_to_matrix(rig.last("pose")), st.pose, rtol=0, atol=tol)
+    np.testing.assert_allclose(twist_to_array(rig.last("twist")), st.twist, rtol=0, atol=tol)
+    np.testing.assert_allclose(
+        twist_to_array(rig.last("twist_local")), st.twist_local, rtol=0, atol=tol
+    )
+    np.testing.assert_allclose(accel_to_array(rig.last("accel")), st.accel, rtol=0, atol=tol)
+    np.testing.assert_allclose(
+        accel_to_array(rig.last("accel_local")), st.accel_local, rtol=0, atol=tol
+    )
+    jac_msg = rig.last("jacobian")
+    assert [(d.label, d.size, d.stride) for d in jac_msg.layout.dim] == [
+        ("rows", 6, 6 * robot.n_joints),
+        ("cols", robot.n_joints, robot.n_joints),
+    ]
+    np.testing.assert_allclose(matrix_from_multiarray(jac_msg), st.jacobian, rtol=0, atol=tol)
+
+
+@pytest.mark.parametrize("robot_name", ["3r", "3tr", "2r"])
+def test_outputs_equal_the_core_for_each_builtin_robot(ros, robot_name):
+    robot = load_robot(robot_name)
+    rig = Rig(ros, f"/core_{robot_name}", {"robot": robot_name, "acceleration_cutoff_hz": 15.0})
+    reference = DerivativeEstimator(robot.n_joints, EstimatorConfig(cutoff_hz=15.0))
+    rng = np.random.default_rng(4)
+    names = list(reversed(robot.joint_names)) + ["not_a_model_joint"]  # any order, extras
+    stamp = 1234 * S + 5
+    try:
+        for _ in range(5):
+            q = rng.uniform(-1.5, 1.5, robot.n_joints)
+            qd = rng.uniform(-1.0, 1.0, robot.n_joints)
+            msg = joint_state(names, [*q[::-1], 7.0], [*qd[::-1], 7.0], stamp_ns=stamp)
+            rig.send(msg)
+            reference.update(stamp, q, qd)
+            assert np.any(reference.qdd != 0) or reference.samples_since_reset == 1
+            assert_outputs_match(rig, robot, q, qd, reference.qdd, stamp)
+            stamp += 10_000_000 + int(rng.integers(0, 3_000_000))
+    finally:
+        rig.close()
+
+
+@pytest.mark.parametrize("with_velocity", [True, False], ids=["velocity", "positions_only"])
+def test_constant_joint_accelerations_give_exact_accelerations(ros, with_velocity):
+    robot = load_robot("3r")
+    rig = Rig(ros, f"/const_acc_{int(with_velocity)}", {"robot": "3r"})
+    q0, v0, a = np.array([0.2, -0.4, 0.1]), np.array([0.3, 0.2, -0.5]), np.array([1.5, -2.0, 0.7])
+    stamp0 = 500 * S
+    try:
+        for k in range(40):
+            t = k * 0.01
+            q, qd = q0 + v0 * t + 0.5 * a * t * t, v0 + a * t
+            velocity = qd if with_velocity else []
+            rig.send(joint_state(robot.joint_names, q, velocity, stamp_ns=stamp0 + k * 10_000_000))
+        assert_outputs_match(rig, robot, q, qd, a, stamp0 + 39 * 10_000_000)
+        expected = "from JointState.velocity" if with_velocity else "estimated from positions"
+        assert rig.node.velocity_source_text().startswith(expected)
+    finally:
+        rig.close()
+
+
+BAD_INPUTS = [
+    ("missing_joint", joint_state(["q1", "q2"], [0.0, 0.0], [0.0, 0.0])),
+    ("length_mismatch", joint_state(["q1", "q2", "q3"], [0.0, 0.0], [])),
+    ("length_mismatch", joint_state(["q1", "q2", "q3"], [0.0, 0.0, 0.0], [0.0, 0.0])),
+    ("non_finite", joint_state(["q1", "q2", "q3"], [0.0, math.nan, 0.0], [0.0, 0.0, 0.0])),
+    ("non_finite", joint_state(["q1", "q2", "q3"], [0.0, 0.0, 0.0], [math.inf, 0.0, 0.0])),
+    ("duplicate_name", joint_state(["q1", "q2", "q3", "q1"], [0.0] * 4, [0.0] * 4)),
+]
+
+
+def test_bad_inputs_are_rejected_counted_and_valid_ones_around_them_come_out_right(ros):
+    robot = load_robot("3r")
+    diagnostics = ros.collect("/diagnostics", DiagnosticArray)
+    rig = Rig(ros, "/bad", {"robot": "3r", "diagnostics_period": 0.2})
+    fqn = rig.node.get_fully_qualified_name()
+    rng = np.random.default_rng(7)
+    stamp = 42 * S
+    reference = DerivativeEstimator(3, EstimatorConfig())
+    try:
+        for reason, bad in BAD_INPUTS:
+            q, qd = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+            rig.send(joint_state(robot.joint_names, q, qd, stamp_ns=stamp))
+            reference.update(stamp, q, qd)
+            assert_outputs_match(rig, robot, q, qd, reference.qdd, stamp)
+            outputs_before = {k: len(c.messages) for k, c in rig.out.items()}
+            before = rig.node.counter.rejected_by_reason.get(reason, 0)
+            bad.header.stamp.sec = stamp // S + 1
+            rig.send(bad, expect_output=False)
+            assert rig.node.counter.rejected_by_reason[reason] == before + 1
+            assert rig.node.counter.last_reason == reason
+            stamp += 10_000_000
+            q, qd = rng.uniform(-1, 1, 3), rng.uniform(-1, 1, 3)
+            rig.send(joint_state(robot.joint_names, q, qd, stamp_ns=stamp))
+            reference.update(stamp, q, qd)
+            # exactly one new output per topic: nothing came from the bad message
+            assert {k: len(c.messages) for k, c in rig.out.items()} == {
+                k: n + 1 for k, n in outputs_before.items()
+            }
+            assert_outputs_match(rig, robot, q, qd, reference.qdd, stamp)
+            stamp += 10_000_000
+        assert rig.node.counter.accepted == 2 * len(BAD_INPUTS)
+        assert rig.node.counter.rejected_by_reason == {
+            "missing_joint": 1,
+            "length_mismatch": 2,
+            "non_finite": 2,
+            "duplicate_name": 1,
+        }
+
+        # /diagnostics says the same, by reason; all-rejected periods are ERROR
+        def ours():
+            return [
+                s for m in diagnostics.messages for s in m.status if s.name == f"{fqn}: kinematics"
+            ]
+
+        def final(status):
+            return {kv.key: kv.value for kv in status.values}.get("accepted") == "12"
+
+        ros.wait_until(lambda: any(final(s) for s in ours()), 5.0, "diagnostics, final counts")
+        status = [s for s in ours() if final(s)][-1]
+        values = {kv.key: kv.value for kv in status.values}
+        assert status.hardware_id == "3r"
+        assert values["accepted"] == str(2 * len(BAD_INPUTS))
+        assert values["rejected"] == "6"
+        assert values["rejected.missing_joint"] == "1"
+        assert values["rejected.non_finite"] == "2"
+        assert values["rejected.duplicate_name"] == "1"
+        assert values["velocity_source"] == "from JointState.velocity"
+        assert isinstance(status.level, bytes)
+
+        n_seen = len(ours())
+        for _ in range(3):
+            rig.send(BAD_INPUTS[0][1], expect_output=False)
+        ros.wait_until(
+            lambda: any(s.level == ERROR for s in ours()[n_seen:]), 5.0, "an ERROR status"
+        )
+        error = [s for s in ours()[n_seen:] if s.level == ERROR][0]
+        assert "rejected" in error.message and "missing_joint" in error.message
+    finally:
+        rig.close()
+
+
+def test_singular_configuration_is_a_warning_in_diagnostics(ros):
+    diagnostics = ros.collect("/diagnostics", DiagnosticArray)
+    rig = Rig(ros, "/singular", {"robot": "3r", "diagnostics_period": 0.2}, outputs=("pose",))
+    fqn = rig.node.get_fully_qualified_name()
+    try:
+        # 3r at q = 0: the tip point cannot move along y0 (linear rows have rank 2)
+        robot = load_robot("3r")
+        st = robot.kinematics([0.0, 0.0, 0.0], method="reference")
+        assert np.linalg.svd(st.jacobian[:3], compute_uv=False)[-1] < 1e-12
+        for k in range(3):
+            rig.send(joint_state(robot.joint_names, [0.0, 0.0, 0.0], stamp_ns=S + k))
+
+        def warned():
+            return [
+                s
+                for m in diagnostics.messages
+                for s in m.status
+                if s.name == f"{fqn}: kinematics" and "singular" in s.message
+            ]
+
+        ros.wait_until(lambda: warned(), 5.0, "a singularity warning")
+        assert warned()[0].level == WARN
+    finally:
+        rig.close()
+
+
+def test_outputs_parameter_creates_only_the_listed_topics(ros):
+    rig = Rig(
+        ros,
+        "/only_pose",
+        {"robot": "2r", "outputs": ["pose", "jacobian"]},
+        outputs=("pose", "jacobian"),
+    )
+    try:
+        assert set(rig.node.output_publishers) == {"pose", "jacobian"}
+        published = {
+            name
+            for name, _ in rig.node.get_publisher_names_and_types_by_node(
+                rig.node.get_name(), rig.node.get_namespace()
+            )
+        }
+        assert "/only_pose/pose" in published and "/only_pose/jacobian" in published
+        for name in ("twist", "twist_local", "accel", "accel_local"):
+            assert f"/only_pose/{name}" not in published
+        rig.send(joint_state(["q5", "q6"], [0.3, -0.2], [1.0, 2.0], stamp_ns=3 * S))
+        robot = load_robot("2r")
+        st = robot.kinematics([0.3, -0.2], method="reference")
+        np.testing.assert_allclose(pose_to_matrix(rig.last("pose")), st.pose, atol=1e-9)
+        np.testing.assert_allclose(
+            matrix_from_multiarray(rig.last("jacobian")), st.jacobian, atol=1e-9
+        )
+    finally:
+        rig.close()
+
+
+def test_namespace_remapping_and_frame_overrides(ros):
+    node = ros.start_node(
+        RobotKinematicsNode,
+        namespace="/tool_robot",
+        parameters={"robot": "3tr", "base_frame": "gantry", "tip_frame": "tool_tip"},
+        remappings={"pose": "tip_pose", "joint_states": "/driver/joint_states"},
+    )
+    try:
+        poses = ros.collect("/tool_robot/tip_pose", PoseStamped)
+        twists = ros.collect("/tool_robot/twist_local", TwistStamped)
+        pub = ros.publisher("/driver/joint_states")
+        ros.wait_for_matching(pub, poses, twists)
+        assert ros.probe.count_publishers("/tool_robot/pose") == 0
+        pub.publish(
+            joint_state(
+                ["q1", "q2", "q3", "q4"], [0.1, 0.2, 0.3, 0.4], [1, 2, 3, 4], stamp_ns=9 * S
+            )
+        )
+        (pose,) = poses.wait_for(1)
+        (twist,) = twists.wait_for(1)
+        assert pose.header.frame_id == "gantry"
+        assert twist.header.frame_id == "tool_tip"
+        # 3tr: base-frame tip velocity (qd3, qd1, -qd2), omega_z = qd4 (seed 001, eqs. 20-21)
+        robot = load_robot("3tr")
+        st = robot.kinematics([0.1, 0.2, 0.3, 0.4], [1, 2, 3, 4], method="reference")
+        np.testing.assert_allclose(st.twist, [3, 1, -2, 0, 0, 4], atol=1e-12)
+        np.testing.assert_allclose(twist_to_array(twist), st.twist_local, atol=1e-9)
+        assert node.get_fully_qualified_name() == "/tool_robot/robot_kinematics"
+    finally:
+        ros.stop_node(node)
+
+
+def test_zero_stamp_is_replaced_by_the_node_clock(ros):
+    rig = Rig(ros, "/zero_stamp", {"robot": "3r"}, outputs=("pose",))
+    try:
+        for _ in range(2):
+            rig.send(joint_state(["q1", "q2", "q3"], [0.0, 0.0, 0.0], stamp_ns=0))
+        stamp = rig.last("pose").header.stamp
+        now = rig.node.get_clock().now().nanoseconds
+        assert 0 < stamp.sec * S + stamp.nanosec <= now
+        assert rig.node.zero_stamps == 2
+    finally:
+        rig.close()
+
+
+def test_best_effort_publisher_matches_the_default_sensor_data_qos(ros):
+    node = ros.start_node(RobotKinematicsNode, namespace="/be", parameters={"robot": "2r"})
+    try:
+        poses = ros.collect("/be/pose", PoseStamped)
+        pub = ros.publisher(
+            "/be/joint_states", qos=QoSProfile(depth=10, reliability=ReliabilityPolicy.BEST_EFFORT)
+        )
+        ros.wait_for_matching(pub, poses)
+        # best effort may lose a sample during start-up; publish until one comes through
+        msg = joint_state(["q5", "q6"], [0.0, 0.0], stamp_ns=S)
+        ros.wait_until(lambda: pub.publish(msg) or len(poses.messages) > 0, 5.0, "a pose")
+    finally:
+        ros.stop_node(node)
+
+
+@pytest.mark.parametrize(
+    ("parameters", "message"),
+    [
+        ({"robot": "9x"}, "parameter 'robot': "),
+        ({"acceleration_mode": "fast"}, "parameter 'acceleration_mode': 'fast' is not one of"),
+        ({"acceleration_cutoff_hz": -1.0}, "parameter 'acceleration_cutoff_hz': -1.0 is below"),
+        ({"acceleration_cutoff_hz": 5}, "parameter 'acceleration_cutoff_hz': expected double"),
+        ({"outputs": ["pose", "velocity"]}, "parameter 'outputs': 'velocity' is not one of"),
+        ({"outputs": ["pose", "pose"]}, "parameter 'outputs': ['pose', 'pose'] lists a topic"),
+        ({"joint_states_qos": "fast"}, "parameter 'joint_states_qos': 'fast' is not one of"),
+        ({"joint_states_depth": 0}, "parameter 'joint_states_depth': 0 is below the minimum"),
+        ({"executor": "multi"}, "parameter 'executor': 'multi' is not one of"),
+    ],
+)
+def test_invalid_parameters_at_start_raise_one_line_configuration_errors(ros, parameters, message):
+    with pytest.raises(ConfigurationError) as info:
+        ros.start_node(RobotKinematicsNode, namespace="/bad_config", parameters=parameters)
+    text = str(info.value)
+    assert text.startswith(message)
+    assert "\n" not in text
+
+
+def test_runtime_parameter_changes_through_the_parameter_service(ros):
+    node = ros.start_node(RobotKinematicsNode, namespace="/runtime", parameters={"robot": "3r"})
+    try:
+        client = AsyncParameterClient(ros.probe, "/runtime/robot_kinematics")
+        ros.wait_until(lambda: client.services_are_ready(), 10.0, "parameter services")
+
+        def set_one(name, value):
+            future = client.set_parameters([Parameter(name, value=value)])
+            ros.wait_until(future.done, 10.0, f"set {name}")
+            return future.result().results[0]
+
+        result = set_one("acceleration_mode", "fast")
+        assert not result.successful
+        assert "'fast' is not one of: estimate, zero" in result.reason
+        result = set_one("acceleration_cutoff_hz", -3.0)
+        assert not result.successful
+        result = set_one("robot", "2r")
+        assert not result.successful  # read-only: structural
+        assert node.robot.name == "3r"
+        result = set_one("acceleration_cutoff_hz", 3.5)
+        assert result.successful
+        assert node.adapter.config.cutoff_hz == 3.5
+        assert set_one("acceleration_mode", "zero").successful
+        assert node.adapter.config.acceleration_mode == "zero"
+        assert node.adapter.estimator.last_reset_cause == "parameters changed"
+        future = client.describe_parameters(["acceleration_cutoff_hz"])
+        ros.wait_until(future.done, 10.0, "describe")
+        (descriptor,) = future.result().descriptors
+        assert "low-pass" in descriptor.description
+        assert (
+            descriptor.floating_point_range[0].from_value,
+            descriptor.floating_point_range[0].to_value,
+        ) == (0.0, 1.0e6)
+    finally:
+        ros.stop_node(node)
