@@ -122,7 +122,7 @@ def test_low_pass_filter_step_response_follows_the_documented_formula():
     expected = [0.0, 1.0, 1.0 + alpha * (3.0 - 1.0)]
     expected.append(expected[-1] + alpha * (3.0 - expected[-1]))
     for k, v in enumerate(velocities):
-        estimator.update(S + int(round(k * dt * S)), np.zeros(1), np.array([v]))
+        estimator.update(S + round(k * dt * S), np.zeros(1), np.array([v]))
         assert estimator.qdd[0] == pytest.approx(expected[k], rel=1e-9, abs=1e-12)
 
 

@@ -215,7 +215,7 @@ def test_bad_inputs_are_rejected_counted_and_valid_ones_around_them_come_out_rig
         ros.wait_until(
             lambda: any(s.level == ERROR for s in ours()[n_seen:]), 5.0, "an ERROR status"
         )
-        error = [s for s in ours()[n_seen:] if s.level == ERROR][0]
+        error = next(s for s in ours()[n_seen:] if s.level == ERROR)
         assert "rejected" in error.message and "missing_joint" in error.message
     finally:
         rig.close()

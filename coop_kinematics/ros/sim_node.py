@@ -142,7 +142,9 @@ class JointStateSimNode(Node):
                 values["amplitudes"], values["frequencies_hz"], values["offsets"], n
             )
         except ValueError as exc:
-            raise ConfigurationError(f"parameters 'amplitudes'/'frequencies_hz'/'offsets': {exc}")
+            raise ConfigurationError(
+                f"parameters 'amplitudes'/'frequencies_hz'/'offsets': {exc}"
+            ) from exc
         self.publish_velocity = values["publish_velocity"]
         self._msg = JointState()
         self._msg.name = list(self.robot.joint_names)
