@@ -251,3 +251,54 @@ def test_derive_main_bad_urdf_exit_2(tmp_path, capsys):
     assert main([str(path), "--base-link", "a", "--tip-link", "a"]) == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and str(path) in err[0]
+
+
+_URDF_NOISY = """<?xml version="1.0"?>
+<robot name="elbow">
+  <link name="base"/>
+  <link name="upper"/>
+  <link name="fore"/>
+  <link name="flange"/>
+  <joint name="shoulder" type="revolute">
+    <parent link="base"/><child link="upper"/>
+    <origin xyz="0 0 0.089159" rpy="0 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+  <joint name="elbow" type="revolute">
+    <parent link="upper"/><child link="fore"/>
+    <origin xyz="0 0.13585 0" rpy="0 1.570796325 0"/><axis xyz="0 1 0"/>
+    <limit lower="-3" upper="3" effort="1" velocity="1"/>
+  </joint>
+  <joint name="tool" type="fixed">
+    <parent link="fore"/><child link="flange"/>
+    <origin xyz="0 0 0.425" rpy="0 0 0"/>
+  </joint>
+</robot>
+"""
+
+
+def test_derive_main_urdf_float_geometry_prints_decimals(tmp_path, capsys):
+    """A URDF with the usual 1.570796325 for pi/2: decimals, no 1e-9 noise terms, and the
+    printed position equals the numeric kinematics."""
+    path = tmp_path / "elbow.urdf"
+    path.write_text(_URDF_NOISY)
+    assert main([str(path), "--base-link", "base", "--tip-link", "flange", "--what", "pose"]) == 0
+    out = capsys.readouterr().out
+    assert "# numbers: decimals to 8 significant digits" in out
+    values = entries(out)
+    for label in ("pose.p_x", "pose.p_y", "pose.p_z"):
+        text = sp.sstr(values[label])
+        assert "e-" not in text, text  # 0.425 cos(1.570796325) = 7.6e-10 is dropped
+    from coop_kinematics import load_robot
+
+    robot = load_robot(path, base_link="base", tip_link="flange")
+    q = (0.3, -0.8)
+    numeric = robot.kinematics(q).pose[:3, 3]
+    subs = {_sym("q1"): q[0], _sym("q2"): q[1]}
+    for i, label in enumerate(("pose.p_x", "pose.p_y", "pose.p_z")):
+        expr = values[label].xreplace({s: sp.Symbol(s.name) for s in values[label].free_symbols})
+        assert abs(float(expr.subs(subs)) - numeric[i]) < 1e-8
+    # exact on request: the same number of entries, but the noise is kept
+    assert main([str(path), "--base-link", "base", "--tip-link", "flange", "--what", "pose",
+                 "--numbers", "exact"]) == 0
+    assert "# numbers:" not in capsys.readouterr().out

@@ -23,7 +23,8 @@ Exit status: 0 on success; 2 for a robot that cannot be loaded, an unknown quant
 (one line on stderr naming it).
 
 Only the requested quantities are simplified (the simplification pass costs far more than
-the derivation); ``--raw`` skips it.
+the derivation); ``--raw`` skips it. Floating-point geometry (URDF) is printed with decimal
+numbers (``--numbers``, ``--digits``), see :func:`decimal_form`.
 """
 
 from __future__ import annotations
@@ -103,6 +104,19 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--base-link", default=None, help="URDF only: the chain's base link")
     parser.add_argument("--tip-link", default=None, help="URDF only: the chain's tip link")
     parser.add_argument(
+        "--numbers",
+        choices=("auto", "exact", "decimal"),
+        default="auto",
+        help="exact rationals, or decimals rounded to --digits with smaller terms dropped; "
+        "auto (default): decimals when the geometry is floating-point (URDF)",
+    )
+    parser.add_argument(
+        "--digits",
+        type=int,
+        default=DEFAULT_DIGITS,
+        help=f"significant digits of decimal numbers (default {DEFAULT_DIGITS})",
+    )
+    parser.add_argument(
         "--raw",
         action="store_true",
         help="print the forms as derived, without the (slow) simplification pass",
@@ -145,9 +159,53 @@ def resolve_frame(robot: Robot, frame: str | None) -> int:
 
 
 # ----------------------------------------------------------------------------- formatting
+NOISY_DENOMINATOR = 10**6
+DEFAULT_DIGITS = 8
+
+
 def readable(expr: sympy.Expr) -> sympy.Expr:
     """A readable closed form of one entry: expanded, trigonometric identities applied."""
     return sympy.simplify(sympy.trigsimp(sympy.expand(expr)))
+
+
+def has_float_geometry(matrices: Sequence[sympy.Matrix]) -> bool:
+    """True when the closed forms carry floating-point geometry: Floats, or rationals with
+    huge denominators (floats made exact).
+
+    A URDF's numbers are floats, and an angle such as 1.570796325 leaves cos() = 1.8e-9
+    where pi/2 would give 0. Such forms are printed as decimals (:func:`decimal_form`)
+    rather than as exact rationals.
+    """
+    for m in matrices:
+        for entry in m:
+            for atom in sympy.sympify(entry).atoms(sympy.Number):
+                if atom.is_Float or (atom.is_Rational and atom.q > NOISY_DENOMINATOR):
+                    return True
+    return False
+
+
+def decimal_form(expr: sympy.Expr, digits: int = DEFAULT_DIGITS) -> sympy.Expr:
+    """``expr`` expanded, numeric coefficients rounded to ``digits`` significant digits, and
+    terms whose coefficient is below ``10**-digits`` in magnitude dropped (rounding noise of
+    float geometry, e.g. lengths times cos(1.570796325))."""
+    threshold = 10.0 ** (-digits)
+    terms = []
+    for term in sympy.Add.make_args(sympy.expand(expr)):
+        coeff, rest = term.as_coeff_Mul()
+        if coeff.is_Float or (coeff.is_Rational and not coeff.is_Integer):
+            value = float(coeff)
+            if abs(value) < threshold:
+                continue
+            rounded = float(f"{value:.{digits}g}")
+            coeff = sympy.Integer(int(rounded)) if rounded.is_integer() else sympy.Float(rounded)
+        terms.append(coeff * rest)
+    return sympy.Add(*terms)
+
+
+def readable_decimal(expr: sympy.Expr, digits: int = DEFAULT_DIGITS) -> sympy.Expr:
+    """:func:`readable` for float geometry: round and drop noise, combine trigonometric
+    terms, round again."""
+    return decimal_form(sympy.trigsimp(decimal_form(expr, digits)), digits)
 
 
 def _frame_label(robot: Robot, index: int) -> str:
@@ -232,7 +290,7 @@ def _header(robot: Robot, sym: SymbolicKinematics, comment: str) -> list[str]:
 
 
 def render(robot: Robot, sym: SymbolicKinematics, what: Sequence[str], fmt: str,
-           simplify: bool = True) -> str:
+           simplify: bool = True, numbers: str = "auto", digits: int = DEFAULT_DIGITS) -> str:
     """The text ``derive`` prints: a header, then each requested quantity.
 
     Args:
@@ -240,14 +298,30 @@ def render(robot: Robot, sym: SymbolicKinematics, what: Sequence[str], fmt: str,
         sym: its closed forms for one frame (``robot.symbolic(frame, simplify=False)``).
         what: quantity names from :data:`QUANTITIES`.
         fmt: ``"text"`` or ``"latex"``.
-        simplify: apply :func:`readable` to each printed entry.
+        simplify: apply :func:`readable` (or :func:`readable_decimal`) to each entry.
+        numbers: ``"exact"`` (rationals), ``"decimal"`` (:func:`decimal_form`) or
+            ``"auto"`` (decimal when :func:`has_float_geometry`).
+        digits: significant digits of decimal numbers; smaller terms are dropped.
     """
     comment = "#" if fmt == "text" else "%"
     out = _header(robot, sym, comment)
+    matrices = {name: sympy.Matrix(getattr(sym, name)) for name in what}
+    decimal = numbers == "decimal" or (
+        numbers == "auto" and has_float_geometry(list(matrices.values()))
+    )
+    if decimal:
+        out.append(f"{comment} numbers: decimals to {digits} significant digits, terms below "
+                   f"1e-{digits} dropped (floating-point geometry); --numbers exact for "
+                   "exact rationals")
     latex_names = _latex_symbol_names(sym) if fmt == "latex" else {}
     for name in what:
-        matrix = sympy.Matrix(getattr(sym, name))
-        if simplify:
+        matrix = matrices[name]
+        if decimal:
+            matrix = matrix.applyfunc(
+                (lambda e: readable_decimal(e, digits)) if simplify
+                else (lambda e: decimal_form(e, digits))
+            )
+        elif simplify:
             matrix = matrix.applyfunc(readable)
         out.append("")
         out.append(f"{comment} {name}: {_description(name, robot, sym.frame)}")
@@ -258,7 +332,8 @@ def render(robot: Robot, sym: SymbolicKinematics, what: Sequence[str], fmt: str,
         labels = _entry_labels(name, robot)
         for r in range(matrix.rows):
             for c in range(matrix.cols):
-                out.append(f"{name}.{labels[r][c]} = {sympy.sstr(matrix[r, c])}")
+                text = sympy.sstr(matrix[r, c], full_prec=False)
+                out.append(f"{name}.{labels[r][c]} = {text}")
     return "\n".join(out) + "\n"
 
 
@@ -270,6 +345,8 @@ def run(argv: Sequence[str] | None, stdout: TextIO, stderr: TextIO) -> int:
         what = parse_what(args.what)
         robot = load_robot(args.robot, base_link=args.base_link, tip_link=args.tip_link)
         frame = resolve_frame(robot, args.frame)
+        if not 1 <= args.digits <= 15:
+            raise UsageError(f"--digits: must be 1..15, got {args.digits}")
     except RobotFileError as exc:
         print(f"derive: cannot load robot {args.robot!r}: {_one_line(exc)}", file=stderr)
         return 2
@@ -277,7 +354,8 @@ def run(argv: Sequence[str] | None, stdout: TextIO, stderr: TextIO) -> int:
         print(f"derive: {_one_line(exc)}", file=stderr)
         return 2
     sym = robot.symbolic(frame=frame, simplify=False)
-    stdout.write(render(robot, sym, what, args.format, simplify=not args.raw))
+    stdout.write(render(robot, sym, what, args.format, simplify=not args.raw,
+                        numbers=args.numbers, digits=args.digits))
     stdout.flush()
     return 0
 
