@@ -101,14 +101,10 @@ def robot():
 
 @pytest.fixture(scope="module")
 def frames(robot):
-    """Symbolic kinematics of frames {1}, {2}, {3} and the tool {4} (key 4).
-
-    Raw closed forms (``simplify=False``): the same algorithm, without the cosmetic
-    simplification pass, which costs seconds per frame; the comparisons below simplify the
-    differences themselves.
-    """
-    out = {i: robot.symbolic(frame=i, simplify=False) for i in (1, 2, 3)}
-    out[4] = robot.symbolic(simplify=False)
+    """Symbolic kinematics (the library's default, simplified closed forms) of frames {1},
+    {2}, {3} and the tool {4} (key 4)."""
+    out = {i: robot.symbolic(frame=i) for i in (1, 2, 3)}
+    out[4] = robot.symbolic()
     return out
 
 

@@ -108,10 +108,10 @@ def tool_robot():
 
 @pytest.fixture(scope="module")
 def tr(tool_robot):
-    """3TR frames {1}..{4} (keys 1-4) and the tool {T} (key "T"), raw closed forms."""
-    out: dict[object, object] = {i: tool_robot.symbolic(frame=i, simplify=False)
+    """3TR frames {1}..{4} (keys 1-4) and the tool {T} (key "T"), closed forms."""
+    out: dict[object, object] = {i: tool_robot.symbolic(frame=i)
                                  for i in (1, 2, 3, 4)}
-    out["T"] = tool_robot.symbolic(simplify=False)
+    out["T"] = tool_robot.symbolic()
     return out
 
 
@@ -275,12 +275,12 @@ def robot_g(tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def wr(part_robot, robot_g):
-    """2R frames {5}, {6} (keys 5, 6), the part {S} and the point/frame {G}, raw forms."""
+    """2R frames {5}, {6} (keys 5, 6), the part {S} and the point/frame {G}."""
     return {
-        5: part_robot.symbolic(frame="q5", simplify=False),
-        6: part_robot.symbolic(frame="q6", simplify=False),
-        "S": part_robot.symbolic(simplify=False),
-        "G": robot_g.symbolic(simplify=False),
+        5: part_robot.symbolic(frame="q5"),
+        6: part_robot.symbolic(frame="q6"),
+        "S": part_robot.symbolic(),
+        "G": robot_g.symbolic(),
     }
 
 

@@ -86,9 +86,9 @@ def coop_sym(coop):
 
 @pytest.fixture(scope="module")
 def states(robots):
-    """The tool's and the part's tip closed forms (raw), base frame {0}."""
+    """The tool's and the part's tip closed forms, base frame {0}."""
     tool, part = robots
-    return tool.symbolic(simplify=False), part.symbolic(simplify=False)
+    return tool.symbolic(), part.symbolic()
 
 
 @pytest.fixture(scope="module")
