@@ -22,9 +22,11 @@ Conventions (printed in the header too): 6-vectors and Jacobian rows linear firs
 Exit status: 0 on success; 2 for a robot that cannot be loaded, an unknown quantity or frame
 (one line on stderr naming it).
 
-Only the requested quantities are simplified (the simplification pass costs far more than
-the derivation); ``--raw`` skips it. Floating-point geometry (URDF) is printed with decimal
-numbers (``--numbers``, ``--digits``), see :func:`decimal_form`.
+The printed forms are compact (``sympy.simplify`` of each entry, e.g. ``sin(q2 + q3)``)
+rather than the core's expanded canonical polynomials; since that pass costs far more than
+the derivation, only the requested quantities go through it, and ``--raw`` skips it.
+Floating-point geometry (URDF) is printed with decimal numbers (``--numbers``,
+``--digits``), see :func:`decimal_form`.
 """
 
 from __future__ import annotations
