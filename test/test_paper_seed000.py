@@ -372,6 +372,8 @@ def test_seed000_eq30_linear_velocity_is_jacobian_times_qd(frames):
         qd = sp.Matrix(sym.qd)
         assert_equal_elementwise(sp.Matrix(sym.jacobian) * qd, sp.Matrix(sym.twist),
                                  f"J qd of frame {key}")
+        p_dot = sp.Matrix(sym.pose)[:3, 3].jacobian(sp.Matrix(sym.q)) * qd
+        assert_equal_elementwise(sp.Matrix(sym.twist)[:3, 0], p_dot, f"d p/dt of frame {key}")
 
 
 
