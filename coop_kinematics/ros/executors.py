@@ -15,17 +15,21 @@ What this module offers:
 - ``run_node_main(build_node, args, prog)``: the body of a node's ``main(args=None)``:
   ``rclpy.init(args)``, ``node = build_node()``, spin it on the executor named by the
   node's ``executor`` parameter (if it has one), and return the exit code: 0 after
-  Ctrl-C / SIGTERM / ``ExternalShutdownException``; 2 with one line on stderr for a
-  ``ConfigurationError``, a ``RobotFileError`` or invalid ``--ros-args``.
+  Ctrl-C / SIGTERM (at any moment, start-up included) / ``ExternalShutdownException``;
+  2 with one line on stderr for a ``ConfigurationError``, a ``RobotFileError`` or
+  invalid ``--ros-args``.
 """
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
 from collections.abc import Callable
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.signals import SignalHandlerOptions
 
 from coop_kinematics.ros.params import ConfigurationError
 
@@ -81,9 +85,22 @@ def run_node_main(build_node: Callable[[], object], args: list[str] | None, prog
     config_errors = _configuration_error_types()
     node = None
     executor = None
+    # Ctrl-C / SIGTERM only set a flag, checked between spin_once calls (<= 0.1 s). rclpy's
+    # own handlers are off: they shut the context down at once, which during start-up makes
+    # rcl or executor construction fail halfway (tracebacks from rcl and Executor.__del__).
+    stop = threading.Event()
+
+    def request_stop(signum, frame) -> None:
+        stop.set()
+
+    previous = {}
+    if threading.current_thread() is threading.main_thread():  # signal.signal's requirement
+        previous = {
+            sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)
+        }
     try:
         try:
-            rclpy.init(args=args)
+            rclpy.init(args=args, signal_handler_options=SignalHandlerOptions.NO)
         except rclpy.exceptions.ROSInterruptException:
             return 0
         except Exception as exc:  # rcl refuses malformed --ros-args with RCLError
@@ -96,7 +113,7 @@ def run_node_main(build_node: Callable[[], object], args: list[str] | None, prog
             name = node.get_parameter("executor").value
         executor = make_executor(name)
         executor.add_node(node)
-        spin_until_shutdown(executor)
+        spin_until_shutdown(executor, should_stop=stop.is_set)
     except config_errors as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
@@ -108,4 +125,6 @@ def run_node_main(build_node: Callable[[], object], args: list[str] | None, prog
         if node is not None:
             node.destroy_node()
         rclpy.try_shutdown()
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
     return 0

@@ -1,0 +1,124 @@
+"""The installed console scripts as processes: clean SIGINT shutdown, configuration errors."""
+
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+# pip puts console scripts next to the interpreter; `ros2 run` looks in <prefix>/lib/<pkg>/
+SCRIPT_DIRS = (Path(sys.executable).parent, Path(sys.prefix) / "lib" / "coop_kinematics")
+
+
+def script(name):
+    for directory in SCRIPT_DIRS:
+        if (directory / name).exists():
+            return str(directory / name)
+    pytest.fail(f"console script {name} not installed in {SCRIPT_DIRS}: run `make setup`")
+
+
+def start_and_wait_for_line(argv, marker, timeout=30.0):
+    """Start argv; return (process, stderr lines so far) once ``marker`` was logged."""
+    proc = subprocess.Popen(argv, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    lines = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        line = proc.stderr.readline()
+        if not line:
+            break
+        lines.append(line)
+        if marker in line:
+            return proc, lines
+    proc.kill()
+    _out, err = proc.communicate()
+    pytest.fail(f"{argv[0]} did not log {marker!r}: {''.join(lines)}{err}")
+
+
+@pytest.mark.parametrize("executor", ["events", "single_threaded"])
+@pytest.mark.parametrize(
+    ("name", "marker"),
+    [("robot_kinematics", "publishing ["), ("joint_state_sim", "")],
+)
+def test_sigint_ends_the_process_with_exit_0_and_no_traceback(name, marker, executor):
+    argv = [script(name), "--ros-args", "-p", f"executor:={executor}"]
+    if name == "joint_state_sim":
+        argv += ["--log-level", "debug"]  # it logs nothing at INFO; any debug line shows life
+    proc, lines = start_and_wait_for_line(argv, marker)
+    proc.send_signal(signal.SIGINT)
+    try:
+        out, err = proc.communicate(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        pytest.fail(f"{name} ignored SIGINT")
+    stderr = "".join(lines) + err
+    assert proc.returncode == 0, stderr
+    assert "Traceback" not in stderr and "Traceback" not in out
+
+
+@pytest.mark.parametrize("sig", [signal.SIGTERM, signal.SIGINT])
+def test_a_signal_while_the_node_is_being_built_also_exits_0(sig):
+    argv = [script("robot_kinematics"), "--ros-args", "-p", "robot:=3tr", "--log-level", "debug"]
+    # rcl logs this when the node's construction starts (before the evaluator is built)
+    proc, lines = start_and_wait_for_line(argv, "Initializing node")
+    proc.send_signal(sig)
+    _out, err = proc.communicate(timeout=30)
+    assert proc.returncode == 0, "".join(lines) + err
+    assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    ("name", "args", "message"),
+    [
+        (
+            "robot_kinematics",
+            ["-p", "robot:=no_such_robot"],
+            "robot_kinematics: error: parameter 'robot': ",
+        ),
+        (
+            "robot_kinematics",
+            ["-p", "acceleration_mode:=fast"],
+            "robot_kinematics: error: parameter 'acceleration_mode': 'fast' is not one of: "
+            "estimate, zero",
+        ),
+        (
+            "robot_kinematics",
+            ["-p", "acceleration_cutoff_hz:=-2.0"],
+            "robot_kinematics: error: parameter 'acceleration_cutoff_hz': -2.0 is below the "
+            "minimum 0.0",
+        ),
+        (
+            "robot_kinematics",
+            ["-p", "acceleration_cutoff_hz:=abc"],
+            "robot_kinematics: error: parameter 'acceleration_cutoff_hz': expected double, "
+            "got 'abc' (string)",
+        ),
+        (
+            "robot_kinematics",
+            ["-p", "outputs:=[pose, velocity]"],
+            "robot_kinematics: error: parameter 'outputs': 'velocity' is not one of: pose, "
+            "twist, twist_local, accel, accel_local, jacobian",
+        ),
+        (
+            "joint_state_sim",
+            ["-p", "amplitudes:=[0.1, 0.2]", "-p", "frequencies_hz:=[1.0]"],
+            "joint_state_sim: error: parameters 'amplitudes'/'frequencies_hz'/'offsets': "
+            "amplitudes (2) and frequencies_hz (1) must have the same length",
+        ),
+        (
+            "joint_state_sim",
+            ["-p", "rate_hz:=0.0"],
+            "joint_state_sim: error: parameter 'rate_hz': 0.0 is below the minimum 0.1",
+        ),
+    ],
+)
+def test_bad_configuration_is_one_line_and_exit_code_2(name, args, message):
+    result = subprocess.run(
+        [script(name), "--ros-args", *args], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(message), lines[0]
