@@ -1,0 +1,568 @@
+"""``cooperation``: the tool's motion relative to the workpiece (seed 001, eqs. 49-62).
+
+Two robots: the *tool robot* (parameter ``tool_robot``, default ``3tr``) carries the tool
+frame {T} at its tip, the *part robot* (``part_robot``, default ``2r``) the workpiece frame
+{S}. All topic names are relative (remappable, namespaceable).
+
+- Subscribes ``tool/joint_states`` and ``part/joint_states`` (sensor_msgs/JointState, QoS
+  ``joint_states_qos``: sensor-data best effort by default, or reliable). Each message is
+  validated and its qd/qdd estimated exactly as in ``robot_kinematics``
+  (``coop_kinematics.ros.joint_input``).
+- Pairing: every output comes from one accepted state of each robot whose header stamps
+  differ by at most ``max_skew`` seconds; each state is used in at most one pair. A new state
+  is paired with the waiting state of the other robot that is closest in stamp (within
+  ``max_skew``); if there is none it waits, until the other robot's stamps have moved more
+  than ``max_skew`` past it (then it is dropped, counted as ``unpaired``), or until the wait
+  buffer (``pair_buffer`` states per robot) overflows. Unpaired states produce nothing.
+- Staleness: a robot with no accepted JointState for longer than ``stale_timeout`` seconds
+  (wall time since the last arrival, or since start) is *stale*: /diagnostics turns ERROR
+  naming it at once (not at the next period), its waiting states are dropped, and nothing is
+  published; output resumes by itself with the robot's next messages.
+- Publishes, for each pair, stamped with the newer stamp of the two, only the topics listed
+  in ``outputs``:
+  ``relative_pose`` (PoseStamped, frame_id = part frame: {T} in {S}),
+  ``relative_twist`` (TwistStamped, part frame: linear = d/dt S p_TS, angular = Sw_T),
+  ``relative_velocity`` (VelocityStamped, the same numbers; header.frame_id = part frame,
+  body_frame_id = tool frame, reference_frame_id = part frame),
+  ``relative_twist_part`` (TwistStamped, frame_id = tool frame: the part seen from the tool,
+  d/dt T p_ST and Tw_S), ``relative_accel`` (AccelStamped, part frame: d/dt of both vectors
+  of relative_twist), ``relative_jacobian`` (Float64MultiArray 6 x (n_tool + n_part),
+  row-major, dims ``rows``/``cols``; columns: tool joints then part joints, model order;
+  relative_twist = J [qd_tool; qd_part]).
+- ``/diagnostics``: status ``"<node fqn>: cooperation"`` every ``diagnostics_period`` s and at
+  once when a robot turns stale or returns: pairs made, unpaired states dropped, observed skew
+  (last and largest), per robot accepted/rejected (by reason)/staleness.
+
+Frames: the part frame is ``part_frame`` (default: the part robot's tip frame), the tool frame
+``tool_frame`` (default: the tool robot's tip frame). The robots' bases sit at
+``tool_base_pose`` / ``part_base_pose`` ([x, y, z, roll, pitch, yaw], URDF fixed-axis rpy) in
+``world_frame``; relative quantities do not depend on the world frame itself, only on the two
+base poses in it.
+
+``CooperationNode(**node_kwargs)`` takes rclpy ``Node`` keyword arguments (``context``,
+``namespace``, ``parameter_overrides``, ...) so tests and ``coop_demo`` run it in-process.
+``main(args=None)`` is the console script (exit 0 on shutdown, 2 on bad configuration).
+"""
+
+from __future__ import annotations
+
+import math
+import sys
+import time
+from collections import deque
+from dataclasses import dataclass, field
+
+import numpy as np
+from diagnostic_msgs.msg import DiagnosticStatus
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, VelocityStamped
+from rclpy.event_handler import SubscriptionEventCallbacks
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from coop_kinematics import RobotFileError, load_robot
+from coop_kinematics.cooperation import Cooperation
+from coop_kinematics.model.robot import rotation_from_rpy
+from coop_kinematics.ros.convert import MatrixMessage, fill_accel, fill_pose, fill_twist
+from coop_kinematics.ros.diagnostics import (
+    ERROR,
+    OK,
+    WARN,
+    DiagnosticsCounter,
+    DiagnosticsPublisher,
+    key_values,
+)
+from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
+from coop_kinematics.ros.joint_input import (
+    ACCELERATION_MODES,
+    EstimatorConfig,
+    JointStateAdapter,
+    RejectReason,
+)
+from coop_kinematics.ros.params import (
+    ConfigurationError,
+    ParameterSpec,
+    declare_parameters,
+    install_runtime_validation,
+)
+from coop_kinematics.ros.qos import INPUT_QOS_CHOICES, joint_state_qos, output_qos
+
+__all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
+
+OUTPUTS = ("relative_pose", "relative_twist", "relative_velocity", "relative_twist_part",
+           "relative_accel", "relative_jacobian")
+INTERNAL_ERROR = "internal_error"
+ROLES = ("tool", "part")
+
+
+def _check_outputs(value: list[str]) -> str | None:
+    if len(set(value)) != len(value):
+        return f"{value} lists a topic twice"
+    return None
+
+
+def _check_pose6(value: list[float]) -> str | None:
+    if len(value) != 6:
+        return f"expected 6 numbers [x, y, z, roll, pitch, yaw], got {len(value)}"
+    if not all(math.isfinite(v) for v in value):
+        return f"{value} holds a non-finite number"
+    return None
+
+
+def base_pose_matrix(xyz_rpy: list[float]) -> np.ndarray:
+    """4x4 pose from ``[x, y, z, roll, pitch, yaw]`` (URDF rpy: Rz(yaw) Ry(pitch) Rx(roll))."""
+    pose = np.eye(4)
+    pose[:3, :3] = rotation_from_rpy(*xyz_rpy[3:])
+    pose[:3, 3] = xyz_rpy[:3]
+    return pose
+
+
+PARAMETERS = (
+    ParameterSpec("tool_robot", "3tr",
+                  "Robot carrying the tool frame {T}: a built-in name (3r, 3tr, 2r) or the path "
+                  "of a .yaml/.urdf robot file."),
+    ParameterSpec("part_robot", "2r",
+                  "Robot carrying the workpiece frame {S}: a built-in name or a robot file path."),
+    ParameterSpec("tool_base_pose", [0.0] * 6,
+                  "Pose of the tool robot's base in world_frame: [x, y, z, roll, pitch, yaw] "
+                  "(m, rad; URDF fixed-axis rpy).", read_only=False, check=_check_pose6),
+    ParameterSpec("part_base_pose", [0.0] * 6,
+                  "Pose of the part robot's base in world_frame: [x, y, z, roll, pitch, yaw] "
+                  "(m, rad).", read_only=False, check=_check_pose6),
+    ParameterSpec("world_frame", "world",
+                  "Name of the common frame the two base poses are given in (reported in "
+                  "diagnostics; outputs are in the part/tool frames)."),
+    ParameterSpec("part_frame", "",
+                  "frame_id of part-frame outputs; empty: the part robot's tip frame."),
+    ParameterSpec("tool_frame", "",
+                  "frame_id of tool-frame outputs (relative_twist_part, body_frame_id of "
+                  "relative_velocity); empty: the tool robot's tip frame."),
+    ParameterSpec("max_skew", 0.005,
+                  "Largest difference (s) between the header stamps of the two states of a "
+                  "pair.", read_only=False, minimum=0.0, maximum=10.0),
+    ParameterSpec("stale_timeout", 0.25,
+                  "A robot with no accepted joint_states for longer than this (s) is stale: "
+                  "diagnostics ERROR naming it, no output.", read_only=False, minimum=0.001,
+                  maximum=3600.0),
+    ParameterSpec("pair_buffer", 64,
+                  "States of one robot kept waiting for a partner (oldest dropped beyond).",
+                  minimum=1, maximum=100000),
+    ParameterSpec("outputs", list(OUTPUTS),
+                  "Topics to create and publish; topics not listed are neither created nor "
+                  "filled.", choices=OUTPUTS, check=_check_outputs),
+    ParameterSpec("acceleration_mode", "estimate",
+                  "How qdd is obtained for both robots: 'estimate' (low-pass filtered finite "
+                  "differences of velocities over header stamps) or 'zero'.", read_only=False,
+                  choices=ACCELERATION_MODES),
+    ParameterSpec("acceleration_cutoff_hz", 20.0,
+                  "Cutoff (Hz) of the low-pass filter on velocity differences; 0 = unfiltered.",
+                  read_only=False, minimum=0.0, maximum=1.0e6),
+    ParameterSpec("estimator_max_gap", 0.5,
+                  "A step between one robot's input stamps longer than this (s) resets its "
+                  "qd/qdd estimator.", read_only=False, minimum=1.0e-6, maximum=3600.0),
+    ParameterSpec("joint_states_qos", "sensor_data",
+                  "joint_states subscriptions QoS: 'sensor_data' (best effort, matches every "
+                  "publisher) or 'reliable'.", choices=INPUT_QOS_CHOICES),
+    ParameterSpec("joint_states_depth", 5,
+                  "joint_states queue depth (keep last) per subscription.", minimum=1,
+                  maximum=10000),
+    ParameterSpec("output_depth", 10, "Queue depth (keep last) of the output publishers.",
+                  minimum=1, maximum=10000),
+    ParameterSpec("executor", DEFAULT_EXECUTOR,
+                  "Executor of the console script: 'events' (rclpy EventsExecutor) or "
+                  "'single_threaded'.", choices=EXECUTOR_CHOICES),
+    ParameterSpec("diagnostics_period", 1.0, "Period (s) of the /diagnostics status.",
+                  minimum=0.01, maximum=3600.0),
+)
+
+
+@dataclass
+class _Waiting:
+    """One accepted state waiting for a partner (arrays copied from the adapter)."""
+
+    stamp_ns: int
+    q: np.ndarray
+    qd: np.ndarray
+    qdd: np.ndarray
+
+
+@dataclass
+class _RobotInput:
+    """Per-robot input side: adapter, counters, waiting states, staleness."""
+
+    role: str
+    robot: object
+    adapter: JointStateAdapter
+    counter: DiagnosticsCounter = field(default_factory=DiagnosticsCounter)
+    waiting: deque = field(default_factory=deque)
+    unpaired: int = 0
+    last_arrival: float | None = None
+    newest_stamp_ns: int = 0
+    stale: bool = False
+    stale_events: int = 0
+    zero_stamps: int = 0
+
+
+class CooperationNode(Node):
+    """The cooperation node (see the module docstring)."""
+
+    def __init__(self, node_name: str = "cooperation", **node_kwargs) -> None:
+        super().__init__(node_name, **node_kwargs)
+        values = declare_parameters(self, PARAMETERS)
+        robots = {}
+        for role in ROLES:
+            key = f"{role}_robot"
+            try:
+                robots[role] = load_robot(values[key])
+            except RobotFileError as exc:
+                raise ConfigurationError(f"parameter '{key}': {exc}") from exc
+        self.tool_robot, self.part_robot = robots["tool"], robots["part"]
+        self.world_frame = values["world_frame"]
+        self.part_frame = values["part_frame"] or self.part_robot.tip_frame
+        self.tool_frame = values["tool_frame"] or self.tool_robot.tip_frame
+        self.max_skew_ns = round(values["max_skew"] * 1e9)
+        self.stale_timeout = float(values["stale_timeout"])
+        self.pair_buffer = int(values["pair_buffer"])
+        self.outputs = tuple(values["outputs"])
+        self._base_values = {"tool_base_pose": list(values["tool_base_pose"]),
+                             "part_base_pose": list(values["part_base_pose"])}
+        self.cooperation = self._make_cooperation(self._base_values)
+        try:
+            config = EstimatorConfig(acceleration_mode=values["acceleration_mode"],
+                                     cutoff_hz=values["acceleration_cutoff_hz"],
+                                     max_gap_s=values["estimator_max_gap"])
+        except ValueError as exc:
+            raise ConfigurationError(f"estimator parameters: {exc}") from exc
+        self.inputs = {
+            role: _RobotInput(role, robots[role], JointStateAdapter(robots[role].joint_names,
+                                                                    config))
+            for role in ROLES
+        }
+        self.pairs_made = 0
+        self.last_skew_ns: int | None = None
+        self.largest_skew_ns = 0
+        self.closest_miss_ns: int | None = None
+        self.non_finite_results = 0
+        self.internal_errors = 0
+        self._zero_stamp_warned = False
+        self._started = time.monotonic()
+        self._period_pairs = 0
+        self._period_start = self._started
+
+        qos = output_qos(values["output_depth"])
+        self._pose_msg = PoseStamped()
+        self._pose_msg.header.frame_id = self.part_frame
+        self._twist_msg = TwistStamped()
+        self._twist_msg.header.frame_id = self.part_frame
+        self._velocity_msg = VelocityStamped()
+        self._velocity_msg.header.frame_id = self.part_frame
+        self._velocity_msg.body_frame_id = self.tool_frame
+        self._velocity_msg.reference_frame_id = self.part_frame
+        self._twist_part_msg = TwistStamped()
+        self._twist_part_msg.header.frame_id = self.tool_frame
+        self._accel_msg = AccelStamped()
+        self._accel_msg.header.frame_id = self.part_frame
+        self._jacobian = MatrixMessage(6, self.cooperation.n_joints)
+        types = {"relative_pose": PoseStamped, "relative_twist": TwistStamped,
+                 "relative_velocity": VelocityStamped, "relative_twist_part": TwistStamped,
+                 "relative_accel": AccelStamped, "relative_jacobian": Float64MultiArray}
+        self.output_publishers = {name: self.create_publisher(types[name], name, qos)
+                                  for name in self.outputs}
+        pubs = self.output_publishers
+        self._pub_pose = pubs.get("relative_pose")
+        self._pub_twist = pubs.get("relative_twist")
+        self._pub_velocity = pubs.get("relative_velocity")
+        self._pub_twist_part = pubs.get("relative_twist_part")
+        self._pub_accel = pubs.get("relative_accel")
+        self._pub_jacobian = pubs.get("relative_jacobian")
+
+        in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
+        self.subscriptions_by_role = {}
+        for role in ROLES:
+            entry = self.inputs[role]
+
+            def on_lost(info, entry=entry) -> None:
+                entry.counter.drop(info.total_count_change)
+
+            def on_msg(msg, role=role) -> None:
+                self._on_joint_state(role, msg)
+
+            self.subscriptions_by_role[role] = self.create_subscription(
+                JointState, f"{role}/joint_states", on_msg, in_qos,
+                event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost))
+        self.diagnostics = DiagnosticsPublisher(
+            self, f"{self.get_fully_qualified_name()}: cooperation",
+            f"{self.tool_robot.name}+{self.part_robot.name}", self._fill_status,
+            period_s=values["diagnostics_period"])
+        self._stale_timer = self.create_timer(self._stale_check_period(), self._check_stale)
+        install_runtime_validation(self, PARAMETERS, self._apply_parameters)
+        self.get_logger().info(
+            f"tool robot '{self.tool_robot.name}' {list(self.tool_robot.joint_names)} -> "
+            f"{self.tool_frame}; part robot '{self.part_robot.name}' "
+            f"{list(self.part_robot.joint_names)} -> {self.part_frame}; "
+            f"publishing {list(self.outputs)}")
+
+    # -- configuration -----------------------------------------------------------------
+
+    def _make_cooperation(self, bases: dict) -> Cooperation:
+        return Cooperation(self.tool_robot, self.part_robot,
+                           base_pose_matrix(bases["tool_base_pose"]),
+                           base_pose_matrix(bases["part_base_pose"]))
+
+    def _stale_check_period(self) -> float:
+        return min(0.05, self.stale_timeout / 4.0)
+
+    def _apply_parameters(self, changes: dict) -> str | None:
+        config = self.inputs["tool"].adapter.config
+        try:
+            new = EstimatorConfig(
+                acceleration_mode=changes.get("acceleration_mode", config.acceleration_mode),
+                cutoff_hz=changes.get("acceleration_cutoff_hz", config.cutoff_hz),
+                max_gap_s=changes.get("estimator_max_gap", config.max_gap_s))
+        except ValueError as exc:
+            return str(exc)
+        bases = dict(self._base_values)
+        for key in ("tool_base_pose", "part_base_pose"):
+            if key in changes:
+                bases[key] = list(changes[key])
+        cooperation = self._make_cooperation(bases) if bases != self._base_values else None
+        # everything validated: apply
+        if new != config:
+            for entry in self.inputs.values():
+                entry.adapter.config = new
+                entry.adapter.reset("parameters changed")
+        if cooperation is not None:
+            self.cooperation = cooperation
+            self._base_values = bases
+        if "max_skew" in changes:
+            self.max_skew_ns = round(changes["max_skew"] * 1e9)
+        if "stale_timeout" in changes:
+            self.stale_timeout = float(changes["stale_timeout"])
+            self.destroy_timer(self._stale_timer)
+            self._stale_timer = self.create_timer(self._stale_check_period(), self._check_stale)
+        return None
+
+    # -- hot path ----------------------------------------------------------------------
+
+    def _on_joint_state(self, role: str, msg: JointState) -> None:
+        try:
+            self._process(role, msg)
+        except Exception as exc:  # the node never dies on input: count and report it
+            self.internal_errors += 1
+            self.inputs[role].counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
+            self.get_logger().error(
+                f"{role}/joint_states processing failed: {type(exc).__name__}: {exc}",
+                throttle_duration_sec=1.0)
+
+    def _process(self, role: str, msg: JointState) -> None:
+        entry = self.inputs[role]
+        stamp = msg.header.stamp
+        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        if stamp_ns == 0:
+            stamp_ns = self.get_clock().now().nanoseconds
+            entry.zero_stamps += 1
+            if not self._zero_stamp_warned:
+                self._zero_stamp_warned = True
+                self.get_logger().warning(
+                    f"{role}/joint_states with a zero stamp: paired by the node clock at "
+                    "arrival instead")
+        rejection = entry.adapter.update(msg, stamp_ns)
+        if rejection is not None:
+            entry.counter.reject(rejection.reason.value, rejection.detail)
+            self.get_logger().warning(
+                f"{role}/joint_states rejected ({rejection.reason.value}): {rejection.detail}",
+                throttle_duration_sec=1.0)
+            return
+        entry.counter.accept()
+        entry.last_arrival = time.monotonic()
+        if stamp_ns > entry.newest_stamp_ns:
+            entry.newest_stamp_ns = stamp_ns
+        if entry.stale:
+            entry.stale = False
+            self.get_logger().info(f"{role} robot '{entry.robot.name}' is back")
+            self.diagnostics.publish_now()
+        adapter = entry.adapter
+        other = self.inputs["part" if role == "tool" else "tool"]
+        skew = self.max_skew_ns
+        waiting = other.waiting
+        # the other robot's states that no later state of this robot can pair with
+        while waiting and waiting[0].stamp_ns < stamp_ns - skew:
+            waiting.popleft()
+            other.unpaired += 1
+        best = None
+        best_gap = None
+        for candidate in waiting:
+            gap = abs(candidate.stamp_ns - stamp_ns)
+            if best_gap is None or gap < best_gap:
+                best, best_gap = candidate, gap
+        if best is None or best_gap > skew:
+            if best_gap is not None:
+                self.closest_miss_ns = best_gap
+            own = entry.waiting
+            while own and own[0].stamp_ns < other.newest_stamp_ns - skew:
+                own.popleft()
+                entry.unpaired += 1
+            if len(own) >= self.pair_buffer:
+                own.popleft()
+                entry.unpaired += 1
+            own.append(_Waiting(stamp_ns, adapter.q.copy(), adapter.qd.copy(),
+                                adapter.qdd.copy()))
+            return
+        # pair found: states older than the partner can only pair with older states of
+        # this robot, which have had their chance
+        while waiting[0] is not best:
+            waiting.popleft()
+            other.unpaired += 1
+        waiting.popleft()
+        if role == "tool":
+            self._publish_pair(stamp_ns, adapter.q, adapter.qd, adapter.qdd,
+                               best.stamp_ns, best.q, best.qd, best.qdd)
+        else:
+            self._publish_pair(best.stamp_ns, best.q, best.qd, best.qdd,
+                               stamp_ns, adapter.q, adapter.qd, adapter.qdd)
+
+    def _publish_pair(self, tool_stamp: int, q_t, qd_t, qdd_t, part_stamp: int, q_p, qd_p,
+                      qdd_p) -> None:
+        st = self.cooperation.evaluate(q_t, qd_t, qdd_t, q_p, qd_p, qdd_p)
+        total = (float(st.pose.sum()) + float(st.twist.sum()) + float(st.twist_part.sum())
+                 + float(st.accel.sum()) + float(st.jacobian.sum()))
+        if not math.isfinite(total):
+            self.non_finite_results += 1
+            self.get_logger().warning(
+                f"{RejectReason.NON_FINITE_RESULT.value}: relative kinematics of a pair is not "
+                "finite (values too large); nothing published", throttle_duration_sec=1.0)
+            return
+        gap = abs(tool_stamp - part_stamp)
+        self.pairs_made += 1
+        self._period_pairs += 1
+        self.last_skew_ns = gap
+        if gap > self.largest_skew_ns:
+            self.largest_skew_ns = gap
+        newer = max(tool_stamp, part_stamp)
+        sec, nanosec = divmod(newer, 1_000_000_000)
+        if self._pub_pose is not None:
+            m = self._pose_msg
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+            fill_pose(m, st.pose)
+            self._pub_pose.publish(m)
+        if self._pub_twist is not None:
+            m = self._twist_msg
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+            fill_twist(m, st.twist)
+            self._pub_twist.publish(m)
+        if self._pub_velocity is not None:
+            m = self._velocity_msg
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+            vx, vy, vz, wx, wy, wz = st.twist.tolist()
+            lin, ang = m.velocity.linear, m.velocity.angular
+            lin.x, lin.y, lin.z = vx, vy, vz
+            ang.x, ang.y, ang.z = wx, wy, wz
+            self._pub_velocity.publish(m)
+        if self._pub_twist_part is not None:
+            m = self._twist_part_msg
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+            fill_twist(m, st.twist_part)
+            self._pub_twist_part.publish(m)
+        if self._pub_accel is not None:
+            m = self._accel_msg
+            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
+            fill_accel(m, st.accel)
+            self._pub_accel.publish(m)
+        if self._pub_jacobian is not None:
+            self._pub_jacobian.publish(self._jacobian.write(st.jacobian))
+
+    # -- staleness and diagnostics -----------------------------------------------------
+
+    def silence_s(self, role: str) -> float:
+        """Seconds since the robot's last accepted JointState (since start if none yet)."""
+        entry = self.inputs[role]
+        last = entry.last_arrival if entry.last_arrival is not None else self._started
+        return time.monotonic() - last
+
+    def _check_stale(self) -> None:
+        changed = False
+        for role, entry in self.inputs.items():
+            if not entry.stale and self.silence_s(role) > self.stale_timeout:
+                entry.stale = True
+                entry.stale_events += 1
+                entry.unpaired += len(entry.waiting)
+                entry.waiting.clear()
+                changed = True
+                self.get_logger().warning(
+                    f"{role} robot '{entry.robot.name}' stale: no {role}/joint_states for "
+                    f"{self.silence_s(role):.3f} s (stale_timeout {self.stale_timeout:g} s)")
+        if changed:
+            self.diagnostics.publish_now()
+
+    def _fill_status(self, status: DiagnosticStatus) -> None:
+        now = time.monotonic()
+        period_s = now - self._period_start
+        pair_rate = self._period_pairs / period_s if period_s > 0 else 0.0
+        self._period_start = now
+        self._period_pairs = 0
+        level = OK
+        problems: list[str] = []
+        pairs = [("tool_robot", self.tool_robot.name), ("part_robot", self.part_robot.name),
+                 ("world_frame", self.world_frame), ("part_frame", self.part_frame),
+                 ("tool_frame", self.tool_frame), ("outputs", ",".join(self.outputs)),
+                 ("pairs_made", self.pairs_made), ("pair_rate_hz", f"{pair_rate:.3f}"),
+                 ("max_skew_s", f"{self.max_skew_ns * 1e-9:g}"),
+                 ("last_skew_s", "" if self.last_skew_ns is None
+                  else f"{self.last_skew_ns * 1e-9:.6f}"),
+                 ("largest_skew_s", f"{self.largest_skew_ns * 1e-9:.6f}"),
+                 ("closest_unpaired_skew_s", "" if self.closest_miss_ns is None
+                  else f"{self.closest_miss_ns * 1e-9:.6f}"),
+                 ("non_finite_results", self.non_finite_results)]
+        reasons = [r.value for r in RejectReason] + [INTERNAL_ERROR]
+        for role, entry in self.inputs.items():
+            counter = entry.counter
+            period = counter.period_snapshot(self.get_clock().now().nanoseconds)
+            silence = self.silence_s(role)
+            name = f"{role} robot '{entry.robot.name}'"
+            if entry.stale or silence > self.stale_timeout:
+                level = ERROR
+                problems.append(f"{name} stale: no {role}/joint_states for {silence:.3f} s")
+            elif period.received > 0 and period.accepted == 0:
+                level = ERROR
+                problems.append(f"{name}: all {period.rejected} joint_states rejected (last: "
+                                f"{counter.last_reason}: {counter.last_detail})")
+            elif period.rejected > 0:
+                level = max(level, WARN)
+                problems.append(f"{name}: {period.rejected} of {period.received} joint_states "
+                                f"rejected (last: {counter.last_reason}: {counter.last_detail})")
+            if period.dropped > 0:
+                level = max(level, WARN)
+                problems.append(f"{name}: {period.dropped} joint_states lost (queue overflow)")
+            pairs += [(f"{role}.accepted", counter.accepted),
+                      (f"{role}.rejected", counter.rejected)]
+            pairs += [(f"{role}.rejected.{r}", counter.rejected_by_reason.get(r, 0))
+                      for r in reasons]
+            pairs += [(f"{role}.last_rejection", f"{counter.last_reason}: {counter.last_detail}"
+                       if counter.last_reason else ""),
+                      (f"{role}.lost", counter.dropped),
+                      (f"{role}.unpaired_dropped", entry.unpaired),
+                      (f"{role}.waiting", len(entry.waiting)),
+                      (f"{role}.input_rate_hz", f"{period.input_rate_hz:.3f}"),
+                      (f"{role}.seconds_since_last", f"{silence:.3f}"),
+                      (f"{role}.stale", entry.stale),
+                      (f"{role}.stale_events", entry.stale_events),
+                      (f"{role}.zero_stamps", entry.zero_stamps)]
+        if level == OK and all(e.counter.accepted for e in self.inputs.values()) \
+                and pair_rate == 0.0:
+            level = WARN
+            miss = ("" if self.closest_miss_ns is None
+                    else f" (closest stamps {self.closest_miss_ns * 1e-9:.6f} s apart)")
+            problems.append(f"no pairs in the last period: stamps differ by more than "
+                            f"max_skew {self.max_skew_ns * 1e-9:g} s{miss}")
+        status.level = level
+        status.message = "; ".join(problems) if problems else "ok"
+        status.values = key_values(pairs)
+
+
+def main(args: list[str] | None = None) -> int:
+    """Console script ``cooperation``: returns 0 on shutdown, 2 on bad configuration."""
+    return run_node_main(CooperationNode, args, "cooperation")
+
+
+if __name__ == "__main__":
+    sys.exit(main())
