@@ -119,6 +119,11 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"significant digits of decimal numbers (default {DEFAULT_DIGITS})",
     )
     parser.add_argument(
+        "--urdf",
+        action="store_true",
+        help="instead of closed forms, print the robot as a URDF (loads back to the same model)",
+    )
+    parser.add_argument(
         "--raw",
         action="store_true",
         help="print the forms as derived, without the (slow) simplification pass",
@@ -228,8 +233,7 @@ def _description(name: str, robot: Robot, index: int) -> str:
         "twist": f"velocity of frame {f}: [v (d p/dt); w], base frame {base}",
         "twist_local": f"velocity of frame {f}: [v; w] in that frame's axes (R^T times base)",
         "accel": f"classical acceleration of frame {f}: [d2p/dt2; dw/dt], base frame {base}",
-        "accel_local": f"classical acceleration of frame {f} in that frame's axes "
-        "(R^T times base)",
+        "accel_local": f"classical acceleration of frame {f} in that frame's axes (R^T times base)",
     }[name]
 
 
@@ -273,8 +277,9 @@ def _latex_symbol_names(sym: SymbolicKinematics) -> dict[sympy.Symbol, str]:
 
 
 def _header(robot: Robot, sym: SymbolicKinematics, comment: str) -> list[str]:
-    joints = ", ".join(f"{n} ({t})" for n, t in zip(robot.joint_names, robot.joint_types,
-                                                     strict=True))
+    joints = ", ".join(
+        f"{n} ({t})" for n, t in zip(robot.joint_names, robot.joint_types, strict=True)
+    )
     symbols = " ".join(str(s) for s in sym.q)
     lengths = " ".join(sym.lengths) or "none"
     lines = [
@@ -291,8 +296,15 @@ def _header(robot: Robot, sym: SymbolicKinematics, comment: str) -> list[str]:
     return [f"{comment} {line}" for line in lines]
 
 
-def render(robot: Robot, sym: SymbolicKinematics, what: Sequence[str], fmt: str,
-           simplify: bool = True, numbers: str = "auto", digits: int = DEFAULT_DIGITS) -> str:
+def render(
+    robot: Robot,
+    sym: SymbolicKinematics,
+    what: Sequence[str],
+    fmt: str,
+    simplify: bool = True,
+    numbers: str = "auto",
+    digits: int = DEFAULT_DIGITS,
+) -> str:
     """The text ``derive`` prints: a header, then each requested quantity.
 
     Args:
@@ -312,15 +324,18 @@ def render(robot: Robot, sym: SymbolicKinematics, what: Sequence[str], fmt: str,
         numbers == "auto" and has_float_geometry(list(matrices.values()))
     )
     if decimal:
-        out.append(f"{comment} numbers: decimals to {digits} significant digits, terms below "
-                   f"1e-{digits} dropped (floating-point geometry); --numbers exact for "
-                   "exact rationals")
+        out.append(
+            f"{comment} numbers: decimals to {digits} significant digits, terms below "
+            f"1e-{digits} dropped (floating-point geometry); --numbers exact for "
+            "exact rationals"
+        )
     latex_names = _latex_symbol_names(sym) if fmt == "latex" else {}
     for name in what:
         matrix = matrices[name]
         if decimal:
             matrix = matrix.applyfunc(
-                (lambda e: readable_decimal(e, digits)) if simplify
+                (lambda e: readable_decimal(e, digits))
+                if simplify
                 else (lambda e: decimal_form(e, digits))
             )
         elif simplify:
@@ -355,9 +370,24 @@ def run(argv: Sequence[str] | None, stdout: TextIO, stderr: TextIO) -> int:
     except UsageError as exc:
         print(f"derive: {_one_line(exc)}", file=stderr)
         return 2
+    if args.urdf:
+        from coop_kinematics.model.urdf import robot_to_urdf
+
+        stdout.write(robot_to_urdf(robot))
+        stdout.flush()
+        return 0
     sym = robot.symbolic(frame=frame, simplify=False)
-    stdout.write(render(robot, sym, what, args.format, simplify=not args.raw,
-                        numbers=args.numbers, digits=args.digits))
+    stdout.write(
+        render(
+            robot,
+            sym,
+            what,
+            args.format,
+            simplify=not args.raw,
+            numbers=args.numbers,
+            digits=args.digits,
+        )
+    )
     stdout.flush()
     return 0
 
