@@ -1,0 +1,96 @@
+"""joint_state_sim: the trajectory, its messages through DDS, and driving robot_kinematics."""
+
+import itertools
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import PoseStamped, TwistStamped
+from sensor_msgs.msg import JointState
+
+from coop_kinematics import load_robot
+from coop_kinematics.ros.convert import pose_to_matrix, stamp_to_ns, twist_to_array
+from coop_kinematics.ros.params import ConfigurationError
+from coop_kinematics.ros.robot_node import RobotKinematicsNode
+from coop_kinematics.ros.sim_node import JointStateSimNode, SineTrajectory
+from coop_kinematics.testing import RosHarness
+
+
+def test_trajectory_formula_and_exact_derivatives():
+    traj = SineTrajectory([0.4, 0.1], [0.2, 0.7], [0.5, 0.0, -0.5], 3)
+    t = 1.37
+    q, qd, qdd = traj.evaluate(t)
+    # the documented formula, joint 1 (i = 1), K = 2: phases 2 pi (2 + k) / 6
+    phases = [2 * np.pi * 2 / 6, 2 * np.pi * 3 / 6]
+    w = [2 * np.pi * 0.2, 2 * np.pi * 0.7]
+    expected = 0.0 + 0.4 * np.sin(w[0] * t + phases[0]) + 0.1 * np.sin(w[1] * t + phases[1])
+    assert q[1] == pytest.approx(expected, abs=1e-15)
+    h = 1e-5
+    (qp, qdp, _), (qm, qdm, _) = traj.evaluate(t + h), traj.evaluate(t - h)
+    np.testing.assert_allclose(qd, (qp - qm) / (2 * h), atol=1e-9)
+    np.testing.assert_allclose(qdd, (qdp - qdm) / (2 * h), atol=1e-9)
+
+
+def test_trajectory_refuses_mismatched_lengths():
+    with pytest.raises(ValueError, match="same length"):
+        SineTrajectory([0.1, 0.2], [1.0], [0.0], 2)
+    with pytest.raises(ValueError, match="offsets must have 1 or 2 values"):
+        SineTrajectory([0.1], [1.0], [0.0, 0.0, 0.0], 2)
+
+
+@pytest.mark.parametrize("publish_velocity", [True, False])
+def test_published_joint_states_are_the_trajectory_at_their_stamps(publish_velocity):
+    with RosHarness() as ros:
+        sim = ros.start_node(
+            JointStateSimNode,
+            namespace="/sim",
+            parameters={"robot": "3tr", "rate_hz": 200.0, "publish_velocity": publish_velocity},
+        )
+        states = ros.collect("/sim/joint_states", JointState)
+        ros.wait_for_matching(states)
+        messages = states.wait_for(20)
+    for msg in messages:
+        assert list(msg.name) == ["q1", "q2", "q3", "q4"]
+        q, qd, _ = sim.trajectory.evaluate((stamp_to_ns(msg.header.stamp) - sim.origin_ns) * 1e-9)
+        np.testing.assert_allclose(msg.position, q, rtol=0, atol=1e-12)
+        if publish_velocity:
+            np.testing.assert_allclose(msg.velocity, qd, rtol=0, atol=1e-12)
+        else:
+            assert len(msg.velocity) == 0
+    stamps = [stamp_to_ns(m.header.stamp) for m in messages]
+    assert all(b > a for a, b in itertools.pairwise(stamps))
+
+
+def test_sim_drives_robot_kinematics_with_exact_pose_and_twist():
+    robot = load_robot("2r")
+    with RosHarness() as ros:
+        sim = ros.start_node(JointStateSimNode, namespace="/cell", parameters={"robot": "2r"})
+        kin = ros.start_node(RobotKinematicsNode, namespace="/cell", parameters={"robot": "2r"})
+        poses = ros.collect("/cell/pose", PoseStamped)
+        twists = ros.collect("/cell/twist", TwistStamped)
+        ros.wait_for_matching(poses, twists)
+        ros.wait_until(lambda: kin.counter.accepted >= 10, 10.0, "10 accepted joint states")
+        pose_msgs = poses.wait_for(8)
+        twist_msgs = twists.wait_for(8)
+    assert kin.counter.rejected == 0
+    # the two collectors matched at slightly different moments: pair them by stamp
+    twist_by_stamp = {stamp_to_ns(m.header.stamp): m for m in twist_msgs}
+    pairs = [
+        (p, twist_by_stamp[stamp_to_ns(p.header.stamp)])
+        for p in pose_msgs
+        if stamp_to_ns(p.header.stamp) in twist_by_stamp
+    ]
+    assert len(pairs) >= 3
+    for pose_msg, twist_msg in pairs:
+        t = (stamp_to_ns(pose_msg.header.stamp) - sim.origin_ns) * 1e-9
+        q, qd, _ = sim.trajectory.evaluate(t)
+        st = robot.kinematics(q, qd, method="reference")
+        np.testing.assert_allclose(pose_to_matrix(pose_msg), st.pose, rtol=0, atol=1e-9)
+        np.testing.assert_allclose(twist_to_array(twist_msg), st.twist, rtol=0, atol=1e-9)
+
+
+def test_bad_sim_parameters_raise_configuration_errors():
+    with RosHarness() as ros:
+        with pytest.raises(ConfigurationError, match=r"^parameter 'robot': "):
+            ros.start_node(JointStateSimNode, parameters={"robot": "nope"})
+        with pytest.raises(ConfigurationError, match="frequencies must be finite and >= 0"):
+            ros.start_node(JointStateSimNode, parameters={"frequencies_hz": [-1.0, 1.0]})
