@@ -1,0 +1,79 @@
+"""The messaging floor for the node benchmark: a bare relay shaped like robot_kinematics.
+
+Subscribes ``joint_states`` with the robot node's input QoS and, for every message, publishes
+the same set of outputs as ``robot_kinematics`` (pose, twist, twist_local, accel,
+accel_local, jacobian 6 x n) with the input's stamp and fixed dummy contents, from message
+objects built once, on the same executor (``--executor``). No validation, no kinematics.
+
+    python bench/relay_node.py --joints 4 --executor events --ros-args -r __ns:=/relay
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+import rclpy
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray
+
+from coop_kinematics.ros.convert import MatrixMessage
+from coop_kinematics.ros.executors import make_executor, spin_until_shutdown
+from coop_kinematics.ros.qos import joint_state_qos, output_qos
+
+
+class RelayNode(Node):
+    """joint_states in; six dummy outputs out, stamped like robot_kinematics' outputs."""
+
+    def __init__(self, n_joints: int) -> None:
+        super().__init__("relay")
+        qos = output_qos(10)
+        self._pose = PoseStamped()
+        self._pose.pose.orientation.w = 1.0
+        self._twist, self._twist_local = TwistStamped(), TwistStamped()
+        self._accel, self._accel_local = AccelStamped(), AccelStamped()
+        self._jacobian = MatrixMessage(6, n_joints).write(np.zeros((6, n_joints)))
+        self._outputs = [
+            (self.create_publisher(PoseStamped, "pose", qos), self._pose),
+            (self.create_publisher(TwistStamped, "twist", qos), self._twist),
+            (self.create_publisher(TwistStamped, "twist_local", qos), self._twist_local),
+            (self.create_publisher(AccelStamped, "accel", qos), self._accel),
+            (self.create_publisher(AccelStamped, "accel_local", qos), self._accel_local),
+        ]
+        self._pub_jacobian = self.create_publisher(Float64MultiArray, "jacobian", qos)
+        self.create_subscription(JointState, "joint_states", self._on_joint_state,
+                                 joint_state_qos("sensor_data", 5))
+
+    def _on_joint_state(self, msg: JointState) -> None:
+        stamp = msg.header.stamp
+        for publisher, out in self._outputs:
+            out.header.stamp = stamp
+            publisher.publish(out)
+        self._pub_jacobian.publish(self._jacobian)
+
+
+def main() -> int:
+    args = rclpy.utilities.remove_ros_args(sys.argv)
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--joints", type=int, required=True)
+    parser.add_argument("--executor", default="events")
+    options = parser.parse_args(args[1:])
+    rclpy.init(args=sys.argv)
+    try:
+        node = RelayNode(options.joints)
+        executor = make_executor(options.executor)
+        executor.add_node(node)
+        spin_until_shutdown(executor)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        rclpy.try_shutdown()
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

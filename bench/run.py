@@ -1,0 +1,111 @@
+"""Benchmarks of coop_kinematics: one table of figures and ratios (``make bench``).
+
+    .venv/bin/python bench/run.py            # full run (end-to-end 60 s)
+    .venv/bin/python bench/run.py --quick    # short run (end-to-end 10 s)
+
+Sections: kernel (per-state evaluation vs Pinocchio), cooperation kernel, batch (100,000
+states vs a Python loop of Pinocchio calls), nodes (robot_kinematics CPU per message vs a
+bare relay publishing the same messages), end to end (two robots at 1 kHz through separate
+processes). Every ratio is against a reference measured in the same run. CPU figures are
+process CPU time; medians over repeats.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import platform
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from kernels import Row, bench_batch, bench_cooperation, bench_kernels
+
+
+def machine_description() -> str:
+    """CPU model and core count (lscpu), Python and the key packages."""
+    model = platform.processor() or "unknown CPU"
+    try:
+        for line in subprocess.run(["lscpu"], capture_output=True, text=True,
+                                   check=False).stdout.splitlines():
+            if line.startswith("Model name:"):
+                model = line.split(":", 1)[1].strip()
+    except OSError:
+        pass
+    versions = []
+    for package in ("numpy", "numba", "pin", "rclpy"):
+        try:
+            from importlib.metadata import version
+
+            name = "ros-jazzy-rclpy" if package == "rclpy" else package
+            versions.append(f"{package} {version(name)}")
+        except Exception:
+            versions.append(f"{package} absent")
+    load = os.getloadavg()
+    return (f"{model}, {os.cpu_count()} cores; Python {platform.python_version()}; "
+            f"{', '.join(versions)}; load average at start {load[0]:.2f}")
+
+
+def _fmt(value: float | None, unit: str) -> str:
+    if value is None:
+        return "-"
+    if unit in ("µs", "µs/state", "µs/msg", "ms"):
+        return f"{value:,.3f}" if value < 10 else f"{value:,.1f}"
+    if unit == "%":
+        return f"{value:.1f}"
+    return f"{value:,.4g}"
+
+
+def print_table(rows: list[Row], out=sys.stdout) -> None:
+    """Markdown table: section | item | ours | reference | unit | ratio | target."""
+    print("| section | item | ours | reference | unit | ours / ref | target |", file=out)
+    print("|---|---|---:|---:|---|---:|---|", file=out)
+    for row in rows:
+        ratio = row.ratio
+        ratio_text = "-" if ratio is None else (f"{ratio:.2f}x" if ratio >= 0.05
+                                                  else f"1/{1 / ratio:,.0f}")
+        item = row.item + (f" ({row.note})" if row.note else "")
+        print(f"| {row.section} | {item} | {_fmt(row.ours, row.unit)} | "
+              f"{_fmt(row.reference, row.unit)} | {row.unit} | {ratio_text} | {row.target} |",
+              file=out)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="shorter run (e2e 10 s)")
+    parser.add_argument("--only", nargs="*", default=None,
+                        choices=("kernel", "cooperation", "batch", "nodes", "e2e"),
+                        help="run only these sections")
+    args = parser.parse_args(argv)
+    sections = args.only or ["kernel", "cooperation", "batch", "nodes", "e2e"]
+    quick = args.quick
+    started = time.time()
+    print(f"machine: {machine_description()}", flush=True)
+    print(f"command: {' '.join([Path(sys.executable).name, *sys.argv])}", flush=True)
+    rows: list[Row] = []
+    calls, repeats = (1000, 15) if quick else (3000, 31)
+    if "kernel" in sections:
+        rows += bench_kernels(calls, repeats)
+    if "cooperation" in sections:
+        rows += bench_cooperation(calls, repeats)
+    if "batch" in sections:
+        rows += bench_batch(100_000, 2000 if quick else 5000, 3 if quick else 7)
+    if "nodes" in sections or "e2e" in sections:
+        from nodes import bench_e2e, bench_nodes  # ROS only from here on
+
+        if "nodes" in sections:
+            rows += bench_nodes(messages=1500 if quick else 5000, repeats=3 if quick else 5)
+        if "e2e" in sections:
+            rows += bench_e2e(duration=10.0 if quick else 60.0, rate_hz=1000.0)
+            rows += bench_e2e(duration=10.0 if quick else 30.0, rate_hz=250.0)
+    print(flush=True)
+    print_table(rows)
+    print(f"\n(total {time.time() - started:.0f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
