@@ -1,0 +1,239 @@
+"""``coop_demo``: the whole cooperation pipeline in one process, without launch files.
+
+Starts, on one executor of one private ROS context (the domain of ``ROS_DOMAIN_ID``):
+
+- ``joint_state_sim`` for the tool robot in namespace ``/tool`` and for the part robot in
+  ``/part`` (smooth sums of sines with exact velocities, ``--rate`` Hz);
+- ``robot_kinematics`` for each robot in the same namespaces (``/tool/twist``, ...);
+- the ``cooperation`` node in the root namespace (``/tool/joint_states`` +
+  ``/part/joint_states`` -> ``/relative_twist``, ...), the part robot's base placed
+  ``--part-base`` in the world (default: 1.2 m along x, turned to face the tool robot);
+- a monitor that prints the latest relative twist (tool relative to the workpiece, part
+  frame) a few times a second, then a summary: messages and rates per topic, pairs made,
+  the largest stamp skew of a pair, the cooperation node's last diagnostics.
+
+``coop_demo --duration 5`` (the default) runs 5 s and exits 0; it exits 1 if no relative
+twist arrived or one was not finite, 2 on bad arguments. Ctrl-C ends it early (summary, 0).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+import time
+
+import rclpy
+from diagnostic_msgs.msg import DiagnosticArray
+from geometry_msgs.msg import AccelStamped, TwistStamped
+from rclpy.context import Context
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rclpy.qos import qos_profile_sensor_data
+from sensor_msgs.msg import JointState
+
+from coop_kinematics import RobotFileError
+from coop_kinematics.ros.cooperation_node import CooperationNode
+from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, make_executor
+from coop_kinematics.ros.params import ConfigurationError
+from coop_kinematics.ros.robot_node import RobotKinematicsNode
+from coop_kinematics.ros.sim_node import JointStateSimNode
+
+__all__ = ["main", "parse_args"]
+
+_LEVELS = {b"\x00": "OK", b"\x01": "WARN", b"\x02": "ERROR", b"\x03": "STALE"}
+
+
+def _positive(text: str) -> float:
+    value = float(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def _pose6(text: str) -> list[float]:
+    parts = [p for p in text.replace(",", " ").split() if p]
+    try:
+        values = [float(p) for p in parts]
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(f"not numbers: {text!r}") from exc
+    if len(values) != 6 or not all(math.isfinite(v) for v in values):
+        raise argparse.ArgumentTypeError(
+            f"expected 6 finite numbers 'x,y,z,roll,pitch,yaw', got {text!r}")
+    return values
+
+
+def parse_args(argv: list[str] | None) -> argparse.Namespace:
+    """Command-line options (see ``coop_demo --help``)."""
+    parser = argparse.ArgumentParser(
+        prog="coop_demo",
+        description="Two simulated robots, their kinematics nodes and the cooperation node in "
+                    "one process; prints the tool's twist relative to the workpiece.")
+    parser.add_argument("--duration", type=_positive, default=5.0,
+                        help="seconds to run (default 5)")
+    parser.add_argument("--rate", type=_positive, default=100.0,
+                        help="joint state rate of each simulated robot, Hz (default 100)")
+    parser.add_argument("--print-rate", type=_positive, default=4.0,
+                        help="table lines per second (default 4)")
+    parser.add_argument("--tool-robot", default="3tr", help="tool robot (default 3tr)")
+    parser.add_argument("--part-robot", default="2r", help="part robot (default 2r)")
+    parser.add_argument("--tool-base", type=_pose6, default=[0.0] * 6,
+                        help="tool robot base pose 'x,y,z,roll,pitch,yaw' (default 0s)")
+    parser.add_argument("--part-base", type=_pose6, default=[1.2, 0.0, 0.0, 0.0, 0.0, math.pi],
+                        help="part robot base pose (default '1.2,0,0,0,0,pi')")
+    parser.add_argument("--max-skew", type=_positive, default=0.005,
+                        help="cooperation max_skew, s (default 0.005)")
+    parser.add_argument("--executor", choices=EXECUTOR_CHOICES, default=DEFAULT_EXECUTOR,
+                        help=f"executor (default {DEFAULT_EXECUTOR})")
+    return parser.parse_args(argv)
+
+
+class _Monitor(Node):
+    """Counts messages per topic and keeps the latest relative twist and diagnostics."""
+
+    TOPICS = (("/tool/joint_states", JointState), ("/part/joint_states", JointState),
+              ("/tool/twist", TwistStamped), ("/part/twist", TwistStamped),
+              ("/relative_twist", TwistStamped), ("/relative_accel", AccelStamped))
+
+    def __init__(self, context: Context) -> None:
+        super().__init__("coop_demo_monitor", context=context)
+        self.counts = {topic: 0 for topic, _ in self.TOPICS}
+        self.latest_twist: TwistStamped | None = None
+        self.non_finite = 0
+        self.diagnostics = None
+        for topic, msg_type in self.TOPICS:
+            self.create_subscription(msg_type, topic,
+                                     lambda msg, topic=topic: self._on(topic, msg),
+                                     qos_profile_sensor_data)
+        self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
+
+    def _on(self, topic: str, msg) -> None:
+        self.counts[topic] += 1
+        if topic == "/relative_twist":
+            self.latest_twist = msg
+            lin, ang = msg.twist.linear, msg.twist.angular
+            if not all(math.isfinite(v) for v in (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)):
+                self.non_finite += 1
+
+    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
+        for status in msg.status:
+            if status.name.endswith(": cooperation"):
+                self.diagnostics = status
+
+
+def _twist_row(elapsed: float, monitor: _Monitor, coop: CooperationNode) -> str:
+    msg = monitor.latest_twist
+    if msg is None:
+        return f"{elapsed:7.2f} {coop.pairs_made:7d}   (no relative twist yet)"
+    lin, ang = msg.twist.linear, msg.twist.angular
+    skew = "" if coop.last_skew_ns is None else f"{coop.last_skew_ns * 1e-6:8.3f}"
+    values = " ".join(f"{v:+8.4f}" for v in (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+    return f"{elapsed:7.2f} {coop.pairs_made:7d} {values} {skew}"
+
+
+def _run(options: argparse.Namespace) -> int:
+    context = Context()
+    rclpy.init(context=context)
+    nodes: list[Node] = []
+    executor = None
+    try:
+        for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
+            nodes.append(JointStateSimNode(
+                namespace=role, context=context,
+                parameter_overrides=[Parameter("robot", value=robot),
+                                     Parameter("rate_hz", value=options.rate)]))
+        # same timer phase for both simulated robots: their stamps then differ by the
+        # executor's dispatch delay only (well inside max_skew), as for two robots on one
+        # synchronised controller clock
+        for sim in nodes:
+            sim.timer.reset()
+        for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
+            nodes.append(RobotKinematicsNode(
+                namespace=role, context=context,
+                parameter_overrides=[Parameter("robot", value=robot)]))
+        coop = CooperationNode(context=context, parameter_overrides=[
+            Parameter("tool_robot", value=options.tool_robot),
+            Parameter("part_robot", value=options.part_robot),
+            Parameter("tool_base_pose", value=options.tool_base),
+            Parameter("part_base_pose", value=options.part_base),
+            Parameter("max_skew", value=options.max_skew)])
+        nodes.append(coop)
+        monitor = _Monitor(context)
+        nodes.append(monitor)
+        executor = make_executor(options.executor, context=context)
+        for node in nodes:
+            executor.add_node(node)
+
+        print(f"coop_demo: tool robot {options.tool_robot} (/tool), part robot "
+              f"{options.part_robot} (/part), {options.rate:g} Hz each, "
+              f"{options.duration:g} s; part base {options.part_base} in world")
+        print("relative twist of the tool seen from the workpiece, in the part frame "
+              f"'{coop.part_frame}' (m/s, rad/s):")
+        print(f"{'t [s]':>7} {'pairs':>7} {'vx':>8} {'vy':>8} {'vz':>8} {'wx':>8} "
+              f"{'wy':>8} {'wz':>8} {'skew[ms]':>8}")
+        start = time.monotonic()
+        next_print = start + 1.0 / options.print_rate
+        end = start + options.duration
+        try:
+            while True:
+                now = time.monotonic()
+                if now >= next_print:
+                    print(_twist_row(now - start, monitor, coop), flush=True)
+                    next_print += 1.0 / options.print_rate
+                if now >= end:
+                    break
+                executor.spin_once(timeout_sec=min(0.05, max(0.0, min(next_print, end) - now)))
+        except (KeyboardInterrupt, ExternalShutdownException):
+            print("interrupted", flush=True)
+        elapsed = time.monotonic() - start
+        _print_summary(elapsed, monitor, coop)
+        if monitor.counts["/relative_twist"] == 0:
+            print("coop_demo: error: no relative twist received", file=sys.stderr)
+            return 1
+        if monitor.non_finite:
+            print(f"coop_demo: error: {monitor.non_finite} non-finite relative twists",
+                  file=sys.stderr)
+            return 1
+        return 0
+    finally:
+        if executor is not None:
+            executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def _print_summary(elapsed: float, monitor: _Monitor, coop: CooperationNode) -> None:
+    print(f"summary after {elapsed:.2f} s:")
+    for topic, count in monitor.counts.items():
+        print(f"  {topic:<22} {count:7d} msgs {count / elapsed:8.1f} Hz")
+    tool, part = coop.inputs["tool"], coop.inputs["part"]
+    print(f"  pairs made {coop.pairs_made}; unpaired states dropped: tool {tool.unpaired}, "
+          f"part {part.unpaired}; rejected: tool {tool.counter.rejected}, part "
+          f"{part.counter.rejected}")
+    print(f"  largest skew of a pair {coop.largest_skew_ns * 1e-6:.3f} ms "
+          f"(max_skew {coop.max_skew_ns * 1e-6:g} ms)")
+    status = monitor.diagnostics
+    if status is not None:
+        print(f"  cooperation diagnostics: {_LEVELS.get(bytes(status.level), status.level)} "
+              f"{status.message}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Console script ``coop_demo``: 0 after the run, 1 without usable output, 2 on bad args."""
+    if argv is None:
+        argv = sys.argv[1:]
+    try:
+        options = parse_args(argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+    try:
+        return _run(options)
+    except (ConfigurationError, RobotFileError) as exc:
+        print(f"coop_demo: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
