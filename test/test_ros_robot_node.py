@@ -221,6 +221,27 @@ def test_bad_inputs_are_rejected_counted_and_valid_ones_around_them_come_out_rig
         rig.close()
 
 
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_huge_but_finite_input_whose_kinematics_overflows_publishes_nothing(ros, method):
+    robot = load_robot("3r")
+    rig = Rig(ros, f"/huge_{method}", {"robot": "3r", "kinematics_method": method})
+    try:
+        # Jdot qd grows like qd^2: 1e200 rad/s overflows the accelerations to inf
+        rig.send(
+            joint_state(robot.joint_names, [0.1, 0.2, 0.3], [1e200, 0, 0], stamp_ns=S),
+            expect_output=False,
+        )
+        assert rig.node.counter.rejected_by_reason == {"non_finite_result": 1}
+        # 10 ms later: the estimator was reset, so qdd = 0, not (1 - 1e200) / 0.01
+        later = S + 10_000_000
+        rig.send(joint_state(robot.joint_names, [0.1, 0.2, 0.3], [1.0, 0, 0], stamp_ns=later))
+        assert all(len(c.messages) == 1 for c in rig.out.values())
+        assert_outputs_match(rig, robot, [0.1, 0.2, 0.3], [1.0, 0, 0], [0, 0, 0], later)
+        assert rig.node.adapter.estimator.last_reset_cause == "non-finite result"
+    finally:
+        rig.close()
+
+
 def test_singular_configuration_is_a_warning_in_diagnostics(ros):
     diagnostics = ros.collect("/diagnostics", DiagnosticArray)
     rig = Rig(ros, "/singular", {"robot": "3r", "diagnostics_period": 0.2}, outputs=("pose",))

@@ -316,16 +316,12 @@ class RobotKinematicsNode(Node):
         else:
             st = self.robot.kinematics(adapter.q, qd, qdd, method="reference")
         # nothing non-finite is published: the sum of a NaN/inf-containing set is NaN/inf
-        total = 0.0
-        if self._pub_pose is not None:
-            total += float(st.pose.sum())
-        if self._pub_twist is not None or self._pub_twist_local is not None:
-            total += float(st.twist.sum()) + float(st.twist_local.sum())
-        if self._pub_accel is not None or self._pub_accel_local is not None:
-            total += float(st.accel.sum()) + float(st.accel_local.sum())
-        if self._pub_jacobian is not None:
-            total += float(st.jacobian.sum())
+        if self._evaluator is not None:  # one flat buffer holds every computed field
+            total = float(self._buffers.buffer.sum())
+        else:
+            total = self._sum_of_published(st)
         if not math.isfinite(total):
+            adapter.reset("non-finite result")  # its qd/qdd must not seed the next estimate
             self._reject(
                 RejectReason.NON_FINITE_RESULT.value,
                 "kinematics of this joint state is not finite (values too large)",
@@ -359,6 +355,18 @@ class RobotKinematicsNode(Node):
         if self._pub_jacobian is not None:
             self._pub_jacobian.publish(self._jacobian.write(st.jacobian))
         self.counter.accept()
+
+    def _sum_of_published(self, st) -> float:
+        total = 0.0
+        if self._pub_pose is not None:
+            total += float(st.pose.sum())
+        if self._pub_twist is not None or self._pub_twist_local is not None:
+            total += float(st.twist.sum()) + float(st.twist_local.sum())
+        if self._pub_accel is not None or self._pub_accel_local is not None:
+            total += float(st.accel.sum()) + float(st.accel_local.sum())
+        if self._pub_jacobian is not None:
+            total += float(st.jacobian.sum())
+        return total
 
     def _reject(self, reason: str, detail: str) -> None:
         self.counter.reject(reason, detail)
