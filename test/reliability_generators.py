@@ -267,7 +267,8 @@ def generate_cases(
     With ``every_kind_first`` the first cases cover every kind once (valid and invalid,
     each preceded by a plain case so the stamp kinds have a predecessor), so even a short
     run tries them all; the rest are drawn by weight. A ``huge`` case is followed by a
-    ``time_jump`` case (see the module docstring); ``count`` is never exceeded.
+    ``time_jump`` case, a ``zero_stamp`` case by a ``plain`` one (see the module
+    docstring); ``count`` is never exceeded.
     """
     builder = _Builder(joint_names, seed, start_ns)
     kinds = list(_VALID_WEIGHTS) + list(INVALID_KINDS)
@@ -277,17 +278,16 @@ def generate_cases(
         for kind in kinds:
             planned += ["plain", kind]
     index = 0
-    pending_jump = False
+    pending: str | None = None
     while index < count:
-        if pending_jump:
-            kind = "time_jump"
-            pending_jump = False
+        if pending is not None:
+            kind, pending = pending, None
         elif planned:
             kind = planned.pop(0)
         else:
             kind = builder.rng.choices(kinds, weights)[0]
         yield builder.build(index, kind)
-        pending_jump = kind == "huge"
+        pending = {"huge": "time_jump", "zero_stamp": "plain"}.get(kind)
         index += 1
 
 

@@ -72,40 +72,64 @@ def fuzz_seed() -> int:
 
 
 def _finite_sum(*arrays: np.ndarray) -> bool:
-    # The node refuses when the sum of the values overflows (documented in joint_input.py):
-    # the oracle applies the same criterion.
+    # The node refuses input when the sum of the values overflows (documented in
+    # joint_input.py; same summation order here), so the oracle applies the same criterion.
     with np.errstate(over="ignore", invalid="ignore"):
         return math.isfinite(sum(float(np.sum(a)) for a in arrays))
+
+
+def _result_verdict(*arrays: np.ndarray) -> str:
+    """"finite", "non_finite" (a NaN/inf value) or "huge" (finite values whose sum may
+    overflow in some summation order: the node's finite check sums its output buffer, so
+    whether it refuses then depends on that order; either outcome is accepted)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            return "non_finite"
+        if not math.isfinite(sum(float(np.sum(np.abs(a))) for a in arrays)):
+            return "huge"
+    return "finite"
 
 
 class RobotOracle:
     """What robot_kinematics must do with each case: a rejection reason or the outputs."""
 
-    def __init__(self, robot) -> None:
+    def __init__(self, robot, method: str) -> None:
         self.robot = robot
+        self.method = method
         self.estimator = ReferenceEstimator(MAX_GAP_S)
 
     def expect(self, case: JointStateCase):
-        """``("reject", reason)`` or ``("publish", KinematicState)`` for ``case``."""
+        """``("reject", reason, None)``, ``("publish", None, KinematicState)``, or
+        ``("either", "non_finite_result", KinematicState)`` for ``case``.
+
+        After a non-finite result the node restarts its estimator (so that the refused
+        sample cannot seed the next qdd); the oracle does the same. An "either" case is
+        always followed by a ``time_jump`` case, which restarts it in both outcomes.
+        """
         if case.reason is not None:
-            return "reject", case.reason
+            return "reject", case.reason, None
         q, qd_in = case.model_values(self.robot.joint_names)
         if not _finite_sum(q, qd_in if qd_in is not None else np.zeros(0)):
-            return "reject", "non_finite"
+            return "reject", "non_finite", None
         stamp = case.stamp_ns or ZERO_STAMP_ORACLE_NS
         with np.errstate(over="ignore", invalid="ignore"):
             qd, qdd, history = self.estimator.estimate(stamp, q, qd_in)
         if not _finite_sum(qd, qdd):
             self.estimator.reset()
-            return "reject", "non_finite"
+            return "reject", "non_finite", None
         self.estimator.commit(history, qd_in is not None)
         with np.errstate(over="ignore", invalid="ignore"):
-            st = self.robot.kinematics(q, qd, qdd)
-            finite = _finite_sum(st.pose, st.twist, st.twist_local, st.accel, st.accel_local,
-                                 st.jacobian)
-        if not finite:
-            return "reject", "non_finite_result"
-        return "publish", st
+            st = self.robot.kinematics(q, qd, qdd, method=self.method)
+            verdict = _result_verdict(st.pose, st.twist, st.twist_local, st.accel,
+                                      st.accel_local, st.jacobian)
+        if verdict == "non_finite":
+            self.estimator.reset()
+            return "reject", "non_finite_result", None
+        if verdict == "huge":
+            assert case.kind == "huge", case
+            self.estimator.reset()
+            return "either", "non_finite_result", st
+        return "publish", None, st
 
 
 def _close(got: np.ndarray, expected: np.ndarray) -> bool:
@@ -137,15 +161,24 @@ def _sentinel(joint_names, stamp_ns: int, index: int) -> JointStateCase:
                           [0.0] * n)
 
 
-@pytest.mark.parametrize("robot_name", ["3r", "3tr", "2r"])
-def test_fuzz_robot_kinematics(robot_name, request):
-    """Generated cases through DDS to robot_kinematics: outputs exact, bad input counted."""
+@pytest.mark.parametrize(
+    ("robot_name", "method"),
+    [("3r", "fast"), ("3tr", "fast"), ("2r", "fast"), ("3tr", "reference")],
+)
+def test_fuzz_robot_kinematics(robot_name, method, request):
+    """Generated cases through DDS to robot_kinematics: outputs exact, bad input counted.
+
+    The oracle evaluates the core with the node's ``kinematics_method`` (the generated
+    closed forms by default): for absurd inputs (1e306 rad/s) one evaluator may overflow
+    where the other does not (e.g. 0 * inf in the generic sweep), and the node must then
+    refuse exactly when its own evaluator's result is not finite.
+    """
     robot = coop_kinematics.load_robot(robot_name)
     count = fuzz_case_count(request.config)
     cases = list(generate_cases(robot.joint_names, count, seed=fuzz_seed()))
     last_stamp = max(c.stamp_ns for c in cases)
     cases.append(_sentinel(robot.joint_names, last_stamp + 1_000_000, len(cases)))
-    namespace = f"/fuzz_{robot_name}"
+    namespace = f"/fuzz_{robot_name}_{method}"
     node = NodeProcess("robot_kinematics", [
         "-r", f"__ns:={namespace}",
         "-p", f"robot:={robot_name}",
@@ -156,6 +189,7 @@ def test_fuzz_robot_kinematics(robot_name, request):
         "-p", f"estimator_max_gap:={MAX_GAP_S}",
         "-p", "diagnostics_period:=0.2",
         "-p", "singularity_threshold:=0.0",
+        "-p", f"kinematics_method:={method}",
     ])
     probe = Probe("fuzz_probe")
     try:
@@ -166,36 +200,47 @@ def test_fuzz_robot_kinematics(robot_name, request):
         assert probe.wait_matched([publisher], [f"{namespace}/{t}" for t in TOPICS], 30.0), (
             "robot_kinematics did not match the probe", node.output())
 
-        oracle = RobotOracle(robot)
-        expected: list[tuple[JointStateCase, object]] = []
-        reasons: Counter[str] = Counter()
+        oracle = RobotOracle(robot, method)
+        plan: list[tuple[str, str | None, JointStateCase, object]] = []
         pose_topic = f"{namespace}/pose"
+        n_sure = 0
         for start in range(0, len(cases), CHUNK):
             for case in cases[start : start + CHUNK]:
-                action, value = oracle.expect(case)
-                if action == "publish":
-                    expected.append((case, value))
-                else:
-                    reasons[value] += 1
+                action, reason, st = oracle.expect(case)
+                plan.append((action, reason, case, st))
+                n_sure += action == "publish"
                 publisher.publish(joint_state(case))
             # pace: the node's outputs for this chunk before the next chunk
-            if not probe.wait_for(lambda: probe.count(pose_topic) >= len(expected), 30.0):
+            if not probe.wait_for(lambda n=n_sure: probe.count(pose_topic) >= n, 30.0):
                 break
         assert node.alive(), node.output()
         # the sentinel is the last case and valid: once it is out on every topic, every
         # earlier output has been received too (one reliable writer keeps order)
         sentinel_stamp = cases[-1].stamp_ns
-        # (the jacobian has no header: there the count must reach the valid cases)
+        poses = probe.received[pose_topic]
+        assert probe.wait_for(
+            lambda: probe.count(pose_topic) > 0 and stamp_ns_of(poses[-1]) == sentinel_stamp,
+            30.0,
+        ), (probe.count(pose_topic), n_sure, node.output()[-2000:])
+
+        # resolve the "either" cases from the pose stream (their stamps are unique), then
+        # every topic must carry exactly the expected outputs in order
+        expected: list[tuple[JointStateCase, object]] = []
+        reasons: Counter[str] = Counter()
+        j = 0
+        for action, reason, case, st in plan:
+            if action == "either":
+                published = (j < len(poses) and stamp_ns_of(poses[j]) == case.stamp_ns
+                             and _check_output("pose", poses[j], st) is None)
+                action = "publish" if published else "reject"
+            if action == "publish":
+                expected.append((case, st))
+                j += 1
+            else:
+                reasons[reason] += 1
         for topic in TOPICS:
             full = f"{namespace}/{topic}"
-            if topic == "jacobian":
-                def done(full=full):
-                    return probe.count(full) >= len(expected)
-            else:
-                def done(full=full):
-                    return probe.count(full) > 0 and stamp_ns_of(
-                        probe.received[full][-1]) == sentinel_stamp
-            assert probe.wait_for(done, 30.0), (
+            assert probe.wait_for(lambda full=full: probe.count(full) >= len(expected), 30.0), (
                 topic, probe.count(full), len(expected), node.output()[-2000:])
 
         failures = []
