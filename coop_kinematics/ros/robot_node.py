@@ -238,6 +238,9 @@ class RobotKinematicsNode(Node):
         self._pub_accel_local = pubs.get("accel_local")
         self._pub_jacobian = pubs.get("jacobian")
 
+        self._last_sequence: int | None = None
+        self.first_sequence: int | None = None  # of the first input taken
+        self._single_publisher = True
         callbacks = SubscriptionEventCallbacks(message_lost=self._on_message_lost)
         self.subscription = self.create_subscription(
             JointState,
@@ -283,7 +286,18 @@ class RobotKinematicsNode(Node):
     def _on_message_lost(self, info) -> None:
         self.counter.drop(info.total_count_change)
 
-    def _on_joint_state(self, msg: JointState) -> None:
+    def _on_joint_state(self, msg: JointState, info: dict) -> None:
+        # Input lost before this callback (the keep-last queue overwrote it under overload,
+        # or best effort lost it) shows as a gap in the publisher's sequence numbers. The
+        # info has no publisher id, so gaps are only counted while there is one publisher.
+        seq = info.get("publication_sequence_number")
+        if seq is not None:
+            last = self._last_sequence
+            if last is None:
+                self.first_sequence = seq
+            elif seq > last + 1 and self._single_publisher:
+                self.counter.drop(seq - last - 1)
+            self._last_sequence = seq
         try:
             self._process(msg)
         except Exception as exc:  # the node never dies on input: count and report it
@@ -394,6 +408,8 @@ class RobotKinematicsNode(Node):
         return f"estimated from velocity differences ({cutoff})"
 
     def _fill_status(self, status: DiagnosticStatus) -> None:
+        publishers = self.subscription.get_publisher_count()
+        self._single_publisher = publishers <= 1
         counter = self.counter
         period = counter.period_snapshot(self.get_clock().now().nanoseconds)
         problems: list[str] = []
@@ -432,7 +448,10 @@ class RobotKinematicsNode(Node):
             )
         if period.dropped > 0:
             level = max(level, WARN)
-            problems.append(f"{period.dropped} joint_states dropped (input queue overflow)")
+            problems.append(
+                f"{period.dropped} joint_states dropped (oldest input overwritten in the queue "
+                "or lost)"
+            )
         status.level = level
         status.message = "; ".join(problems) if problems else "ok"
         estimator = self.adapter.estimator
@@ -451,6 +470,7 @@ class RobotKinematicsNode(Node):
                 f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else "",
             ),
             ("dropped", counter.dropped),
+            ("joint_states_publishers", publishers),
             ("input_rate_hz", f"{period.input_rate_hz:.3f}"),
             ("velocity_source", self.velocity_source_text()),
             ("acceleration_source", self.acceleration_source_text()),
