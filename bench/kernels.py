@@ -161,6 +161,47 @@ def _bench_kernel(robot: Robot, calls: int, repeats: int) -> list[Row]:
     ]
 
 
+_STARTUP = """
+import time
+start = time.perf_counter()
+import numpy as np
+from coop_kinematics import load_robot
+robot = load_robot({robot!r})
+evaluator = robot.fast_evaluator()
+zeros = np.zeros(robot.n_joints)
+evaluator(zeros, zeros, zeros, evaluator.new_buffers())
+print(time.perf_counter() - start, evaluator.backend)
+"""
+
+
+def bench_startup(robot_names: tuple[str, ...] = ("3r", "3tr"), repeats: int = 3) -> list[Row]:
+    """Wall time of a new process to load a robot and make its first fast evaluation."""
+    import os
+    import subprocess
+    import tempfile
+
+    def run(cache_dir: str, robot_name: str) -> tuple[float, str]:
+        env = dict(os.environ, COOP_KINEMATICS_CACHE_DIR=cache_dir)
+        repo = str(Path(__file__).resolve().parents[1])
+        env["PYTHONPATH"] = os.pathsep.join([repo, env.get("PYTHONPATH", "")])
+        out = subprocess.run([sys.executable, "-c", _STARTUP.format(robot=robot_name)],
+                             env=env, capture_output=True, text=True, check=True).stdout.split()
+        return float(out[0]), out[1]
+
+    rows = []
+    for robot_name in robot_names:
+        with tempfile.TemporaryDirectory() as cache:
+            cold, backend = run(cache, robot_name)
+            warm = statistics.median(run(cache, robot_name)[0] for _ in range(repeats))
+        rows += [
+            Row("start-up", f"{robot_name}: new process to first evaluation, empty cache "
+                f"(generate + compile) [{backend}]", cold, None, "s", "a few seconds"),
+            Row("start-up", f"{robot_name}: the same with the cache filled (median of "
+                f"{repeats})", warm, None, "s", "a few seconds"),
+        ]
+    return rows
+
+
 # ----------------------------------------------------------------------------- cooperation
 
 

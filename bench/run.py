@@ -22,7 +22,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from kernels import Row, bench_batch, bench_cooperation, bench_kernels
+from kernels import Row, bench_batch, bench_cooperation, bench_kernels, bench_startup
 
 
 def machine_description() -> str:
@@ -52,7 +52,7 @@ def machine_description() -> str:
 def _fmt(value: float | None, unit: str) -> str:
     if value is None:
         return "-"
-    if unit in ("µs", "µs/state", "µs/msg", "ms"):
+    if unit in ("µs", "µs/state", "µs/msg", "ms", "s"):
         return f"{value:,.3f}" if value < 10 else f"{value:,.1f}"
     if unit == "%":
         return f"{value:.1f}"
@@ -77,10 +77,10 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter run (e2e 10 s)")
     parser.add_argument("--only", nargs="*", default=None,
-                        choices=("kernel", "cooperation", "batch", "nodes", "e2e"),
+                        choices=("kernel", "startup", "cooperation", "batch", "nodes", "e2e"),
                         help="run only these sections")
     args = parser.parse_args(argv)
-    sections = args.only or ["kernel", "cooperation", "batch", "nodes", "e2e"]
+    sections = args.only or ["kernel", "startup", "cooperation", "batch", "nodes", "e2e"]
     quick = args.quick
     started = time.time()
     print(f"machine: {machine_description()}", flush=True)
@@ -89,6 +89,8 @@ def main(argv: list[str] | None = None) -> int:
     calls, repeats = (1000, 15) if quick else (3000, 31)
     if "kernel" in sections:
         rows += bench_kernels(calls, repeats)
+    if "startup" in sections:
+        rows += bench_startup()
     if "cooperation" in sections:
         rows += bench_cooperation(calls, repeats)
     if "batch" in sections:

@@ -154,6 +154,22 @@ def test_no_numba_environment_variable_forces_the_plain_path(monkeypatch) -> Non
     assert codegen.numba_enabled() is HAVE_NUMBA
 
 
+def test_without_numba_installed_the_plain_path_is_chosen(monkeypatch) -> None:
+    real_find_spec = importlib.util.find_spec
+
+    def find_spec(name, *args):
+        return None if name == "numba" else real_find_spec(name, *args)
+
+    monkeypatch.delenv(codegen.NO_NUMBA_ENV, raising=False)
+    monkeypatch.setattr(codegen.importlib.util, "find_spec", find_spec)
+    assert codegen.numba_enabled() is False
+    robot = random_chain(np.random.default_rng(9), 3, name="no_numba")
+    evaluator = robot.fast_evaluator()
+    assert evaluator.backend == "python"
+    assert "numba" not in evaluator.module.__dict__ and "njit" not in evaluator.module.__dict__
+    _check_frame(robot, 4, use_numba=False, seed=2)
+
+
 # Generated text: own identifiers and numbers only, cached by content hash
 
 

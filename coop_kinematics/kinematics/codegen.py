@@ -260,11 +260,12 @@ def trace_frame_kinematics(robot: Robot, frame: int | str | None = None) -> Trac
 
     Inputs (named by the generated code): ``q<i>``, ``qd<i>``, ``qdd<i>`` and, for
     rotation joints, ``s<i>``/``c<i>`` = sin/cos of ``q<i>`` (i = 0..n-1, model order).
-    The steps are those of ``chain._sweep`` / ``chain._frame_state``: current axis
-    ``w_i = R k_i`` and point ``p_i(q) = R p_i + t``, their rates (``dw_i/dt = omega x w_i``),
-    the joint exponential (Rodrigues, eqs. 5-6), the frame pose (eq. 10), Jacobian columns
-    (eqs. 14-16) and their exact derivatives, twist ``J qd`` and classical acceleration
-    ``J qdd + Jdot qd`` (seed 001, eq. 46), and the local versions ``R^T x``.
+    The quantities are those of ``chain._sweep`` / ``chain._frame_state``: current axis
+    ``w_i = R k_i`` and point ``p_i(q)`` (reached from the previous axis point, which the
+    joint exponential of eqs. 5-6 leaves in place), the frame pose (eq. 10), Jacobian
+    columns (eqs. 14-16) and their exact time derivatives (in the operation-saving form
+    given in the code), twist ``J qd``, classical acceleration ``J qdd + Jdot qd`` (seed
+    001, eq. 46) and the local versions ``R^T x``.
     """
     index = robot.frame_index(frame)
     n = robot.n_joints
@@ -276,22 +277,23 @@ def trace_frame_kinematics(robot: Robot, frame: int | str | None = None) -> Trac
     revolute = tuple(bool(r) for r in robot.revolute)
 
     rot: list[list[Value]] = [[1.0, 0.0, 0.0], [0.0, 1.0, 0.0], [0.0, 0.0, 1.0]]
-    trans: list[Value] = [0.0, 0.0, 0.0]
+    # A point fixed on the current body: where it is now and where it was at q = 0. Points
+    # further down are reached from it, p = anchor + R (p0 - anchor0), so the body's full
+    # translation is never formed (fewer operations, no cancellation).
+    anchor: list[Value] = [0.0, 0.0, 0.0]
+    anchor_zero = np.zeros(3)
     omega: list[Value] = [0.0, 0.0, 0.0]  # angular velocity of the body before joint i
-    v_origin: list[Value] = [0.0, 0.0, 0.0]  # its spatial linear velocity (point at {0}'s origin)
-    axes, points, axes_dot, points_dot = [], [], [], []
+    axes, points, omegas_before = [], [], []
     for i in range(active):
         k = _numbers(robot.axes[i])
-        p0 = _numbers(robot.points[i])
+        p0 = np.array(_numbers(robot.points[i]))
         w = tr.matvec(rot, k)
-        p = tr.vadd(tr.matvec(rot, p0), trans)
+        p = tr.vadd(anchor, tr.matvec(rot, _numbers(p0 - anchor_zero)))
         axes.append(w)
         points.append(p)
-        axes_dot.append(tr.cross(omega, w))
-        points_dot.append(tr.vadd(v_origin, tr.cross(omega, p)))
+        omegas_before.append(omega)
         if revolute[i]:
             omega = tr.vadd(omega, tr.vscale(w, qd[i]))
-            v_origin = tr.vadd(v_origin, tr.vscale(tr.cross(p, w), qd[i]))
             # Rodrigues: exp({k x} q) = (I + K^2) + sin(q) K - cos(q) K^2
             kx = np.array([[0.0, -k[2], k[1]], [k[2], 0.0, -k[0]], [-k[1], k[0], 0.0]])
             k2 = kx @ kx
@@ -308,14 +310,14 @@ def trace_frame_kinematics(robot: Robot, frame: int | str | None = None) -> Trac
                 for a in range(3)
             ]
             rot = tr.matmul(rot, joint_rot)
-            trans = tr.vsub(p, tr.matvec(rot, p0))  # t_new = R (I - R_i) p_i + t
+            anchor = p  # the axis point stays where it is (eqs. 5-6: b_i = (I - R_i) p_i)
         else:
-            v_origin = tr.vadd(v_origin, tr.vscale(w, qd[i]))
-            trans = tr.vadd(trans, tr.vscale(w, q[i]))  # R k_i q_i + t
+            anchor = tr.vadd(p, tr.vscale(w, q[i]))  # the body slides by w_i q_i
+        anchor_zero = p0
 
     zero = robot.tip_pose_zero if index == n + 1 else robot.frame_poses_zero[index - 1]
     frame_rot = tr.matmul(rot, _numbers(zero[:3, :3]))
-    origin = tr.vadd(tr.matvec(rot, _numbers(zero[:3, 3])), trans)
+    origin = tr.vadd(anchor, tr.matvec(rot, _numbers(np.asarray(zero[:3, 3]) - anchor_zero)))
 
     zeros3: list[Value] = [0.0, 0.0, 0.0]
     jac_cols: list[list[Value]] = []
@@ -327,19 +329,30 @@ def trace_frame_kinematics(robot: Robot, frame: int | str | None = None) -> Trac
             jac_cols.append(tr.cross(axes[i], lever) + axes[i])
         else:
             jac_cols.append(list(axes[i]) + zeros3)
-    twist = [_weighted_sum(tr, [col[r] for col in jac_cols], qd) for r in range(6)]
-    origin_dot = twist[:3]
+    # Jacobian derivative, column i (the body before joint i turns at omega_{i-1}):
+    #   angular / slide direction: dw_i/dt = omega_{i-1} x w_i;
+    #   rotation joint, linear: d/dt (w_i x (o - p_i)) = omega_{i-1} x J_lin,i + w_i x u_i,
+    #   with u_i = sum_{j >= i} J_lin,j qd_j, the velocity of o relative to body i-1
+    #   (Jacobi's identity turns the chain's derivative of eq. 14-16 into this form).
+    tail: list[Value] = [0.0, 0.0, 0.0]
+    tails: list[list[Value]] = [zeros3] * n
+    for i in reversed(range(active)):
+        tail = tr.vadd(tail, tr.vscale(jac_cols[i][:3], qd[i]))
+        tails[i] = tail
+    angular = [_weighted_sum(tr, [col[r] for col in jac_cols], qd) for r in range(3, 6)]
+    twist = list(tail) + angular
     jac_dot_cols: list[list[Value]] = []
     for i in range(n):
         if i >= active:
             jac_dot_cols.append(zeros3 + zeros3)
-        elif revolute[i]:
-            lever = tr.vsub(origin, points[i])
-            lever_dot = tr.vsub(origin_dot, points_dot[i])
-            lin = tr.vadd(tr.cross(axes_dot[i], lever), tr.cross(axes[i], lever_dot))
-            jac_dot_cols.append(lin + axes_dot[i])
+            continue
+        w_dot = tr.cross(omegas_before[i], axes[i])
+        if revolute[i]:
+            lin = tr.vadd(tr.cross(omegas_before[i], jac_cols[i][:3]),
+                          tr.cross(axes[i], tails[i]))
+            jac_dot_cols.append(lin + w_dot)
         else:
-            jac_dot_cols.append(list(axes_dot[i]) + zeros3)
+            jac_dot_cols.append(w_dot + zeros3)
     accel = [
         tr.add(
             _weighted_sum(tr, [col[r] for col in jac_cols], qdd),
@@ -449,7 +462,9 @@ def generate_source(traced: TracedKinematics, use_numba: bool) -> str:
     src += [f"    OUT[:, {j}] = {o}" for j, o in enumerate(outputs)]
     src.append("")
 
-    decorator = "@njit(cache=True, nogil=True, error_model='numpy')" if use_numba else ""
+    # fastmath 'contract' only: fused multiply-adds, no reassociation, NaN/inf kept
+    decorator = ("@njit(cache=True, nogil=True, error_model='numpy', fastmath={'contract'})"
+                 if use_numba else "")
     if decorator:
         src.append(decorator)
     src.append("def evaluate_into(q, qd, qdd, out):")
@@ -592,9 +607,9 @@ class FastEvaluator:
         traced = trace_frame_kinematics(robot, self.frame)
         self.n_operations = len(traced.lines)
         self.module = load_generated_module(generate_source(traced, use_numba))
-        self._layout = field_layout(n)
-        self._zeros = np.zeros(n)
-        self._zeros.setflags(write=False)
+        self._layout = tuple((offset, offset + int(np.prod(shape)), shape)
+                             for _, shape, offset in field_layout(n))
+        self._zeros = np.zeros(n)  # writable: a read-only array is another numba signature
         self._python_into = self.module.evaluate_python_into
         self._into = self.module.evaluate_into
         # evaluate_flat(q, qd, qdd, buffer): the kernel itself under numba
@@ -619,7 +634,7 @@ class FastEvaluator:
                                   ((q, "q"), (qd, "qd"), (qdd, "qdd")))
         buffer = np.empty(output_size(self.n_joints))
         self.evaluate_flat(q_arr, qd_arr, qdd_arr, buffer)
-        fields = [buffer[o : o + int(np.prod(s))].reshape(s) for _, s, o in self._layout]
+        fields = [buffer[start:stop].reshape(shape) for start, stop, shape in self._layout]
         return KinematicState(self.frame, self.frame_name, *fields)
 
     def batch(self, q: Any, qd: Any = None, qdd: Any = None,
@@ -641,8 +656,8 @@ class FastEvaluator:
                 rows = slice(start, start + chunk)
                 self.module.evaluate_numpy_batch(q_arr[rows], qd_arr[rows], qdd_arr[rows],
                                                  out[rows])
-        fields = [out[:, o : o + int(np.prod(s))].reshape((n_states, *s))
-                  for _, s, o in self._layout]
+        fields = [out[:, start:stop].reshape((n_states, *shape))
+                  for start, stop, shape in self._layout]
         return KinematicStateBatch(self.frame, self.frame_name, *fields)
 
     def _vector(self, values: Any, what: str) -> np.ndarray:
