@@ -262,6 +262,29 @@ def test_overload_drops_the_oldest_input_and_counts_it(ros):
         rig.close()
 
 
+def test_under_the_events_executor_overload_is_survived_but_losses_are_not_counted():
+    with RosHarness(executor="events") as ros_events:
+        rig = Rig(
+            ros_events,
+            "/overload_events",
+            {"robot": "3r", "joint_states_depth": 1},
+            outputs=("pose",),
+        )
+        assert rig.node.counts_losses is False
+        n = 2000
+        for k in range(n):
+            rig.pub.publish(joint_state(["q1", "q2", "q3"], [0.0, 0.1, 0.2], stamp_ns=S + k))
+        newest = rig.out["pose"]
+        ros_events.wait_until(
+            lambda: newest.messages and newest.messages[-1].header.stamp.nanosec == n - 1,
+            20.0,
+            "the newest input's output",
+        )
+        assert rig.node.counter.accepted < n  # the oldest were dropped, not queued
+        assert rig.node.counter.dropped == 0  # ... and cannot be counted without message info
+        rig.close()
+
+
 def test_singular_configuration_is_a_warning_in_diagnostics(ros):
     diagnostics = ros.collect("/diagnostics", DiagnosticArray)
     rig = Rig(ros, "/singular", {"robot": "3r", "diagnostics_period": 0.2}, outputs=("pose",))

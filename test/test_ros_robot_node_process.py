@@ -122,3 +122,43 @@ def test_bad_configuration_is_one_line_and_exit_code_2(name, args, message):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith(message), lines[0]
+
+
+def test_console_script_in_a_namespace_with_remapping_serves_another_process():
+    import numpy as np
+    from geometry_msgs.msg import PoseStamped
+
+    from coop_kinematics import load_robot
+    from coop_kinematics.ros.convert import pose_to_matrix
+    from coop_kinematics.testing import RosHarness, joint_state
+
+    argv = [
+        script("robot_kinematics"),
+        "--ros-args",
+        "-r",
+        "__ns:=/tool_robot",
+        "-p",
+        "robot:=3tr",
+        "-r",
+        "pose:=tip_pose",
+    ]
+    proc, _lines = start_and_wait_for_line(argv, "publishing [")
+    try:
+        with RosHarness() as ros:
+            poses = ros.collect("/tool_robot/tip_pose", PoseStamped)
+            states = ros.publisher("/tool_robot/joint_states")
+            ros.wait_for_matching(states, poses)
+            q = [0.1, -0.2, 0.3, 0.4]
+            msg = joint_state(["q4", "q3", "q2", "q1"], q[::-1], stamp_ns=77)
+            # across processes the node's best-effort reader may match our writer a moment
+            # after we see it: repeat until the first output arrives
+            ros.wait_until(lambda: states.publish(msg) or poses.messages, 20.0, "a tip_pose")
+            pose = poses.messages[0]
+            assert ros.probe.count_publishers("/tool_robot/pose") == 0
+    finally:
+        proc.send_signal(signal.SIGINT)
+        _out, err = proc.communicate(timeout=20)
+    assert proc.returncode == 0, err
+    expected = load_robot("3tr").kinematics(q, method="reference").pose
+    np.testing.assert_allclose(pose_to_matrix(pose), expected, rtol=0, atol=1e-9)
+    assert (pose.header.stamp.sec, pose.header.stamp.nanosec) == (0, 77)

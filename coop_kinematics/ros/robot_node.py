@@ -148,7 +148,8 @@ PARAMETERS = (
     ParameterSpec(
         "executor",
         DEFAULT_EXECUTOR,
-        "Executor of the console script: 'events' (rclpy EventsExecutor) or 'single_threaded'.",
+        "Executor: 'events' (rclpy EventsExecutor, cheaper) or 'single_threaded' (also counts "
+        "input lost under overload: needs message info, which the EventsExecutor cannot give).",
         choices=EXECUTOR_CHOICES,
     ),
     ParameterSpec(
@@ -241,11 +242,14 @@ class RobotKinematicsNode(Node):
         self._last_sequence: int | None = None
         self.first_sequence: int | None = None  # of the first input taken
         self._single_publisher = True
+        self.counts_losses = values["executor"] != "events"
         callbacks = SubscriptionEventCallbacks(message_lost=self._on_message_lost)
         self.subscription = self.create_subscription(
             JointState,
             "joint_states",
-            self._on_joint_state,
+            # the EventsExecutor of rclpy 7.1.6 fails on (msg, info) callbacks ("SystemError:
+            # null argument to internal routine"): loss accounting needs single_threaded
+            self._on_joint_state if self.counts_losses else self._on_joint_state_no_info,
             joint_state_qos(values["joint_states_qos"], values["joint_states_depth"]),
             event_callbacks=callbacks,
         )
@@ -286,6 +290,12 @@ class RobotKinematicsNode(Node):
     def _on_message_lost(self, info) -> None:
         self.counter.drop(info.total_count_change)
 
+    def _on_joint_state_no_info(self, msg: JointState) -> None:
+        try:
+            self._process(msg)
+        except Exception as exc:  # the node never dies on input: count and report it
+            self._internal_error(exc)
+
     def _on_joint_state(self, msg: JointState, info: dict) -> None:
         # Input lost before this callback (the keep-last queue overwrote it under overload,
         # or best effort lost it) shows as a gap in the publisher's sequence numbers. The
@@ -301,11 +311,14 @@ class RobotKinematicsNode(Node):
         try:
             self._process(msg)
         except Exception as exc:  # the node never dies on input: count and report it
-            self.counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
-            self.get_logger().error(
-                f"joint_states processing failed: {type(exc).__name__}: {exc}",
-                throttle_duration_sec=1.0,
-            )
+            self._internal_error(exc)
+
+    def _internal_error(self, exc: Exception) -> None:
+        self.counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
+        self.get_logger().error(
+            f"joint_states processing failed: {type(exc).__name__}: {exc}",
+            throttle_duration_sec=1.0,
+        )
 
     def _process(self, msg: JointState) -> None:
         stamp = msg.header.stamp
@@ -469,7 +482,7 @@ class RobotKinematicsNode(Node):
                 "last_rejection",
                 f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else "",
             ),
-            ("dropped", counter.dropped),
+            ("dropped", counter.dropped if self.counts_losses else "not counted (events executor)"),
             ("joint_states_publishers", publishers),
             ("input_rate_hz", f"{period.input_rate_hz:.3f}"),
             ("velocity_source", self.velocity_source_text()),

@@ -202,6 +202,7 @@ class RosHarness:
         ros_args: Iterable[str] | None = None,
     ):
         """Construct ``node_class`` on the harness context and spin it."""
+        parameters = {"executor": self._executor_name, **(parameters or {})}
         kwargs: dict[str, Any] = {"context": self.context}
         if name is not None:
             kwargs["node_name"] = name
