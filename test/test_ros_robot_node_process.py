@@ -101,6 +101,16 @@ def test_a_signal_while_the_node_is_being_built_also_exits_0(sig):
             "twist, twist_local, accel, accel_local, jacobian",
         ),
         (
+            "robot_kinematics",
+            ["-p", "outputs:=[]"],
+            "robot_kinematics: error: parameter 'outputs': no value given (expected string array)",
+        ),
+        (
+            "robot_kinematics",
+            ["-p", "robot:=/nonexistent/robot.yaml"],
+            "robot_kinematics: error: parameter 'robot': /nonexistent/robot.yaml: ",
+        ),
+        (
             "joint_state_sim",
             ["-p", "amplitudes:=[0.1, 0.2]", "-p", "frequencies_hz:=[1.0]"],
             "joint_state_sim: error: parameters 'amplitudes'/'frequencies_hz'/'offsets': "
@@ -122,6 +132,21 @@ def test_bad_configuration_is_one_line_and_exit_code_2(name, args, message):
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith(message), lines[0]
+
+
+def test_malformed_ros_args_exit_2_with_our_line_last():
+    result = subprocess.run(
+        [script("robot_kinematics"), "--ros-args", "-p"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+    )
+    assert result.returncode == 2
+    assert "Traceback" not in result.stderr
+    # rcl logs its own "[ERROR] ... Failed to parse global arguments" line first
+    last = result.stderr.strip().splitlines()[-1]
+    assert last.startswith("robot_kinematics: error: invalid arguments: ")
+    assert "Couldn't parse trailing -p flag" in last
 
 
 def test_console_script_in_a_namespace_with_remapping_serves_another_process():

@@ -144,6 +144,8 @@ class ParameterSpec:
 
 def validate_parameter_value(spec: ParameterSpec, value: Any) -> str | None:
     """Error text if ``value`` is invalid for ``spec`` (beyond rclpy's type/range), else None."""
+    if value is None:  # e.g. `-p name:=[]`: rcl cannot type an empty list
+        return f"no value given (expected {_TYPE_NAMES[spec.type]})"
     values: Iterable[Any]
     if isinstance(value, (list, tuple)) or hasattr(value, "tolist"):
         values = list(value)
