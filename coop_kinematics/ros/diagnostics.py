@@ -15,6 +15,11 @@ What this module offers:
   which fills ``level``, ``message`` and ``values`` (``status.values = [KeyValue...]``)
   and publishes the array stamped with the node clock.
 - ``key_values(pairs)``: list of ``KeyValue`` from ``(key, value)`` pairs (``str(value)``).
+- ``SequenceGapCounter``: inputs lost before a subscription callback (keep-last queue
+  overwritten under overload, best-effort losses), from gaps in the ``MessageInfo``
+  ``publication_sequence_number`` of ``(msg, info)`` callbacks; ``lost(info)`` returns how
+  many were lost just before this message. Needs rclpy's SingleThreadedExecutor (the
+  EventsExecutor of rclpy 7.1.6 cannot call ``(msg, info)`` callbacks).
 """
 
 from __future__ import annotations
@@ -33,6 +38,7 @@ __all__ = [
     "DiagnosticsCounter",
     "DiagnosticsPublisher",
     "PeriodCounts",
+    "SequenceGapCounter",
     "key_values",
     "manipulability",
 ]
@@ -163,3 +169,32 @@ class DiagnosticsPublisher:
         """Destroy the timer and the publisher."""
         self._node.destroy_timer(self._timer)
         self._node.destroy_publisher(self._pub)
+
+
+class SequenceGapCounter:
+    """Count messages lost between the publisher and the callback from sequence gaps.
+
+    The message info carries no publisher id, so gaps are only meaningful while the topic
+    has one publisher: set ``single_publisher`` (e.g. from ``get_publisher_count()`` once a
+    second); while it is False nothing is counted. The first message only sets the base
+    (a publisher may have been running long before), ``first`` keeps its number.
+    """
+
+    def __init__(self) -> None:
+        self.first: int | None = None
+        self.last: int | None = None
+        self.single_publisher = True
+
+    def lost(self, info: dict) -> int:
+        """Messages lost just before the one ``info`` describes (0 if unknown)."""
+        seq = info.get("publication_sequence_number")
+        if seq is None:
+            return 0
+        last = self.last
+        self.last = seq
+        if last is None:
+            self.first = seq
+            return 0
+        if seq > last + 1 and self.single_publisher:
+            return seq - last - 1
+        return 0

@@ -44,6 +44,7 @@ from coop_kinematics.ros.diagnostics import (
     WARN,
     DiagnosticsCounter,
     DiagnosticsPublisher,
+    SequenceGapCounter,
     key_values,
     manipulability,
 )
@@ -239,9 +240,7 @@ class RobotKinematicsNode(Node):
         self._pub_accel_local = pubs.get("accel_local")
         self._pub_jacobian = pubs.get("jacobian")
 
-        self._last_sequence: int | None = None
-        self.first_sequence: int | None = None  # of the first input taken
-        self._single_publisher = True
+        self.sequence_gaps = SequenceGapCounter()
         self.counts_losses = values["executor"] != "events"
         callbacks = SubscriptionEventCallbacks(message_lost=self._on_message_lost)
         self.subscription = self.create_subscription(
@@ -300,14 +299,9 @@ class RobotKinematicsNode(Node):
         # Input lost before this callback (the keep-last queue overwrote it under overload,
         # or best effort lost it) shows as a gap in the publisher's sequence numbers. The
         # info has no publisher id, so gaps are only counted while there is one publisher.
-        seq = info.get("publication_sequence_number")
-        if seq is not None:
-            last = self._last_sequence
-            if last is None:
-                self.first_sequence = seq
-            elif seq > last + 1 and self._single_publisher:
-                self.counter.drop(seq - last - 1)
-            self._last_sequence = seq
+        lost = self.sequence_gaps.lost(info)
+        if lost:
+            self.counter.drop(lost)
         try:
             self._process(msg)
         except Exception as exc:  # the node never dies on input: count and report it
@@ -422,7 +416,7 @@ class RobotKinematicsNode(Node):
 
     def _fill_status(self, status: DiagnosticStatus) -> None:
         publishers = self.subscription.get_publisher_count()
-        self._single_publisher = publishers <= 1
+        self.sequence_gaps.single_publisher = publishers <= 1
         counter = self.counter
         period = counter.period_snapshot(self.get_clock().now().nanoseconds)
         problems: list[str] = []
