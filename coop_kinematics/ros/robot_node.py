@@ -242,7 +242,13 @@ class RobotKinematicsNode(Node):
 
         self.sequence_gaps = SequenceGapCounter()
         self.counts_losses = values["executor"] != "events"
-        callbacks = SubscriptionEventCallbacks(message_lost=self._on_message_lost)
+        # sequence gaps cover every loss; without them, DDS's message-lost events are the only
+        # (partial: keep-last overwrites are not reported) source. Never both: no double count.
+        callbacks = (
+            SubscriptionEventCallbacks()
+            if self.counts_losses
+            else SubscriptionEventCallbacks(message_lost=self._on_message_lost)
+        )
         self.subscription = self.create_subscription(
             JointState,
             "joint_states",
@@ -476,7 +482,13 @@ class RobotKinematicsNode(Node):
                 "last_rejection",
                 f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else "",
             ),
-            ("dropped", counter.dropped if self.counts_losses else "not counted (events executor)"),
+            (
+                "dropped",
+                counter.dropped
+                if self.counts_losses
+                else f"{counter.dropped} reported by DDS; queue overwrites not counted (events "
+                "executor)",
+            ),
             ("joint_states_publishers", publishers),
             ("input_rate_hz", f"{period.input_rate_hz:.3f}"),
             ("velocity_source", self.velocity_source_text()),
