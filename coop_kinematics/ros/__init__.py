@@ -7,10 +7,12 @@ Reusable pieces (each module's docstring lists what it offers):
   ``MatrixMessage``), and read them back (``pose_to_matrix``, ``twist_to_array``, ...).
 - ``joint_input``: ``JointStateAdapter`` (validate a JointState against a robot's joint
   names, match by name, reject with a ``RejectReason``, estimate qd/qdd).
-- ``diagnostics``: ``DiagnosticsCounter``, ``DiagnosticsPublisher``, levels as bytes.
+- ``diagnostics``: ``DiagnosticsCounter``, ``DiagnosticsPublisher``, ``SequenceGapCounter``
+  (input lost before the callback), ``manipulability``, levels as bytes.
 - ``qos``: ``joint_state_qos``, ``output_qos``.
 - ``params``: ``ParameterSpec``, ``declare_parameters``, ``install_runtime_validation``,
   ``ConfigurationError``.
 - ``executors``: ``make_executor``, ``run_node_main`` (exit codes 0 / 2).
-- Nodes: ``robot_node`` (robot_kinematics), ``sim_node`` (joint_state_sim).
+- Nodes: ``robot_node`` (robot_kinematics), ``sim_node`` (joint_state_sim, with
+  ``SineTrajectory`` for exact reference values).
 """
