@@ -2,6 +2,7 @@
 
 import pytest
 from geometry_msgs.msg import PoseStamped
+from rclpy.node import Node
 
 from coop_kinematics.ros.robot_node import RobotKinematicsNode
 from coop_kinematics.testing import RosHarness, joint_state
@@ -28,3 +29,33 @@ def test_harness_reports_a_missing_publisher_as_timeout():
             ros.wait_for_matching(poses, timeout=0.5)
         with pytest.raises(TimeoutError, match="0 of 1 messages"):
             poses.wait_for(1, timeout=0.2)
+
+
+class _FailingNode(Node):
+    """A node whose timer raises: the harness must surface that in the test thread."""
+
+    def __init__(self, **kwargs):
+        super().__init__("failing", **kwargs)
+        self.create_timer(0.01, self._fail)
+
+    def _fail(self):
+        raise ValueError("boom from a callback")
+
+
+def test_an_exception_in_a_spinning_callback_is_raised_in_the_test():
+    with pytest.raises(RuntimeError) as info, RosHarness() as ros:
+        ros.start_node(_FailingNode)
+        ros.wait_until(lambda: False, timeout=5.0, what="never")
+    assert isinstance(info.value.__cause__, ValueError)
+    assert "boom from a callback" in str(info.value.__cause__)
+
+
+def test_each_harness_has_its_own_context_and_stops_its_nodes():
+    with RosHarness(executor="events") as ros:
+        node = ros.start_node(RobotKinematicsNode, namespace="/h", parameters={"robot": "2r"})
+        assert node.context is ros.context
+        assert node.get_parameter("executor").value == "events"
+        assert ros.context.get_domain_id() == ros.domain_id
+        ros.stop_node(node)
+        assert node not in ros.nodes
+    assert not ros.context.ok()
