@@ -45,6 +45,9 @@ __all__ = ["Cooperation", "CooperationState", "SymbolicCooperation"]
 
 FloatArray = NDArray[np.float64]
 
+BATCH_CHUNK = 1024
+"""States per vectorised step of the batch evaluation (work arrays stay in cache)."""
+
 
 @dataclass(frozen=True, slots=True)
 class CooperationState:
@@ -159,7 +162,8 @@ class Cooperation:
 
     def __init__(self, tool_robot: Any, part_robot: Any,
                  tool_base: ArrayLike | None = None,
-                 part_base: ArrayLike | None = None) -> None:
+                 part_base: ArrayLike | None = None,
+                 use_numba: bool | None = None) -> None:
         self.tool_robot = tool_robot
         self.part_robot = part_robot
         self.tool_base = _as_pose(tool_base, "tool_base")
@@ -172,6 +176,62 @@ class Cooperation:
         self._base_rot = rel[:3, :3].copy()
         self._base_pos = rel[:3, 3].copy()
         self._base_identity = bool(np.allclose(rel, np.eye(4), rtol=0.0, atol=0.0))
+        if use_numba is None:
+            from coop_kinematics.kinematics.codegen import numba_enabled
+
+            use_numba = numba_enabled()
+        self.backend = "numba" if use_numba else "numpy"
+        self._kernels: tuple | None = None
+        self._flat: tuple | None = None
+        self._prepared = False
+
+    def prepare(self) -> None:
+        """Build the fast paths now rather than at the first evaluation: each robot's
+        generated evaluator (``robot.fast_evaluator()``, when the robot has one) and, with
+        the numba backend, the compiled cooperation kernel (cached on disk by numba)."""
+        if self._prepared:
+            return
+        for robot in (self.tool_robot, self.part_robot):
+            prepare = getattr(robot, "fast_evaluator", None)
+            if prepare is not None:
+                prepare()
+        if self.backend == "numba":
+            from coop_kinematics.cooperation_kernel import compiled_kernels
+
+            self._kernels = compiled_kernels()
+            self._flat = self._flat_evaluators()
+        self._prepared = True
+
+    def _flat_evaluators(self) -> tuple | None:
+        """Both robots' compiled evaluators, if they fill the documented flat layout
+        (then :meth:`evaluate` skips the KinematicState objects); else None."""
+        evaluators = []
+        for robot in (self.tool_robot, self.part_robot):
+            prepare = getattr(robot, "fast_evaluator", None)
+            if prepare is None:
+                return None
+            ev = prepare()
+            if getattr(ev, "backend", "") != "numba":
+                return None
+            from coop_kinematics.kinematics.codegen import field_layout, output_size
+
+            n = robot.n_joints
+            offsets = {name: offset for name, _, offset in field_layout(n)}
+            expected = {"pose": 0, "jacobian": 16, "jacobian_dot": 16 + 12 * n,
+                        "twist": 16 + 18 * n, "accel": 28 + 18 * n}
+            if any(offsets.get(k) != v for k, v in expected.items()):
+                return None
+            evaluators.append((ev.evaluate_flat, output_size(n), np.zeros(n)))
+        return tuple(evaluators)
+
+    def _joint_vector(self, values: ArrayLike | None, n: int, zeros: FloatArray,
+                      what: str) -> FloatArray:
+        if values is None:
+            return zeros
+        arr = np.ascontiguousarray(values, dtype=float)
+        if arr.shape != (n,):
+            raise ValueError(f"{what} must have shape ({n},), got {np.shape(values)}")
+        return arr
 
     @property
     def n_joints(self) -> int:
@@ -189,6 +249,10 @@ class Cooperation:
         :class:`CooperationState` (eqs. 49-62 and the derived quantities listed in
         the module docstring).
         """
+        if not self._prepared:
+            self.prepare()
+        if self._flat is not None:
+            return self._evaluate_flat(q_tool, qd_tool, qdd_tool, q_part, qd_part, qdd_part)
         st_t = self.tool_robot.kinematics(q_tool, qd_tool, qdd_tool)
         st_s = self.part_robot.kinematics(q_part, qd_part, qdd_part)
         return self.combine(st_t, st_s)
@@ -208,6 +272,8 @@ class Cooperation:
         expressing in {S} is ``R_S^T`` per 3-block, whose derivative adds
         ``-{w_S x}`` (``d/dt (R_S^T X) = R_S^T (Xdot - {w_S x} X)``).
         """
+        if self.backend == "numba":
+            return self._combine_compiled(tool_state, part_state)
         nt = self.n_tool
         k = 1 + self.n_joints
         # Column layout of the 6-row work matrices (k = 1 + n):
@@ -264,6 +330,52 @@ class Cooperation:
                                 jacobian_dot=out[:, k + 1:2 * k],
                                 twist_first_term=out[:, 2 * k])
 
+    def _evaluate_flat(self, q_t: ArrayLike, qd_t: ArrayLike | None, qdd_t: ArrayLike | None,
+                       q_p: ArrayLike, qd_p: ArrayLike | None, qdd_p: ArrayLike | None
+                       ) -> CooperationState:
+        """:meth:`evaluate` through the robots' compiled evaluators and the flat kernel."""
+        (ev_t, size_t, zeros_t), (ev_p, size_p, zeros_p) = self._flat
+        nt, npart, n = self.n_tool, self.n_part, self.n_joints
+        buf_t = np.empty(size_t)
+        buf_p = np.empty(size_p)
+        ev_t(self._joint_vector(q_t, nt, zeros_t, "q_tool"),
+             self._joint_vector(qd_t, nt, zeros_t, "qd_tool"),
+             self._joint_vector(qdd_t, nt, zeros_t, "qdd_tool"), buf_t)
+        ev_p(self._joint_vector(q_p, npart, zeros_p, "q_part"),
+             self._joint_vector(qd_p, npart, zeros_p, "qd_part"),
+             self._joint_vector(qdd_p, npart, zeros_p, "qdd_part"), buf_p)
+        out = np.empty(28 + 12 * (n + 1))
+        self._kernels[2](buf_t, buf_p, nt, npart, self._base_rot, self._base_pos, out)
+        res = out[16:16 + 12 * (n + 1)].reshape(2, 6, n + 1)
+        vecs = out[16 + 12 * (n + 1):].reshape(4, 3)
+        first = np.empty(6)
+        first[:3] = vecs[1]
+        first[3:] = res[0, 3:, n]
+        return CooperationState(pose=out[:16].reshape(4, 4), twist=res[0, :, n],
+                                twist_part=vecs[2:].reshape(6), accel=res[1, :, n],
+                                jacobian=res[0, :, :n], jacobian_dot=res[1, :, :n],
+                                twist_first_term=first)
+
+    def _combine_compiled(self, tool_state: Any, part_state: Any) -> CooperationState:
+        """:meth:`combine` through the compiled kernel (:mod:`.cooperation_kernel`)."""
+        if self._kernels is None:
+            self.prepare()
+        n = self.n_joints
+        pose = np.empty((4, 4))
+        res = np.empty((2, 6, n + 1))
+        vecs = np.empty((4, 3))
+        self._kernels[0](tool_state.pose, tool_state.twist, tool_state.accel,
+                         tool_state.jacobian, tool_state.jacobian_dot, part_state.pose,
+                         part_state.twist, part_state.accel, part_state.jacobian,
+                         part_state.jacobian_dot, self._base_rot, self._base_pos,
+                         pose, res, vecs)
+        first = np.empty(6)
+        first[:3] = vecs[1]
+        first[3:] = res[0, 3:, n]
+        return CooperationState(pose=pose, twist=res[0, :, n], twist_part=vecs[2:].reshape(6),
+                                accel=res[1, :, n], jacobian=res[0, :, :n],
+                                jacobian_dot=res[1, :, :n], twist_first_term=first)
+
     # ------------------------------------------------------------------- batch
     def evaluate_batch(self, q_tool: ArrayLike, qd_tool: ArrayLike | None,
                        qdd_tool: ArrayLike | None, q_part: ArrayLike,
@@ -279,70 +391,108 @@ class Cooperation:
         if q_tool.ndim != 2 or q_part.ndim != 2 or q_tool.shape[0] != q_part.shape[0]:
             raise ValueError("evaluate_batch: q_tool (N, n_tool) and q_part (N, n_part) "
                              f"must share N, got {q_tool.shape} and {q_part.shape}")
+        if not self._prepared:
+            self.prepare()
         bt = self.tool_robot.kinematics_batch(q_tool, _zeros_like(qd_tool, q_tool),
                                               _zeros_like(qdd_tool, q_tool))
         bs = self.part_robot.kinematics_batch(q_part, _zeros_like(qd_part, q_part),
                                               _zeros_like(qdd_part, q_part))
         return self.combine_batch(bt, bs)
 
-    def combine_batch(self, tool_batch: Any, part_batch: Any) -> CooperationState:
+    def combine_batch(self, tool_batch: Any, part_batch: Any,
+                      chunk: int = BATCH_CHUNK) -> CooperationState:
         """:meth:`combine` over N states (fields with a leading N axis).
 
-        Same method and column layout as :meth:`combine`, with (N, 3, 3) rotations and
-        skew matrices; each step is one vectorised operation over all N states.
+        Same method as :meth:`combine`, vectorised over the states with (N, 3, 3)
+        rotations and skew matrices, ``chunk`` states at a time (so the work arrays stay
+        in the processor's cache). ``twist``, ``accel``, ``jacobian`` and ``jacobian_dot``
+        are views into one result array.
         """
-        nt = self.n_tool
-        k = 1 + self.n_joints
-        c = 2 * k + 2
-        tool_pose = np.asarray(tool_batch.pose)
-        part_pose = np.asarray(part_batch.pose)
-        nb = tool_pose.shape[0]
-        tool = np.zeros((nb, 6, c))
-        tool[:, :, 0] = tool_batch.twist
-        tool[:, :, 1:1 + nt] = tool_batch.jacobian
-        tool[:, :, k] = tool_batch.accel
-        tool[:, :, k + 1:k + 1 + nt] = tool_batch.jacobian_dot
-        tool[:, :, 2 * k] = tool_batch.twist
-        tool[:, :3, 2 * k + 1] = tool_pose[:, :3, 3]
-        rot_t = tool_pose[:, :3, :3]
-        if not self._base_identity:
-            tool = (self._base_rot @ tool.reshape(nb * 2, 3, c)).reshape(nb, 6, c)
-            tool[:, :3, 2 * k + 1] += self._base_pos
-            rot_t = self._base_rot @ rot_t
-        part = np.zeros((nb, 6, c))
-        part[:, :, 0] = part_batch.twist
-        part[:, :, 1 + nt:k] = part_batch.jacobian
-        part[:, :, k] = part_batch.accel
-        part[:, :, k + 1 + nt:2 * k] = part_batch.jacobian_dot
-        part[:, :, 2 * k] = part_batch.twist
-        part[:, :3, 2 * k + 1] = part_pose[:, :3, 3]
-        rot_s_t = np.swapaxes(part_pose[:, :3, :3], 1, 2)
-
-        d = tool[:, :3, 2 * k + 1] - part[:, :3, 2 * k + 1]
-        dv = tool[:, :3, 0] - part[:, :3, 0]
-        z = tool - part
-        z[:, :3, :2 * k] += _skew_batch(d) @ part[:, 3:, :2 * k]
-        z[:, :3, k:2 * k] += _skew_batch(dv) @ part[:, 3:, :k]
-        sk_ws = _skew_batch(part[:, 3:, 0])
-        z[:, :3, k:2 * k] -= sk_ws @ z[:, :3, :k]
-        z[:, 3:, k:2 * k] -= sk_ws @ z[:, 3:, :k]
-        out = np.empty_like(z)
-        out[:, :3] = rot_s_t @ z[:, :3]
-        out[:, 3:] = rot_s_t @ z[:, 3:]
-
-        pose = np.zeros((nb, 4, 4))
-        pose[:, :3, :3] = rot_s_t @ rot_t
-        pose[:, :3, 3] = out[:, :3, 2 * k + 1]
+        fields = ("pose", "twist", "accel", "jacobian", "jacobian_dot")
+        tool = [np.asarray(getattr(tool_batch, f), dtype=float) for f in fields]
+        part = [np.asarray(getattr(part_batch, f), dtype=float) for f in fields]
+        nb = tool[0].shape[0]
+        if part[0].shape[0] != nb:
+            raise ValueError(f"combine_batch: {nb} tool states but {part[0].shape[0]} part states")
+        n = self.n_joints
+        res = np.empty((nb, 2, 6, n + 1))
+        pose = np.empty((nb, 4, 4))
+        pose[:, 3, :3] = 0.0
         pose[:, 3, 3] = 1.0
+        vecs = np.empty((nb, 4, 3))          # rows: S p_TS, R_S^T dv, twist_part lin, ang
+        if self.backend == "numba":
+            if self._kernels is None:
+                self.prepare()
+            self._kernels[1](*tool, *part, self._base_rot, self._base_pos, pose, res, vecs)
+        for start in range(0, nb if self.backend == "numpy" else 0, max(1, int(chunk))):
+            sl = slice(start, min(nb, start + chunk))
+            self._combine_chunk([x[sl] for x in tool], [x[sl] for x in part], res[sl],
+                                pose[sl], vecs[sl])
+        return CooperationState(
+            pose=pose, twist=res[:, 0, :, n], twist_part=vecs[:, 2:].reshape(nb, 6),
+            accel=res[:, 1, :, n], jacobian=res[:, 0, :, :n], jacobian_dot=res[:, 1, :, :n],
+            twist_first_term=np.concatenate((vecs[:, 1], res[:, 0, 3:, n]), axis=1))
+
+    def _combine_chunk(self, tool: list[FloatArray], part: list[FloatArray], res: FloatArray,
+                       pose: FloatArray, vecs: FloatArray) -> None:
+        """One chunk of :meth:`combine_batch`.
+
+        ``tool``/``part``: the chunk's pose, twist, accel, jacobian, jacobian_dot arrays.
+        Writes ``res`` (N, 2, 6, n+1): half 0 = ``[J | twist]``, half 1 = ``[J_dot | accel]``
+        in {S}; ``pose`` (N, 4, 4) rotation and translation; ``vecs`` (N, 4, 3): S p_TS,
+        R_S^T (v_T - v_S), twist_part linear, angular.
+
+        Work array ``w`` (N, 2, 6, k), k = 1 + n, in the part robot's base: half 0
+        ``X = [J_T, -J_S, V_T - V_S]``, half 1 ``[Jdot_T, -Jdot_S, A_T - A_S]``, rows
+        linear then angular; the part's columns (-J_S and the twist) get the shift terms.
+        """
+        nt, n = self.n_tool, self.n_joints
+        k = 1 + n
+        pose_t, tw_t, ac_t, jac_t, jd_t = tool
+        pose_s, tw_s, ac_s, jac_s, jd_s = part
+        nb = pose_t.shape[0]
+        rot_t = pose_t[:, :3, :3]
+        p_t = pose_t[:, :3, 3]
+        if not self._base_identity:
+            rb = self._base_rot
+            rot_t = rb @ rot_t
+            p_t = p_t @ rb.T + self._base_pos
+            tw_t = (tw_t.reshape(nb, 2, 3) @ rb.T).reshape(nb, 6)
+            ac_t = (ac_t.reshape(nb, 2, 3) @ rb.T).reshape(nb, 6)
+            jac_t = (rb @ jac_t.reshape(nb, 2, 3, nt)).reshape(nb, 6, nt)
+            jd_t = (rb @ jd_t.reshape(nb, 2, 3, nt)).reshape(nb, 6, nt)
+        rot_s_t = np.swapaxes(pose_s[:, :3, :3], 1, 2)
+        w = np.empty((nb, 2, 6, k))
+        w[:, 0, :, :nt] = jac_t
+        w[:, 1, :, :nt] = jd_t
+        np.negative(jac_s, out=w[:, 0, :, nt:n])
+        np.negative(jd_s, out=w[:, 1, :, nt:n])
+        np.subtract(tw_t, tw_s, out=w[:, 0, :, n])
+        np.subtract(ac_t, ac_s, out=w[:, 1, :, n])
+        # angular rows of the part's columns: [Jw_S, w_S] and their derivatives
+        s_ang = np.empty((nb, 2, 3, k - nt))
+        s_ang[:, 0, :, :-1] = jac_s[:, 3:]
+        s_ang[:, 1, :, :-1] = jd_s[:, 3:]
+        s_ang[:, 0, :, -1] = tw_s[:, 3:]
+        s_ang[:, 1, :, -1] = ac_s[:, 3:]
+        d = p_t - pose_s[:, :3, 3]
+        dv = w[:, 0, :3, n].copy()
+        # -P(d) S adds {d x} S_ang to the linear rows of the part's columns
+        w[:, :, :3, nt:] += _skew_batch(d)[:, None] @ s_ang
+        # -Pdot S adds {dv x} S_ang on the derivative half
+        w[:, 1, :3, nt:] += _skew_batch(dv) @ s_ang[:, 0]
+        # d/dt (R_S^T X) = R_S^T (Xdot - {w_S x} X), per 3-row block
+        sk_ws = _skew_batch(tw_s[:, 3:])[:, None]
+        w[:, 1].reshape(nb, 2, 3, k)[...] -= sk_ws @ w[:, 0].reshape(nb, 2, 3, k)
+        np.matmul(rot_s_t[:, None], w.reshape(nb, 4, 3, k), out=res.reshape(nb, 4, 3, k))
+        np.matmul(rot_s_t, rot_t, out=pose[:, :3, :3])
+        vecs[:, :2] = np.swapaxes(rot_s_t @ np.stack((d, dv), axis=2), 1, 2)
+        pose[:, :3, 3] = vecs[:, 0]
+        # the part seen from the tool, in {T} (eqs. 54-62): R_T^T [w_T x d - dv; -dw]
         world = np.empty((nb, 3, 2))
-        world[:, :, 0] = _cross_batch(tool[:, 3:, 0], d) - dv
-        world[:, :, 1] = -z[:, 3:, 0]
-        part_in_t = np.swapaxes(rot_t, 1, 2) @ world
-        twist_part = np.swapaxes(part_in_t, 1, 2).reshape(nb, 6)
-        return CooperationState(pose=pose, twist=out[:, :, 0], twist_part=twist_part,
-                                accel=out[:, :, k], jacobian=out[:, :, 1:k],
-                                jacobian_dot=out[:, :, k + 1:2 * k],
-                                twist_first_term=out[:, :, 2 * k])
+        world[:, :, 0] = _cross_batch(tw_t[:, 3:], d) - dv
+        np.subtract(tw_s[:, 3:], tw_t[:, 3:], out=world[:, :, 1])
+        vecs[:, 2:] = np.swapaxes(np.swapaxes(rot_t, 1, 2) @ world, 1, 2)
 
     # ---------------------------------------------------------------- symbolic
     def symbolic(self) -> SymbolicCooperation:

@@ -25,7 +25,11 @@ from pinocchio_reference import pinocchio_model_from_robot
 
 from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation, CooperationState
+from coop_kinematics.kinematics.codegen import numba_enabled
 
+BACKENDS = [pytest.param(False, id="numpy"),
+            pytest.param(True, id="numba", marks=pytest.mark.skipif(
+                not numba_enabled(), reason="numba not installed or disabled"))]
 FIELDS = ("pose", "twist", "twist_part", "accel", "jacobian", "jacobian_dot",
           "twist_first_term")
 PAIRS = (("3tr", "2r"), ("3r", "2r"))
@@ -78,9 +82,10 @@ def _cases():
             yield pytest.param(pair, bases, id=f"{pair[0]}-{pair[1]}-{bases}")
 
 
+@pytest.mark.parametrize("use_numba", BACKENDS)
 @pytest.mark.parametrize(("pair", "bases"), list(_cases()))
-def test_derivatives_and_jacobians(robots, pair, bases):
-    coop = Cooperation(robots[pair[0]], robots[pair[1]], *BASES[bases])
+def test_derivatives_and_jacobians(robots, pair, bases, use_numba):
+    coop = Cooperation(robots[pair[0]], robots[pair[1]], *BASES[bases], use_numba=use_numba)
     rng = np.random.default_rng(49)
     h = 1e-5
     for _ in range(5):
@@ -152,11 +157,12 @@ def _relative_by_lie_algebra(m_a, v_a, a_a, j_a, jd_a, m_b, v_b, a_b, j_b, jd_b)
             np.concatenate((p_ddot, xi_dot.angular)), jac, jac_dot)
 
 
+@pytest.mark.parametrize("use_numba", BACKENDS)
 @pytest.mark.parametrize(("pair", "bases"), list(_cases()))
-def test_agrees_with_pinocchio(robots, pair, bases):
+def test_agrees_with_pinocchio(robots, pair, bases, use_numba):
     tool, part = robots[pair[0]], robots[pair[1]]
     tool_base, part_base = BASES[bases]
-    coop = Cooperation(tool, part, tool_base, part_base)
+    coop = Cooperation(tool, part, tool_base, part_base, use_numba=use_numba)
     tool_base = np.eye(4) if tool_base is None else tool_base
     part_base = np.eye(4) if part_base is None else part_base
     model_t, fid_t = pinocchio_model_from_robot(tool)
@@ -228,9 +234,10 @@ def test_base_poses_enter_as_stated(robots):
         np.testing.assert_array_equal(getattr(st, name), np.zeros_like(getattr(st, name)))
 
 
+@pytest.mark.parametrize("use_numba", BACKENDS)
 @pytest.mark.parametrize("bases", list(BASES))
-def test_batch_equals_per_state(robots, bases):
-    coop = Cooperation(robots["3tr"], robots["2r"], *BASES[bases])
+def test_batch_equals_per_state(robots, bases, use_numba):
+    coop = Cooperation(robots["3tr"], robots["2r"], *BASES[bases], use_numba=use_numba)
     rng = np.random.default_rng(3)
     n = 7
     args = (rng.normal(size=(n, 4)), rng.normal(size=(n, 4)), rng.normal(size=(n, 4)),
@@ -292,3 +299,26 @@ def test_bad_inputs_refused(robots):
     coop = Cooperation(robots["3tr"], robots["2r"])
     with pytest.raises(ValueError, match="must share N"):
         coop.evaluate_batch(np.zeros((3, 4)), None, None, np.zeros((2, 2)), None, None)
+
+
+@pytest.mark.skipif(not numba_enabled(), reason="numba not installed or disabled")
+@pytest.mark.parametrize("bases", list(BASES))
+def test_numba_and_numpy_paths_agree(robots, bases):
+    """The compiled kernel (evaluate, combine, batch) and the numpy path: same numbers."""
+    fast = Cooperation(robots["3r"], robots["2r"], *BASES[bases], use_numba=True)
+    plain = Cooperation(robots["3r"], robots["2r"], *BASES[bases], use_numba=False)
+    assert (fast.backend, plain.backend) == ("numba", "numpy")
+    rng = np.random.default_rng(12)
+    n = 20
+    args = [rng.uniform(-2, 2, size=(n, 3)) for _ in range(3)] + \
+        [rng.uniform(-2, 2, size=(n, 2)) for _ in range(3)]
+    batch_fast, batch_plain = fast.evaluate_batch(*args), plain.evaluate_batch(*args)
+    for i in range(n):
+        one = [a[i] for a in args]
+        a, b = fast.evaluate(*one), plain.evaluate(*one)
+        c = fast.combine(robots["3r"].kinematics(*one[:3]), robots["2r"].kinematics(*one[3:]))
+        for name in FIELDS:
+            for got in (getattr(a, name), getattr(c, name), getattr(batch_fast, name)[i],
+                        getattr(batch_plain, name)[i]):
+                np.testing.assert_allclose(got, getattr(b, name), rtol=0, atol=1e-12,
+                                           err_msg=name)
