@@ -457,3 +457,37 @@ def test_runtime_parameter_changes_through_the_parameter_service(ros):
         ) == (0.0, 1.0e6)
     finally:
         ros.stop_node(node)
+
+
+def test_zero_acceleration_mode_publishes_jdot_qd_only(ros):
+    robot = load_robot("3r")
+    rig = Rig(ros, "/zero_mode", {"robot": "3r", "acceleration_mode": "zero"})
+    try:
+        q, qd = [0.3, -0.5, 0.2], [1.0, -2.0, 0.5]
+        for k, speed in enumerate((1.0, 3.0)):  # velocities change: an estimate would not be 0
+            rig.send(joint_state(robot.joint_names, q, [v * speed for v in qd], stamp_ns=S + k))
+        assert_outputs_match(rig, robot, q, [3.0 * v for v in qd], [0.0, 0.0, 0.0], S + 1)
+        assert rig.node.acceleration_source_text() == "zero (acceleration_mode=zero)"
+    finally:
+        rig.close()
+
+
+def test_reliable_input_qos_is_selectable(ros):
+    rig = Rig(
+        ros,
+        "/reliable_in",
+        {"robot": "2r", "joint_states_qos": "reliable", "joint_states_depth": 50},
+        outputs=("pose",),
+    )
+    try:
+        profile = rig.node.subscription.qos_profile
+        assert profile.reliability == ReliabilityPolicy.RELIABLE
+        assert profile.depth == 50
+        rig.send(joint_state(["q5", "q6"], [0.1, 0.2], stamp_ns=S))
+    finally:
+        rig.close()
+    default = ros.start_node(RobotKinematicsNode, namespace="/default_in")
+    try:
+        assert default.subscription.qos_profile.reliability == ReliabilityPolicy.BEST_EFFORT
+    finally:
+        ros.stop_node(default)
