@@ -305,9 +305,15 @@ class CooperationNode(Node):
     # -- configuration -----------------------------------------------------------------
 
     def _make_cooperation(self, bases: dict) -> Cooperation:
-        return Cooperation(self.tool_robot, self.part_robot,
-                           base_pose_matrix(bases["tool_base_pose"]),
-                           base_pose_matrix(bases["part_base_pose"]))
+        cooperation = Cooperation(self.tool_robot, self.part_robot,
+                                  base_pose_matrix(bases["tool_base_pose"]),
+                                  base_pose_matrix(bases["part_base_pose"]))
+        # build (and with numba compile, or load from numba's cache) the fast paths now,
+        # so the first message is not delayed
+        cooperation.prepare()
+        cooperation.evaluate(np.zeros(cooperation.n_tool), None, None,
+                             np.zeros(cooperation.n_part), None, None)
+        return cooperation
 
     def _stale_check_period(self) -> float:
         return min(0.05, self.stale_timeout / 4.0)
