@@ -300,7 +300,11 @@ def _copy_repository_files(destination: Path) -> None:
 
 @pytest.fixture(scope="module")
 def pip_prefix(tmp_path_factory) -> Path:
-    """`pip install --no-deps --no-build-isolation --prefix <tmp> <copy of the repo>`."""
+    """`pip install --no-deps --no-build-isolation --prefix <tmp> <copy of the repo>`.
+
+    --ignore-installed: without it pip first uninstalls the test environment's own (editable)
+    coop_kinematics, even though the new copy goes to another prefix.
+    """
     work = tmp_path_factory.mktemp("pip")
     source = work / "source"
     _copy_repository_files(source)
@@ -314,6 +318,7 @@ def pip_prefix(tmp_path_factory) -> Path:
             "--no-deps",
             "--no-build-isolation",
             "--no-index",
+            "--ignore-installed",
             "--prefix",
             str(prefix),
             str(source),
@@ -322,6 +327,7 @@ def pip_prefix(tmp_path_factory) -> Path:
         timeout=600,
     )
     assert result.returncode == 0, _explain(result)
+    assert "Uninstalling" not in result.stdout, _explain(result)
     return prefix
 
 
