@@ -46,6 +46,7 @@ base poses in it.
 
 from __future__ import annotations
 
+import functools
 import math
 import sys
 import time
@@ -70,6 +71,7 @@ from coop_kinematics.ros.diagnostics import (
     WARN,
     DiagnosticsCounter,
     DiagnosticsPublisher,
+    SequenceGapCounter,
     key_values,
 )
 from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
@@ -201,6 +203,7 @@ class _RobotInput:
     stale: bool = False
     stale_events: int = 0
     zero_stamps: int = 0
+    sequence_gaps: SequenceGapCounter = field(default_factory=SequenceGapCounter)
 
 
 class CooperationNode(Node):
@@ -277,19 +280,22 @@ class CooperationNode(Node):
         self._pub_jacobian = pubs.get("relative_jacobian")
 
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
+        # Losses as in robot_kinematics: with the single-threaded executor from gaps in the
+        # publisher's sequence numbers (the message info; the EventsExecutor of rclpy 7.1.6
+        # fails on (msg, info) callbacks), else from DDS's message-lost events (partial).
+        self.counts_losses = values["executor"] != "events"
         self.subscriptions_by_role = {}
         for role in ROLES:
             entry = self.inputs[role]
-
-            def on_lost(info, entry=entry) -> None:
-                entry.counter.drop(info.total_count_change)
-
-            def on_msg(msg, role=role) -> None:
-                self._on_joint_state(role, msg)
-
+            if self.counts_losses:
+                callback = functools.partial(self._on_joint_state_info, role)
+                events = SubscriptionEventCallbacks()
+            else:
+                callback = functools.partial(self._on_joint_state, role)
+                events = SubscriptionEventCallbacks(
+                    message_lost=functools.partial(self._on_message_lost, entry))
             self.subscriptions_by_role[role] = self.create_subscription(
-                JointState, f"{role}/joint_states", on_msg, in_qos,
-                event_callbacks=SubscriptionEventCallbacks(message_lost=on_lost))
+                JointState, f"{role}/joint_states", callback, in_qos, event_callbacks=events)
         self.diagnostics = DiagnosticsPublisher(
             self, f"{self.get_fully_qualified_name()}: cooperation",
             f"{self.tool_robot.name}+{self.part_robot.name}", self._fill_status,
@@ -349,6 +355,16 @@ class CooperationNode(Node):
         return None
 
     # -- hot path ----------------------------------------------------------------------
+
+    @staticmethod
+    def _on_message_lost(entry: _RobotInput, info) -> None:
+        entry.counter.drop(info.total_count_change)
+
+    def _on_joint_state_info(self, role: str, msg: JointState, info: dict) -> None:
+        lost = self.inputs[role].sequence_gaps.lost(info)
+        if lost:
+            self.inputs[role].counter.drop(lost)
+        self._on_joint_state(role, msg)
 
     def _on_joint_state(self, role: str, msg: JointState) -> None:
         try:
@@ -521,6 +537,8 @@ class CooperationNode(Node):
                  ("non_finite_results", self.non_finite_results)]
         reasons = [r.value for r in RejectReason] + [INTERNAL_ERROR]
         for role, entry in self.inputs.items():
+            publishers = self.subscriptions_by_role[role].get_publisher_count()
+            entry.sequence_gaps.single_publisher = publishers <= 1
             counter = entry.counter
             period = counter.period_snapshot(self.get_clock().now().nanoseconds)
             silence = self.silence_s(role)
@@ -538,7 +556,8 @@ class CooperationNode(Node):
                                 f"rejected (last: {counter.last_reason}: {counter.last_detail})")
             if period.dropped > 0:
                 level = max(level, WARN)
-                problems.append(f"{name}: {period.dropped} joint_states lost (queue overflow)")
+                problems.append(f"{name}: {period.dropped} joint_states lost before the node "
+                                "(queue overflow or best-effort loss)")
             pairs += [(f"{role}.accepted", counter.accepted),
                       (f"{role}.rejected", counter.rejected)]
             pairs += [(f"{role}.rejected.{r}", counter.rejected_by_reason.get(r, 0))
@@ -546,6 +565,8 @@ class CooperationNode(Node):
             pairs += [(f"{role}.last_rejection", f"{counter.last_reason}: {counter.last_detail}"
                        if counter.last_reason else ""),
                       (f"{role}.lost", counter.dropped),
+                      (f"{role}.loss_counting", "sequence gaps" if self.counts_losses
+                       else "DDS message-lost events (partial; executor=events)"),
                       (f"{role}.unpaired_dropped", entry.unpaired),
                       (f"{role}.waiting", len(entry.waiting)),
                       (f"{role}.input_rate_hz", f"{period.input_rate_hz:.3f}"),

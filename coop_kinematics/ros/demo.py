@@ -142,7 +142,8 @@ def _run(options: argparse.Namespace) -> int:
             nodes.append(JointStateSimNode(
                 namespace=role, context=context,
                 parameter_overrides=[Parameter("robot", value=robot),
-                                     Parameter("rate_hz", value=options.rate)]))
+                                     Parameter("rate_hz", value=options.rate),
+                                     Parameter("executor", value=options.executor)]))
         # same timer phase for both simulated robots: their stamps then differ by the
         # executor's dispatch delay only (well inside max_skew), as for two robots on one
         # synchronised controller clock
@@ -151,13 +152,15 @@ def _run(options: argparse.Namespace) -> int:
         for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
             nodes.append(RobotKinematicsNode(
                 namespace=role, context=context,
-                parameter_overrides=[Parameter("robot", value=robot)]))
+                parameter_overrides=[Parameter("robot", value=robot),
+                                     Parameter("executor", value=options.executor)]))
         coop = CooperationNode(context=context, parameter_overrides=[
             Parameter("tool_robot", value=options.tool_robot),
             Parameter("part_robot", value=options.part_robot),
             Parameter("tool_base_pose", value=options.tool_base),
             Parameter("part_base_pose", value=options.part_base),
-            Parameter("max_skew", value=options.max_skew)])
+            Parameter("max_skew", value=options.max_skew),
+            Parameter("executor", value=options.executor)])
         nodes.append(coop)
         monitor = _Monitor(context)
         nodes.append(monitor)
@@ -211,7 +214,8 @@ def _print_summary(elapsed: float, monitor: _Monitor, coop: CooperationNode) -> 
     tool, part = coop.inputs["tool"], coop.inputs["part"]
     print(f"  pairs made {coop.pairs_made}; unpaired states dropped: tool {tool.unpaired}, "
           f"part {part.unpaired}; rejected: tool {tool.counter.rejected}, part "
-          f"{part.counter.rejected}")
+          f"{part.counter.rejected}; lost before the node: tool {tool.counter.dropped}, part "
+          f"{part.counter.dropped}")
     print(f"  largest skew of a pair {coop.largest_skew_ns * 1e-6:.3f} ms "
           f"(max_skew {coop.max_skew_ns * 1e-6:g} ms)")
     status = monitor.diagnostics
