@@ -8,6 +8,7 @@ stays on a domain reserved by coop_kinematics.testing.isolation, localhost only.
 
 from __future__ import annotations
 
+import json
 import math
 import os
 import signal
@@ -35,7 +36,7 @@ from std_msgs.msg import Float64MultiArray  # noqa: E402
 
 from coop_kinematics import load_robot  # noqa: E402
 from coop_kinematics.ros.executors import make_executor  # noqa: E402
-from coop_kinematics.ros.qos import joint_state_qos, output_qos  # noqa: E402
+from coop_kinematics.ros.qos import output_qos  # noqa: E402
 
 CLOCK_TICK = os.sysconf("SC_CLK_TCK")
 OUTPUT_TYPES = {"pose": PoseStamped, "twist": TwistStamped, "twist_local": TwistStamped,
@@ -52,11 +53,20 @@ def _console(module: str, ros_args: list[str]) -> list[str]:
     return [sys.executable, "-c", code, "--ros-args", *ros_args]
 
 
-def _start(command: list[str]) -> subprocess.Popen:
+def _environment() -> dict[str, str]:
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([str(REPO), env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    return subprocess.Popen(command, env=env, stdout=subprocess.DEVNULL,
-                            stderr=subprocess.PIPE, start_new_session=True)
+    return env
+
+
+def _start(command: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(command, env=_environment(), stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL, start_new_session=True)
+
+
+def _start_with_stdout(command: list[str]) -> subprocess.Popen:
+    return subprocess.Popen(command, env=_environment(), stdout=subprocess.PIPE,
+                            stderr=subprocess.DEVNULL, text=True, start_new_session=True)
 
 
 def _stop(processes: list[subprocess.Popen]) -> None:
@@ -247,13 +257,19 @@ def _diagnostic_values(array_msg: DiagnosticArray, store: dict) -> None:
 
 
 def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> list[Row]:
-    """Two sims at ``rate_hz`` -> a robot_kinematics each + the cooperation node -> here."""
+    """Two robot stand-ins at ``rate_hz`` -> a robot_kinematics each + the cooperation node.
+
+    The stand-ins (bench/joint_publisher.py) start once both consumers of their topic have
+    matched and report exactly how many JointStates they published; the nodes' final
+    /diagnostics say how many they accepted. Latency and CPU are taken over ``duration``
+    seconds after ``warmup`` seconds of steady state.
+    """
     rclpy.init()
     driver = Driver()
     latencies: list[float] = []
     window = {"on": False}
     diagnostics: dict[str, dict] = {}
-    rx = {"tool": 0, "part": 0, "relative_twist": 0, "relative_twist_window": 0}
+    rx = {"relative_twist": 0, "relative_twist_window": 0}
 
     def on_twist(msg: TwistStamped) -> None:
         received = time.time_ns()
@@ -263,16 +279,7 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
             latencies.append((received - stamp) * 1e-6)
             rx["relative_twist_window"] += 1
 
-    def counter(key: str):
-        def count(_msg) -> None:
-            rx[key] += 1
-        return count
-
     driver.create_subscription(TwistStamped, "/relative_twist", on_twist, output_qos(1000))
-    driver.create_subscription(JointState, "/tool_robot/joint_states", counter("tool"),
-                               joint_state_qos("reliable", 1000))
-    driver.create_subscription(JointState, "/part_robot/joint_states", counter("part"),
-                               joint_state_qos("reliable", 1000))
     driver.create_subscription(DiagnosticArray, "/diagnostics",
                                lambda m: _diagnostic_values(m, diagnostics), output_qos(100))
     consumers = {
@@ -284,22 +291,25 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
                                 ["-r", "tool/joint_states:=/tool_robot/joint_states",
                                  "-r", "part/joint_states:=/part_robot/joint_states"]),
     }
+    total = warmup + duration + 2.0
+    publisher_script = str(REPO / "bench" / "joint_publisher.py")
     sims = {
-        "joint_state_sim tool": _console("coop_kinematics.ros.sim_node",
-                                         ["-r", "__ns:=/tool_robot", "-p", "robot:=3tr",
-                                          "-p", f"rate_hz:={rate_hz}"]),
-        "joint_state_sim part": _console("coop_kinematics.ros.sim_node",
-                                         ["-r", "__ns:=/part_robot", "-p", "robot:=2r",
-                                          "-p", f"rate_hz:={rate_hz}"]),
+        f"JointState publisher {role} ({robot})": [
+            sys.executable, publisher_script, "--robot", robot, "--rate", str(rate_hz),
+            "--duration", str(total), "--subscribers", "2", "--ros-args", "-r",
+            f"__ns:=/{role}_robot"]
+        for role, robot in (("tool", "3tr"), ("part", "2r"))
     }
     processes: dict[str, subprocess.Popen] = {}
+    reports: dict[str, dict] = {}
     try:
         processes.update({name: _start(cmd) for name, cmd in consumers.items()})
-        driver.wait_for(lambda: driver.count_subscribers("/tool_robot/joint_states") >= 3
-                        and driver.count_subscribers("/part_robot/joint_states") >= 3
+        driver.wait_for(lambda: driver.count_subscribers("/tool_robot/joint_states") >= 2
+                        and driver.count_subscribers("/part_robot/joint_states") >= 2
                         and driver.count_publishers("/relative_twist") >= 1, 30.0,
                         "the robot_kinematics and cooperation nodes")
-        processes.update({name: _start(cmd) for name, cmd in sims.items()})
+        for name, cmd in sims.items():
+            processes[name] = _start_with_stdout(cmd)
         driver.wait_for(lambda: rx["relative_twist"] > 0, 30.0, "the first relative_twist")
         time.sleep(warmup)
         cpu0 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
@@ -309,8 +319,10 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
         window["on"] = False
         t1 = time.monotonic()
         cpu1 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
-        _stop([processes[name] for name in sims])
-        time.sleep(2.5)  # final diagnostics of the consumers (1 Hz)
+        for name in sims:
+            out, _ = processes[name].communicate(timeout=total + 30.0)
+            reports[name] = json.loads(out.strip().splitlines()[-1])
+        time.sleep(2.5)  # the consumers' final diagnostics (1 Hz)
     finally:
         _stop(list(processes.values()))
         driver.close()
@@ -332,7 +344,12 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
     rows.append(Row("e2e", f"[{label}] latency JointState publish -> relative_twist receipt, p99",
                     pct(99), 2.0, "ms", "< 2 ms"))
     rows.append(Row("e2e", f"[{label}] latency, max", lat[-1] if lat else math.nan, None, "ms"))
-    published = {"tool": rx["tool"], "part": rx["part"]}
+    published = {role: reports[f"JointState publisher {role} ({robot})"]["published"]
+                 for role, robot in (("tool", "3tr"), ("part", "2r"))}
+    for name, report in reports.items():
+        rows.append(Row("e2e", f"[{label}] {name}: rate held (late by a period: "
+                        f"{report['late_by_a_period']})",
+                        report["published"] / report["seconds"], rate_hz, "Hz"))
     for name, role in (("robot_kinematics tool (3tr)", "tool"),
                        ("robot_kinematics part (2r)", "part")):
         values = next((v for k, v in diagnostics.items()
