@@ -17,7 +17,7 @@ from rclpy.qos import qos_profile_sensor_data
 from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.ros.convert import twist_to_array
-from coop_kinematics.ros.cooperation_node import CooperationNode
+from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
 from coop_kinematics.testing import RosHarness, joint_state
 
 TOOL_JOINTS = ("q1", "q2", "q3", "q4")
@@ -152,3 +152,39 @@ def test_console_script_sigint_exits_0():
             proc.wait()
     assert proc.returncode == 0
     assert "Traceback" not in err
+
+
+def test_console_script_in_its_own_process_matches_core(ros):
+    """``cooperation`` as a separate process (as ``ros2 run`` starts it), remapped input."""
+    part_base = [0.4, -0.2, 0.1, 0.0, 0.3, 1.2]
+    proc = subprocess.Popen(
+        [*_console_script("cooperation"), "--ros-args", "-p", f"part_base_pose:={part_base}",
+         "-p", "joint_states_qos:=reliable", "-r", "part/joint_states:=/workpiece/joints"],
+        stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+        env={**os.environ, "ROS_DOMAIN_ID": str(ros.domain_id)})
+    try:
+        tool_pub = ros.publisher("/tool/joint_states")
+        part_pub = ros.publisher("/workpiece/joints")
+        twists = ros.collect("/relative_twist", TwistStamped)
+        ros.wait_for_matching(tool_pub, part_pub, twists, timeout=60.0)
+        coop = Cooperation(load_robot("3tr"), load_robot("2r"),
+                           part_base=base_pose_matrix(part_base))
+        q_t, qd_t = np.array([0.2, 0.1, -0.1, 0.7]), np.array([0.1, 0.2, 0.3, -0.4])
+        q_p, qd_p = np.array([-0.3, 0.8]), np.array([0.5, -0.2])
+        # the first state of each robot: qdd = 0 (estimator start), as in the core call
+        tool_pub.publish(joint_state(TOOL_JOINTS, q_t, qd_t, stamp_ns=T0))
+        part_pub.publish(joint_state(PART_JOINTS, q_p, qd_p, stamp_ns=T0 + MS))
+        (msg,) = twists.wait_for(1, timeout=30.0)
+        assert _stamp_ns(msg) == T0 + MS
+        np.testing.assert_allclose(twist_to_array(msg),
+                                   coop.evaluate(q_t, qd_t, None, q_p, qd_p, None).twist,
+                                   rtol=0, atol=1e-9)
+    finally:
+        proc.send_signal(signal.SIGINT)
+        try:
+            _, err = proc.communicate(timeout=30)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert proc.returncode == 0, err
