@@ -31,7 +31,6 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from coop_kinematics import RobotFileError, load_robot
 from coop_kinematics.ros.convert import (
     MatrixMessage,
     fill_accel,
@@ -62,6 +61,7 @@ from coop_kinematics.ros.params import (
     install_runtime_validation,
 )
 from coop_kinematics.ros.qos import INPUT_QOS_CHOICES, joint_state_qos, output_qos
+from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -76,11 +76,7 @@ def _check_outputs(value: list[str]) -> str | None:
 
 
 PARAMETERS = (
-    ParameterSpec(
-        "robot",
-        "3r",
-        "Robot model: a built-in name (3r, 3tr, 2r) or the path of a .yaml/.urdf robot file.",
-    ),
+    *robot_parameter_specs(),
     ParameterSpec(
         "base_frame", "", "frame_id of base-frame outputs; empty: the robot file's base frame."
     ),
@@ -178,10 +174,7 @@ class RobotKinematicsNode(Node):
     def __init__(self, node_name: str = "robot_kinematics", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         values = declare_parameters(self, PARAMETERS)
-        try:
-            self.robot = load_robot(values["robot"])
-        except RobotFileError as exc:
-            raise ConfigurationError(f"parameter 'robot': {exc}") from exc
+        self.robot = robot_from_parameters(values)
         self.base_frame = values["base_frame"] or self.robot.base_frame
         self.tip_frame = values["tip_frame"] or self.robot.tip_frame
         self.outputs = tuple(values["outputs"])
