@@ -91,5 +91,8 @@ def test_bad_robot_description_is_a_configuration_error() -> None:
         with pytest.raises(ConfigurationError, match=r"base_link'/'tip_link': only apply"):
             ros.start_node(RobotKinematicsNode, parameters={"robot": "3r", "tip_link": "x"})
         path = str(example_robot_urdf("ur5"))
-        with pytest.raises(ConfigurationError, match=r"parameter 'robot': .*ur5_robot\.urdf: tip_link: no link 'nope'"):
+        with pytest.raises(
+            ConfigurationError,
+            match=r"parameter 'robot': .*ur5_robot\.urdf: tip_link: no link 'nope'",
+        ):
             ros.start_node(RobotKinematicsNode, parameters={"robot": path, "tip_link": "nope"})
