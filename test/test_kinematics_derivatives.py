@@ -141,7 +141,8 @@ def test_frame_selection_by_number_and_name() -> None:
     assert np.allclose(by_number.jacobian[:, 2], [0, 0, 0, *by_number.rotation[:, 2]])
     frames = robot.frame_kinematics(q)
     assert [f.frame for f in frames] == [1, 2, 3, 4]
-    np.testing.assert_array_equal(frames[3].pose, tip.pose)
+    # the tip may come from the fast evaluator (if prepared): equal to rounding
+    np.testing.assert_allclose(frames[3].pose, tip.pose, rtol=0, atol=1e-14)
     for bad in (0, 5, "nope", True, 2.0):
         with pytest.raises(ValueError):
             robot.kinematics(q, frame=bad)
