@@ -45,6 +45,9 @@ __all__ = ["Cooperation", "CooperationState", "SymbolicCooperation"]
 
 FloatArray = NDArray[np.float64]
 
+_STATE_FIELDS = ("pose", "twist", "twist_part", "accel", "jacobian", "jacobian_dot",
+                 "twist_first_term")
+
 BATCH_CHUNK = 1024
 """States per vectorised step of the batch evaluation (work arrays stay in cache)."""
 
@@ -335,7 +338,7 @@ class Cooperation:
                        ) -> CooperationState:
         """:meth:`evaluate` through the robots' compiled evaluators and the flat kernel."""
         (ev_t, size_t, zeros_t), (ev_p, size_p, zeros_p) = self._flat
-        nt, npart, n = self.n_tool, self.n_part, self.n_joints
+        nt, npart = self.n_tool, self.n_part
         buf_t = np.empty(size_t)
         buf_p = np.empty(size_p)
         ev_t(self._joint_vector(q_t, nt, zeros_t, "q_tool"),
@@ -344,37 +347,43 @@ class Cooperation:
         ev_p(self._joint_vector(q_p, npart, zeros_p, "q_part"),
              self._joint_vector(qd_p, npart, zeros_p, "qd_part"),
              self._joint_vector(qdd_p, npart, zeros_p, "qdd_part"), buf_p)
-        out = np.empty(28 + 12 * (n + 1))
-        self._kernels[2](buf_t, buf_p, nt, npart, self._base_rot, self._base_pos, out)
-        res = out[16:16 + 12 * (n + 1)].reshape(2, 6, n + 1)
-        vecs = out[16 + 12 * (n + 1):].reshape(4, 3)
-        first = np.empty(6)
-        first[:3] = vecs[1]
-        first[3:] = res[0, 3:, n]
-        return CooperationState(pose=out[:16].reshape(4, 4), twist=res[0, :, n],
-                                twist_part=vecs[2:].reshape(6), accel=res[1, :, n],
-                                jacobian=res[0, :, :n], jacobian_dot=res[1, :, :n],
+        out = np.empty((1, self._out_size))
+        self._kernels[0](buf_t, buf_p, nt, npart, self._base_rot, self._base_pos, out)
+        return self._first(self._state_from_rows(out))
+
+    @property
+    def _out_size(self) -> int:
+        return 28 + 12 * (self.n_joints + 1)
+
+    def _state_from_rows(self, out: FloatArray) -> CooperationState:
+        """The kernel's output rows (N, 16 + 12 (n + 1) + 12) as a batch state (views)."""
+        n = self.n_joints
+        nb = out.shape[0]
+        res = out[:, 16:16 + 12 * (n + 1)].reshape(nb, 2, 6, n + 1)
+        vecs = out[:, 16 + 12 * (n + 1):].reshape(nb, 4, 3)
+        first = np.concatenate((vecs[:, 1], res[:, 0, 3:, n]), axis=1)
+        return CooperationState(pose=out[:, :16].reshape(nb, 4, 4), twist=res[:, 0, :, n],
+                                twist_part=vecs[:, 2:].reshape(nb, 6), accel=res[:, 1, :, n],
+                                jacobian=res[:, 0, :, :n], jacobian_dot=res[:, 1, :, :n],
                                 twist_first_term=first)
+
+    @staticmethod
+    def _first(batch: CooperationState) -> CooperationState:
+        """State 0 of a batch state."""
+        return CooperationState(*(getattr(batch, f)[0] for f in _STATE_FIELDS))
 
     def _combine_compiled(self, tool_state: Any, part_state: Any) -> CooperationState:
         """:meth:`combine` through the compiled kernel (:mod:`.cooperation_kernel`)."""
         if self._kernels is None:
             self.prepare()
-        n = self.n_joints
-        pose = np.empty((4, 4))
-        res = np.empty((2, 6, n + 1))
-        vecs = np.empty((4, 3))
-        self._kernels[0](tool_state.pose, tool_state.twist, tool_state.accel,
-                         tool_state.jacobian, tool_state.jacobian_dot, part_state.pose,
-                         part_state.twist, part_state.accel, part_state.jacobian,
-                         part_state.jacobian_dot, self._base_rot, self._base_pos,
-                         pose, res, vecs)
-        first = np.empty(6)
-        first[:3] = vecs[1]
-        first[3:] = res[0, 3:, n]
-        return CooperationState(pose=pose, twist=res[0, :, n], twist_part=vecs[2:].reshape(6),
-                                accel=res[1, :, n], jacobian=res[0, :, :n],
-                                jacobian_dot=res[1, :, :n], twist_first_term=first)
+        out = np.empty((1, self._out_size))
+        fields = ("pose", "twist", "accel", "jacobian", "jacobian_dot")
+        self._kernels[1](*(np.asarray(getattr(tool_state, f), dtype=float)[None]
+                           for f in fields),
+                         *(np.asarray(getattr(part_state, f), dtype=float)[None]
+                           for f in fields),
+                         self._base_rot, self._base_pos, out)
+        return self._first(self._state_from_rows(out))
 
     # ------------------------------------------------------------------- batch
     def evaluate_batch(self, q_tool: ArrayLike, qd_tool: ArrayLike | None,
@@ -423,7 +432,9 @@ class Cooperation:
         if self.backend == "numba":
             if self._kernels is None:
                 self.prepare()
-            self._kernels[1](*tool, *part, self._base_rot, self._base_pos, pose, res, vecs)
+            out = np.empty((nb, self._out_size))
+            self._kernels[1](*tool, *part, self._base_rot, self._base_pos, out)
+            return self._state_from_rows(out)
         for start in range(0, nb if self.backend == "numpy" else 0, max(1, int(chunk))):
             sl = slice(start, min(nb, start + chunk))
             self._combine_chunk([x[sl] for x in tool], [x[sl] for x in part], res[sl],

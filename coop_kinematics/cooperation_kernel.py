@@ -6,12 +6,15 @@ explicit loops over scalars so that numba compiles it into straight machine code
 numba (or with ``COOP_KINEMATICS_NO_NUMBA=1``) :mod:`coop_kinematics.cooperation` uses its
 numpy path instead; the two agree to rounding (test/test_cooperation_core.py).
 
-``combine_one(pose_t, tw_t, ac_t, j_t, jd_t, pose_s, tw_s, ac_s, j_s, jd_s, rb, pb, pose,
-res, vecs)``: tool quantities in the tool robot's base, part quantities in the part robot's
-base, ``rb``/``pb`` the tool base's rotation/position in the part base. Writes ``pose``
-(4, 4) {T} in {S}; ``res`` (2, 6, n + 1): half 0 ``[J | twist]``, half 1
+Inputs are the robots' flat evaluator outputs (``FastEvaluator.evaluate_flat``): tool
+quantities in the tool robot's base, part quantities in the part robot's base; ``rb``/``pb``
+are the tool base's rotation/position in the part base. One output row holds, flat:
+pose (4, 4) {T} in {S}; ``res`` (2, 6, n + 1): half 0 ``[J | twist]``, half 1
 ``[J_dot | accel]``, in {S}; ``vecs`` (4, 3): S p_TS, R_S^T (v_T - v_S), twist_part linear
-and angular (in {T}). ``combine_batch`` runs it over N states (leading axis everywhere).
+and angular (in {T}). Functions: ``flat_core`` (one row, scratch given), ``flat_one``
+(one state), ``fields_batch`` (N states from KinematicStateBatch-like field arrays).
+Everything is indexed in place, without per-state array views or allocations (those,
+not the arithmetic, dominate the cost of a small numba kernel).
 
 This module imports nothing from ROS.
 """
@@ -20,35 +23,42 @@ from __future__ import annotations
 
 import numpy as np
 
-__all__ = ["combine_batch", "combine_flat", "combine_one", "compiled_kernels"]
+__all__ = ["compiled_kernels", "fields_batch", "flat_core", "flat_one"]
 
 
-def combine_one(pose_t, tw_t, ac_t, j_t, jd_t, pose_s, tw_s, ac_s, j_s, jd_s, rb, pb,
-                pose, res, vecs):
-    """One state; see the module docstring."""
-    n = j_t.shape[1] + j_s.shape[1]
-    _work(pose_t, tw_t, ac_t, j_t, jd_t, pose_s, tw_s, ac_s, j_s, jd_s, rb, pb,
-          pose, res, vecs, np.empty((3, 3)), np.empty(3), np.empty((2, 6, n + 1)),
-          np.empty(3))
+def flat_core(bt, bs, nt, npart, rb, pb, out, row, w):
+    """The kernel on flat arrays (no views, no allocation: cheap to call per state).
 
-
-def _combine_work(pose_t, tw_t, ac_t, j_t, jd_t, pose_s, tw_s, ac_s, j_s, jd_s, rb, pb,
-                  pose, res, vecs, rt, d, w, wt):
-    """:func:`combine_one` with caller-provided scratch arrays rt (3, 3), d (3),
-    w (2, 6, n + 1), wt (3)."""
-    nt = j_t.shape[1]
-    n = nt + j_s.shape[1]
-    for i in range(3):
-        acc = pb[i]
-        for m in range(3):
-            acc += rb[i, m] * pose_t[m, 3]
-        d[i] = acc - pose_s[i, 3]
-        for j in range(3):
-            acc = 0.0
-            for m in range(3):
-                acc += rb[i, m] * pose_t[m, j]
-            rt[i, j] = acc
-    # work array in the part robot's base: [J_T, -J_S, V_T - V_S] and its derivative
+    ``bt``/``bs`` (40 + 18 n,): a robot's flat evaluator output (layout of
+    :func:`coop_kinematics.kinematics.codegen.field_layout`: pose 16, jacobian 6n,
+    jacobian_local 6n, jacobian_dot 6n, twist, twist_local, accel, accel_local 6 each).
+    ``out[row]`` (16 + 12 (n + 1) + 12,): pose (4x4 row-major), res (2, 6, n + 1)
+    row-major, vecs (4, 3) row-major. ``w``: scratch of 12 (n + 1) floats.
+    """
+    n = nt + npart
+    k = n + 1
+    jt0 = 16
+    jdt0 = 16 + 12 * nt
+    twt0 = 16 + 18 * nt
+    js0 = 16
+    jds0 = 16 + 12 * npart
+    tws0 = 16 + 18 * npart
+    res0 = 16
+    vec0 = 16 + 12 * k
+    # tool pose in the part robot's base
+    r00 = rb[0, 0] * bt[0] + rb[0, 1] * bt[4] + rb[0, 2] * bt[8]
+    r01 = rb[0, 0] * bt[1] + rb[0, 1] * bt[5] + rb[0, 2] * bt[9]
+    r02 = rb[0, 0] * bt[2] + rb[0, 1] * bt[6] + rb[0, 2] * bt[10]
+    r10 = rb[1, 0] * bt[0] + rb[1, 1] * bt[4] + rb[1, 2] * bt[8]
+    r11 = rb[1, 0] * bt[1] + rb[1, 1] * bt[5] + rb[1, 2] * bt[9]
+    r12 = rb[1, 0] * bt[2] + rb[1, 1] * bt[6] + rb[1, 2] * bt[10]
+    r20 = rb[2, 0] * bt[0] + rb[2, 1] * bt[4] + rb[2, 2] * bt[8]
+    r21 = rb[2, 0] * bt[1] + rb[2, 1] * bt[5] + rb[2, 2] * bt[9]
+    r22 = rb[2, 0] * bt[2] + rb[2, 1] * bt[6] + rb[2, 2] * bt[10]
+    d0 = pb[0] + rb[0, 0] * bt[3] + rb[0, 1] * bt[7] + rb[0, 2] * bt[11] - bs[3]
+    d1 = pb[1] + rb[1, 0] * bt[3] + rb[1, 1] * bt[7] + rb[1, 2] * bt[11] - bs[7]
+    d2 = pb[2] + rb[2, 0] * bt[3] + rb[2, 1] * bt[7] + rb[2, 2] * bt[11] - bs[11]
+    # work array w[h, r, c] = w[h * 6k + r * k + c]: [J_T, -J_S, V_T - V_S] and derivative
     for blk in range(2):
         o = 3 * blk
         for i in range(3):
@@ -57,146 +67,150 @@ def _combine_work(pose_t, tw_t, ac_t, j_t, jd_t, pose_s, tw_s, ac_s, j_s, jd_s, 
                 a = 0.0
                 b = 0.0
                 for m in range(3):
-                    a += rb[i, m] * j_t[o + m, c]
-                    b += rb[i, m] * jd_t[o + m, c]
-                w[0, r, c] = a
-                w[1, r, c] = b
+                    a += rb[i, m] * bt[jt0 + (o + m) * nt + c]
+                    b += rb[i, m] * bt[jdt0 + (o + m) * nt + c]
+                w[r * k + c] = a
+                w[6 * k + r * k + c] = b
             a = 0.0
             b = 0.0
             for m in range(3):
-                a += rb[i, m] * tw_t[o + m]
-                b += rb[i, m] * ac_t[o + m]
-            w[0, r, n] = a - tw_s[r]
-            w[1, r, n] = b - ac_s[r]
+                a += rb[i, m] * bt[twt0 + o + m]
+                b += rb[i, m] * bt[twt0 + 12 + o + m]
+            w[r * k + n] = a - bs[tws0 + r]
+            w[6 * k + r * k + n] = b - bs[tws0 + 12 + r]
             for c in range(nt, n):
-                w[0, r, c] = -j_s[r, c - nt]
-                w[1, r, c] = -jd_s[r, c - nt]
-    dv0 = w[0, 0, n]
-    dv1 = w[0, 1, n]
-    dv2 = w[0, 2, n]
-    d0 = d[0]
-    d1 = d[1]
-    d2 = d[2]
+                w[r * k + c] = -bs[js0 + r * npart + c - nt]
+                w[6 * k + r * k + c] = -bs[jds0 + r * npart + c - nt]
+    dv0 = w[n]
+    dv1 = w[k + n]
+    dv2 = w[2 * k + n]
     # -P(d) S adds {d x} S_ang to the part's columns; -Pdot S adds {dv x} S_ang (half 1)
-    for c in range(nt, n + 1):
+    for c in range(nt, k):
         if c < n:
-            x0 = j_s[3, c - nt]
-            x1 = j_s[4, c - nt]
-            x2 = j_s[5, c - nt]
-            y0 = jd_s[3, c - nt]
-            y1 = jd_s[4, c - nt]
-            y2 = jd_s[5, c - nt]
+            x0 = bs[js0 + 3 * npart + c - nt]
+            x1 = bs[js0 + 4 * npart + c - nt]
+            x2 = bs[js0 + 5 * npart + c - nt]
+            y0 = bs[jds0 + 3 * npart + c - nt]
+            y1 = bs[jds0 + 4 * npart + c - nt]
+            y2 = bs[jds0 + 5 * npart + c - nt]
         else:
-            x0 = tw_s[3]
-            x1 = tw_s[4]
-            x2 = tw_s[5]
-            y0 = ac_s[3]
-            y1 = ac_s[4]
-            y2 = ac_s[5]
-        w[0, 0, c] += d1 * x2 - d2 * x1
-        w[0, 1, c] += d2 * x0 - d0 * x2
-        w[0, 2, c] += d0 * x1 - d1 * x0
-        w[1, 0, c] += d1 * y2 - d2 * y1
-        w[1, 1, c] += d2 * y0 - d0 * y2
-        w[1, 2, c] += d0 * y1 - d1 * y0
-        w[1, 0, c] += dv1 * x2 - dv2 * x1
-        w[1, 1, c] += dv2 * x0 - dv0 * x2
-        w[1, 2, c] += dv0 * x1 - dv1 * x0
+            x0 = bs[tws0 + 3]
+            x1 = bs[tws0 + 4]
+            x2 = bs[tws0 + 5]
+            y0 = bs[tws0 + 15]
+            y1 = bs[tws0 + 16]
+            y2 = bs[tws0 + 17]
+        w[c] += d1 * x2 - d2 * x1
+        w[k + c] += d2 * x0 - d0 * x2
+        w[2 * k + c] += d0 * x1 - d1 * x0
+        h = 6 * k
+        w[h + c] += d1 * y2 - d2 * y1
+        w[h + k + c] += d2 * y0 - d0 * y2
+        w[h + 2 * k + c] += d0 * y1 - d1 * y0
+        w[h + c] += dv1 * x2 - dv2 * x1
+        w[h + k + c] += dv2 * x0 - dv0 * x2
+        w[h + 2 * k + c] += dv0 * x1 - dv1 * x0
     # d/dt (R_S^T X) = R_S^T (Xdot - {w_S x} X), per 3-row block
-    ws0 = tw_s[3]
-    ws1 = tw_s[4]
-    ws2 = tw_s[5]
-    for c in range(n + 1):
-        for o in (0, 3):
-            x0 = w[0, o, c]
-            x1 = w[0, o + 1, c]
-            x2 = w[0, o + 2, c]
-            w[1, o, c] -= ws1 * x2 - ws2 * x1
-            w[1, o + 1, c] -= ws2 * x0 - ws0 * x2
-            w[1, o + 2, c] -= ws0 * x1 - ws1 * x0
-    # R_S^T on every 3-row block
-    for h in range(2):
-        for o in (0, 3):
+    ws0 = bs[tws0 + 3]
+    ws1 = bs[tws0 + 4]
+    ws2 = bs[tws0 + 5]
+    for c in range(k):
+        for o in range(0, 6, 3):
+            x0 = w[o * k + c]
+            x1 = w[(o + 1) * k + c]
+            x2 = w[(o + 2) * k + c]
+            h = 6 * k
+            w[h + o * k + c] -= ws1 * x2 - ws2 * x1
+            w[h + (o + 1) * k + c] -= ws2 * x0 - ws0 * x2
+            w[h + (o + 2) * k + c] -= ws0 * x1 - ws1 * x0
+    # R_S^T on every 3-row block: res[h, o + i, c] = sum_m R_S[m, i] w[h, o + m, c]
+    for hh in range(2):
+        for o in range(0, 6, 3):
             for i in range(3):
-                for c in range(n + 1):
-                    acc = 0.0
-                    for m in range(3):
-                        acc += pose_s[m, i] * w[h, o + m, c]
-                    res[h, o + i, c] = acc
+                s0 = bs[i]
+                s1 = bs[4 + i]
+                s2 = bs[8 + i]
+                base = hh * 6 * k
+                for c in range(k):
+                    out[row, res0 + base + (o + i) * k + c] = (
+                        s0 * w[base + o * k + c] + s1 * w[base + (o + 1) * k + c]
+                        + s2 * w[base + (o + 2) * k + c])
+    # tool angular velocity in the part base; the part seen from the tool (world vectors)
+    wt0 = rb[0, 0] * bt[twt0 + 3] + rb[0, 1] * bt[twt0 + 4] + rb[0, 2] * bt[twt0 + 5]
+    wt1 = rb[1, 0] * bt[twt0 + 3] + rb[1, 1] * bt[twt0 + 4] + rb[1, 2] * bt[twt0 + 5]
+    wt2 = rb[2, 0] * bt[twt0 + 3] + rb[2, 1] * bt[twt0 + 4] + rb[2, 2] * bt[twt0 + 5]
+    pl0 = wt1 * d2 - wt2 * d1 - dv0
+    pl1 = wt2 * d0 - wt0 * d2 - dv1
+    pl2 = wt0 * d1 - wt1 * d0 - dv2
+    pa0 = ws0 - wt0
+    pa1 = ws1 - wt1
+    pa2 = ws2 - wt2
     for i in range(3):
-        acc = 0.0
-        for m in range(3):
-            acc += rb[i, m] * tw_t[3 + m]
-        wt[i] = acc
-    # the part seen from the tool, world vectors: w_T x d - dv and w_S - w_T
-    pl0 = wt[1] * d2 - wt[2] * d1 - dv0
-    pl1 = wt[2] * d0 - wt[0] * d2 - dv1
-    pl2 = wt[0] * d1 - wt[1] * d0 - dv2
-    pa0 = ws0 - wt[0]
-    pa1 = ws1 - wt[1]
-    pa2 = ws2 - wt[2]
-    for i in range(3):
-        vecs[0, i] = pose_s[0, i] * d0 + pose_s[1, i] * d1 + pose_s[2, i] * d2
-        vecs[1, i] = pose_s[0, i] * dv0 + pose_s[1, i] * dv1 + pose_s[2, i] * dv2
-        vecs[2, i] = rt[0, i] * pl0 + rt[1, i] * pl1 + rt[2, i] * pl2
-        vecs[3, i] = rt[0, i] * pa0 + rt[1, i] * pa1 + rt[2, i] * pa2
-        for j in range(3):
-            pose[i, j] = pose_s[0, i] * rt[0, j] + pose_s[1, i] * rt[1, j] \
-                + pose_s[2, i] * rt[2, j]
-        pose[i, 3] = vecs[0, i]
-        pose[3, i] = 0.0
-    pose[3, 3] = 1.0
+        s0 = bs[i]
+        s1 = bs[4 + i]
+        s2 = bs[8 + i]
+        if i == 0:
+            t0, t1, t2 = r00, r10, r20
+        elif i == 1:
+            t0, t1, t2 = r01, r11, r21
+        else:
+            t0, t1, t2 = r02, r12, r22
+        p_i = s0 * d0 + s1 * d1 + s2 * d2
+        out[row, vec0 + i] = p_i
+        out[row, vec0 + 3 + i] = s0 * dv0 + s1 * dv1 + s2 * dv2
+        out[row, vec0 + 6 + i] = t0 * pl0 + t1 * pl1 + t2 * pl2
+        out[row, vec0 + 9 + i] = t0 * pa0 + t1 * pa1 + t2 * pa2
+        out[row, 4 * i] = s0 * r00 + s1 * r10 + s2 * r20
+        out[row, 4 * i + 1] = s0 * r01 + s1 * r11 + s2 * r21
+        out[row, 4 * i + 2] = s0 * r02 + s1 * r12 + s2 * r22
+        out[row, 4 * i + 3] = p_i
+        out[row, 12 + i] = 0.0
+    out[row, 15] = 1.0
 
 
-def combine_batch(pose_t, tw_t, ac_t, j_t, jd_t, pose_s, tw_s, ac_s, j_s, jd_s, rb, pb,
-                  pose, res, vecs):
-    """:func:`combine_one` over the leading axis of every array but ``rb``, ``pb``."""
-    n = j_t.shape[2] + j_s.shape[2]
-    rt = np.empty((3, 3))
-    d = np.empty(3)
-    w = np.empty((2, 6, n + 1))
-    wt = np.empty(3)
+def flat_one(bt, bs, nt, npart, rb, pb, out):
+    """:func:`flat_core` for one state: ``out`` (1, 16 + 12 (n + 1) + 12)."""
+    _core(bt, bs, nt, npart, rb, pb, out, 0, np.empty(12 * (nt + npart + 1)))
+
+
+def fields_batch(pose_t, tw_t, ac_t, j_t, jd_t, pose_s, tw_s, ac_s, j_s, jd_s, rb, pb, out):
+    """:func:`flat_core` over N states given as KinematicStateBatch-like field arrays
+    (pose (N, 4, 4), twist, accel (N, 6), jacobian, jacobian_dot (N, 6, n)) of each robot;
+    ``out`` (N, 16 + 12 (n + 1) + 12)."""
+    nt = j_t.shape[2]
+    npart = j_s.shape[2]
+    bt = np.zeros(40 + 18 * nt)
+    bs = np.zeros(40 + 18 * npart)
+    w = np.empty(12 * (nt + npart + 1))
     for s in range(pose_t.shape[0]):
-        _work(pose_t[s], tw_t[s], ac_t[s], j_t[s], jd_t[s], pose_s[s], tw_s[s], ac_s[s],
-              j_s[s], jd_s[s], rb, pb, pose[s], res[s], vecs[s], rt, d, w, wt)
+        for i in range(4):
+            for j in range(4):
+                bt[4 * i + j] = pose_t[s, i, j]
+                bs[4 * i + j] = pose_s[s, i, j]
+        for r in range(6):
+            for c in range(nt):
+                bt[16 + r * nt + c] = j_t[s, r, c]
+                bt[16 + 12 * nt + r * nt + c] = jd_t[s, r, c]
+            for c in range(npart):
+                bs[16 + r * npart + c] = j_s[s, r, c]
+                bs[16 + 12 * npart + r * npart + c] = jd_s[s, r, c]
+            bt[16 + 18 * nt + r] = tw_t[s, r]
+            bt[28 + 18 * nt + r] = ac_t[s, r]
+            bs[16 + 18 * npart + r] = tw_s[s, r]
+            bs[28 + 18 * npart + r] = ac_s[s, r]
+        _core(bt, bs, nt, npart, rb, pb, out, s, w)
 
 
-def combine_flat(buf_t, buf_s, nt, npart, rb, pb, out):
-    """:func:`combine_one` from the two robots' flat evaluator buffers.
-
-    ``buf_t``/``buf_s``: the flat outputs of ``FastEvaluator.evaluate_flat`` (layout of
-    :func:`coop_kinematics.kinematics.codegen.field_layout`: pose 16, jacobian 6n,
-    jacobian_local 6n, jacobian_dot 6n, twist 6, twist_local 6, accel 6, accel_local 6).
-    ``out`` (16 + 12 (n + 1) + 12,): pose, res, vecs of :func:`combine_one`, flat.
-    """
-    n = nt + npart
-    jt0 = 16
-    jdt0 = 16 + 12 * nt
-    twt0 = 16 + 18 * nt
-    js0 = 16
-    jds0 = 16 + 12 * npart
-    tws0 = 16 + 18 * npart
-    _work(buf_t[0:16].reshape((4, 4)), buf_t[twt0:twt0 + 6], buf_t[twt0 + 12:twt0 + 18],
-          buf_t[jt0:jt0 + 6 * nt].reshape((6, nt)), buf_t[jdt0:jdt0 + 6 * nt].reshape((6, nt)),
-          buf_s[0:16].reshape((4, 4)), buf_s[tws0:tws0 + 6], buf_s[tws0 + 12:tws0 + 18],
-          buf_s[js0:js0 + 6 * npart].reshape((6, npart)),
-          buf_s[jds0:jds0 + 6 * npart].reshape((6, npart)), rb, pb,
-          out[0:16].reshape((4, 4)), out[16:16 + 12 * (n + 1)].reshape((2, 6, n + 1)),
-          out[16 + 12 * (n + 1):28 + 12 * (n + 1)].reshape((4, 3)),
-          np.empty((3, 3)), np.empty(3), np.empty((2, 6, n + 1)), np.empty(3))
-
-
-_work = _combine_work  # what the kernels call: the compiled version once compiled
+_core = flat_core  # what the kernels call: the compiled version once compiled
 _COMPILED: tuple | None = None
 
 
 def compiled_kernels():
-    """``(combine_one, combine_batch, combine_flat)`` compiled with numba (cache=True), once."""
-    global _COMPILED, _work
+    """``(flat_one, fields_batch)`` compiled with numba (cache=True), built once."""
+    global _COMPILED, _core
     if _COMPILED is None:
         from numba import njit
 
-        _work = njit(cache=True)(_combine_work)
-        _COMPILED = (njit(cache=True)(combine_one), njit(cache=True)(combine_batch),
-                     njit(cache=True)(combine_flat))
+        _core = njit(cache=True)(flat_core)
+        _COMPILED = (njit(cache=True)(flat_one), njit(cache=True)(fields_batch))
     return _COMPILED
