@@ -160,7 +160,11 @@ class Cooperation:
     are :class:`coop_kinematics.Robot` (anything with ``kinematics``,
     ``kinematics_batch``, ``n_joints``). ``tool_base`` and ``part_base`` are the 4x4
     poses of each robot's base frame in the common world frame (identity: the
-    papers' common frame {0}, seed 001).
+    papers' common frame {0}, seed 001). ``use_numba``: the backend of the relative
+    algebra, ``"numba"`` (a compiled kernel, :mod:`coop_kinematics.cooperation_kernel`)
+    or ``"numpy"``; ``None`` = numba when :func:`~coop_kinematics.kinematics.codegen.
+    numba_enabled` (installed and ``COOP_KINEMATICS_NO_NUMBA`` unset). Both give the same
+    numbers to rounding; ``backend`` says which one is in use.
     """
 
     def __init__(self, tool_robot: Any, part_robot: Any,
