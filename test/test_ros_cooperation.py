@@ -240,3 +240,40 @@ def test_runtime_parameters_refused_with_reason_and_applied(ros):
     assert ok_pose.successful
     np.testing.assert_allclose(node.cooperation.tool_base,
                                base_pose_matrix([1.0, 0.0, 0.0, 0.0, 0.0, 0.5]), atol=0)
+
+
+def test_different_rates_one_output_per_slow_state_within_max_skew(ros):
+    """Tool at 1 kHz, part at 100 Hz: one output per part state, stamped with the newer
+    stamp, from a tool state within max_skew whose values the output carries. (Pairing is
+    decided at arrival, so when the part's message overtakes the tool's the partner is the
+    closest tool state received so far, not necessarily the closest overall.)"""
+    node, tool_pub, part_pub = _start(ros, joint_states_depth=200)
+    twists = ros.collect("/relative_twist", TwistStamped)
+    poses = ros.collect("/relative_pose", PoseStamped)
+    ros.wait_for_matching(tool_pub, part_pub, twists, poses)
+    coop = Cooperation(load_robot("3tr"), load_robot("2r"), base_pose_matrix(TOOL_BASE),
+                       base_pose_matrix(PART_BASE))
+    tool_states = {}
+    part_states = []
+    for cycle in range(3):
+        for j in range(10):
+            t_ms = cycle * 10 + j
+            q_t = [0.01 * t_ms, 0.2, 0.3, 0.05 * t_ms]
+            tool_states[T0 + t_ms * MS] = q_t
+            tool_pub.publish(joint_state(TOOL_JOINTS, q_t, [0.0] * 4, stamp_ns=T0 + t_ms * MS))
+            if j == 0:
+                part_stamp = T0 + t_ms * MS + 300_000
+                q_p = [0.1 * cycle, -0.2]
+                part_states.append((part_stamp, q_p))
+                part_pub.publish(joint_state(PART_JOINTS, q_p, [0.0] * 2, stamp_ns=part_stamp))
+        twists.wait_for(cycle + 1)
+        poses.wait_for(cycle + 1)
+    ros.wait_until(lambda: node.inputs["tool"].counter.accepted == 30, 10.0, "tool input")
+    assert node.pairs_made == 3
+    assert [_stamp_ns(m) for m in twists.messages] == [stamp for stamp, _ in part_states]
+    assert 300_000 <= node.largest_skew_ns <= 5 * MS
+    for msg, (part_stamp, q_p) in zip(poses.messages, part_states, strict=True):
+        candidates = [coop.evaluate(q_t, None, None, q_p, None, None).pose
+                      for stamp, q_t in tool_states.items() if abs(stamp - part_stamp) <= 5 * MS]
+        got = pose_to_matrix(msg)
+        assert min(np.abs(got - c).max() for c in candidates) < 1e-9

@@ -14,6 +14,9 @@ frame {T} at its tip, the *part robot* (``part_robot``, default ``2r``) the work
   ``max_skew``); if there is none it waits, until the other robot's stamps have moved more
   than ``max_skew`` past it (then it is dropped, counted as ``unpaired``), or until the wait
   buffer (``pair_buffer`` states per robot) overflows. Unpaired states produce nothing.
+  The decision is taken at arrival (no added latency): with robots at different rates, a
+  state that arrives before the other robot's state of nearer stamp pairs with the nearest
+  one received so far (still within ``max_skew``).
 - Staleness: a robot with no accepted JointState for longer than ``stale_timeout`` seconds
   (wall time since the last arrival, or since start) is *stale*: /diagnostics turns ERROR
   naming it at once (not at the next period), its waiting states are dropped, and nothing is
