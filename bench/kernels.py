@@ -292,12 +292,12 @@ def _bench_batch(robot: Robot, n_states: int, loop_states: int, repeats: int) ->
         for k in range(loop_states):
             reference(q[k], qd[k], qdd[k])
 
-    ours = compare_cpu({"batch": lambda: robot.kinematics_batch(q, qd, qdd)}, 1,
-                       repeats)["batch"] / n_states
-    loop = compare_cpu({"loop": pin_loop}, 1, repeats)["loop"] / loop_states
-    numpy_fallback = compare_cpu(
-        {"np": lambda: codegen.fast_evaluator(robot, use_numba=False).batch(q, qd, qdd)},
-        1, max(1, repeats // 2))["np"] / n_states
+    plain = codegen.fast_evaluator(robot, use_numba=False)
+    times = compare_cpu({"batch": lambda: robot.kinematics_batch(q, qd, qdd),
+                         "loop": pin_loop,
+                         "np": lambda: plain.batch(q, qd, qdd)}, 1, repeats)
+    ours, loop = times["batch"] / n_states, times["loop"] / loop_states
+    numpy_fallback = times["np"] / n_states
     return [
         Row("batch", f"{robot.name}: kinematics_batch, {n_states:,} states "
             f"[{robot.fast_evaluator().backend}]", ours, loop, "µs/state", ">= 20x faster"),
@@ -321,8 +321,9 @@ def _bench_cooperation_batch(n_states: int, loop_states: int, repeats: int) -> R
             _relative_numpy(ref_t(qt[0][k], qt[1][k], qt[2][k]),
                             ref_s(qs[0][k], qs[1][k], qs[2][k]))
 
-    ours = compare_cpu({"b": lambda: coop.evaluate_batch(*qt, *qs)}, 1, repeats)["b"] / n_states
-    loop = compare_cpu({"loop": coop_loop}, 1, repeats)["loop"] / loop_states
+    times = compare_cpu({"b": lambda: coop.evaluate_batch(*qt, *qs), "loop": coop_loop}, 1,
+                        repeats)
+    ours, loop = times["b"] / n_states, times["loop"] / loop_states
     return Row("batch", f"3tr + 2r: Cooperation.evaluate_batch, {n_states:,} pairs", ours,
                loop, "µs/state", ">= 20x faster",
                "reference: loop of 2 Pinocchio evaluations + numpy relative algebra")

@@ -13,6 +13,7 @@ process CPU time; medians over repeats.
 from __future__ import annotations
 
 import argparse
+import io
 import os
 import platform
 import subprocess
@@ -73,18 +74,53 @@ def print_table(rows: list[Row], out=sys.stdout) -> None:
               file=out)
 
 
+BEGIN_MARK = "<!-- bench/run.py results: begin (generated, do not edit) -->"
+END_MARK = "<!-- bench/run.py results: end -->"
+
+
+def write_results(path: Path, machine: str, command: str, table: str, seconds: float) -> None:
+    """Replace the generated block of ``path`` (between the markers) with this run's results.
+
+    The rest of the file (prose, other sections) is kept; without markers the block is
+    appended.
+    """
+    stamp = time.strftime("%Y-%m-%d %H:%M UTC", time.gmtime())
+    block = "\n".join([
+        BEGIN_MARK,
+        f"Run {stamp}, {seconds:.0f} s. Machine: {machine}.",
+        "",
+        f"Command: `{command}`",
+        "",
+        table.rstrip("\n"),
+        END_MARK,
+    ])
+    text = path.read_text() if path.exists() else "# Benchmarks\n"
+    if BEGIN_MARK in text and END_MARK in text:
+        head, rest = text.split(BEGIN_MARK, 1)
+        _, tail = rest.split(END_MARK, 1)
+        text = head + block + tail
+    else:
+        text = text.rstrip("\n") + "\n\n" + block + "\n"
+    path.write_text(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="shorter run (e2e 10 s)")
     parser.add_argument("--only", nargs="*", default=None,
                         choices=("kernel", "startup", "cooperation", "batch", "nodes", "e2e"),
                         help="run only these sections")
+    parser.add_argument("--write-doc", type=Path, default=None, metavar="PATH",
+                        help="also put the machine, command and table into PATH "
+                        "(the generated block of docs/benchmarks.md)")
     args = parser.parse_args(argv)
     sections = args.only or ["kernel", "startup", "cooperation", "batch", "nodes", "e2e"]
     quick = args.quick
     started = time.time()
-    print(f"machine: {machine_description()}", flush=True)
-    print(f"command: {' '.join([Path(sys.executable).name, *sys.argv])}", flush=True)
+    machine = machine_description()
+    command = " ".join([".venv/bin/python", *sys.argv])
+    print(f"machine: {machine}", flush=True)
+    print(f"command: {command}", flush=True)
     rows: list[Row] = []
     calls, repeats = (1000, 15) if quick else (3000, 31)
     if "kernel" in sections:
@@ -104,8 +140,14 @@ def main(argv: list[str] | None = None) -> int:
             rows += bench_e2e(duration=10.0 if quick else 60.0, rate_hz=1000.0)
             rows += bench_e2e(duration=10.0 if quick else 30.0, rate_hz=250.0)
     print(flush=True)
-    print_table(rows)
-    print(f"\n(total {time.time() - started:.0f} s)")
+    buffer = io.StringIO()
+    print_table(rows, out=buffer)
+    print(buffer.getvalue(), end="")
+    seconds = time.time() - started
+    print(f"\n(total {seconds:.0f} s)")
+    if args.write_doc is not None:
+        write_results(args.write_doc, machine, command, buffer.getvalue(), seconds)
+        print(f"results written to {args.write_doc}")
     return 0
 
 

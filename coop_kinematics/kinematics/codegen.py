@@ -614,6 +614,8 @@ class FastEvaluator:
         self._into = self.module.evaluate_into
         # evaluate_flat(q, qd, qdd, buffer): the kernel itself under numba
         self.evaluate_flat = self._into if use_numba else self._flat_python
+        # compile (or load from the cache) now, not at the first message
+        self.evaluate_flat(self._zeros, self._zeros, self._zeros, np.empty(output_size(n)))
 
     def new_buffers(self) -> KinematicBuffers:
         """Output arrays for :meth:`__call__` (allocate once, reuse for every state)."""
