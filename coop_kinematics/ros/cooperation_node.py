@@ -513,8 +513,9 @@ class CooperationNode(Node):
                 entry.unpaired += len(entry.waiting)
                 entry.waiting.clear()
                 changed = True
+                since = "since start" if entry.last_arrival is None else "for"
                 self.get_logger().warning(
-                    f"{role} robot '{entry.robot.name}' stale: no {role}/joint_states for "
+                    f"{role} robot '{entry.robot.name}' stale: no {role}/joint_states {since} "
                     f"{self.silence_s(role):.3f} s (stale_timeout {self.stale_timeout:g} s)")
         if changed:
             self.diagnostics.publish_now()
@@ -548,7 +549,8 @@ class CooperationNode(Node):
             name = f"{role} robot '{entry.robot.name}'"
             if entry.stale or silence > self.stale_timeout:
                 level = ERROR
-                problems.append(f"{name} stale: no {role}/joint_states for {silence:.3f} s")
+                since = "since start" if entry.last_arrival is None else "for"
+                problems.append(f"{name} stale: no {role}/joint_states {since} {silence:.3f} s")
             elif period.received > 0 and period.accepted == 0:
                 level = ERROR
                 problems.append(f"{name}: all {period.rejected} joint_states rejected (last: "
