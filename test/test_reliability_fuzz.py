@@ -25,7 +25,7 @@ from collections import Counter
 
 import numpy as np
 import pytest
-from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, VelocityStamped
 from reliability_generators import JointStateCase, ReferenceEstimator, generate_cases
 from reliability_ros import (
     NodeProcess,
@@ -283,6 +283,316 @@ def test_fuzz_robot_kinematics(robot_name, method, request):
         assert int(values["dropped"]) == 0
         kinds = Counter(c.kind for c in cases)
         assert len(kinds) == 28 or count < 56, kinds  # every kind tried (short runs: most)
+    finally:
+        probe.close()
+        code = node.stop()
+    log = node.output()
+    assert "Traceback" not in log, log[-3000:]
+    assert code == 0, (code, log[-3000:])
+
+
+# -- cooperation ---------------------------------------------------------------------------
+
+COOP_TOPICS = {
+    "relative_pose": (PoseStamped, "pose"),
+    "relative_twist": (TwistStamped, "twist"),
+    "relative_velocity": (VelocityStamped, "velocity"),
+    "relative_twist_part": (TwistStamped, "twist"),
+    "relative_accel": (AccelStamped, "accel"),
+    "relative_jacobian": (Float64MultiArray, "jacobian"),
+}
+STEP_NS = 20_000_000  # 20 ms between steps: far more than 2 * max_skew, so no cross pairs
+MAX_SKEW_S = 0.005
+TOOL_BASE = [0.3, -0.2, 0.1, 0.0, 0.0, 0.4]
+PART_BASE = [1.1, 0.2, 0.0, 0.0, 0.0, -2.5]
+
+
+def _base(xyz_rpy):
+    x, y, z, roll, pitch, yaw = xyz_rpy
+    cr, sr, cp, sp, cy, sy = (math.cos(roll), math.sin(roll), math.cos(pitch),
+                              math.sin(pitch), math.cos(yaw), math.sin(yaw))
+    T = np.eye(4)
+    T[:3, :3] = [[cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
+                 [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
+                 [-sp, cp * sr, cp * cr]]
+    T[:3, 3] = [x, y, z]
+    return T
+
+
+class SideOracle:
+    """One robot's input side of the cooperation node: validation and estimation."""
+
+    def __init__(self, robot) -> None:
+        self.robot = robot
+        self.estimator = ReferenceEstimator(MAX_GAP_S)
+
+    def accept(self, case: JointStateCase, stamp_ns: int):
+        """(q, qd, qdd) if the node accepts the case at ``stamp_ns``, else the reason."""
+        if case.reason is not None:
+            return case.reason
+        q, qd_in = case.model_values(self.robot.joint_names)
+        if not _finite_sum(q, qd_in if qd_in is not None else np.zeros(0)):
+            return "non_finite"
+        with np.errstate(over="ignore", invalid="ignore"):
+            qd, qdd, history = self.estimator.estimate(stamp_ns or ZERO_STAMP_ORACLE_NS, q,
+                                                       qd_in)
+        if not _finite_sum(qd, qdd):
+            self.estimator.reset()
+            return "non_finite"
+        self.estimator.commit(history, qd_in is not None)
+        return q, qd, qdd
+
+
+class PairingOracle:
+    """The documented pairing rule (issue 5; cooperation_node.py docstring), simulated.
+
+    A new accepted state first forgets the other robot's waiting states older than its
+    stamp minus ``max_skew``, then pairs with the closest remaining one within ``max_skew``
+    (states before that partner are forgotten), else waits; a waiting robot forgets its own
+    states older than the other robot's newest stamp minus ``max_skew``, and the oldest
+    beyond ``pair_buffer``. ``add`` returns the partner (stamp, state) or None.
+    """
+
+    def __init__(self, max_skew_ns: int, buffer: int) -> None:
+        self.skew = max_skew_ns
+        self.buffer = buffer
+        self.waiting: dict[str, list] = {"tool": [], "part": []}
+        self.newest: dict[str, int] = {"tool": 0, "part": 0}
+
+    def add(self, role: str, stamp: int, state):
+        other_role = "part" if role == "tool" else "tool"
+        self.newest[role] = max(self.newest[role], stamp)
+        other = self.waiting[other_role]
+        while other and other[0][0] < stamp - self.skew:
+            other.pop(0)
+        best = None
+        for i, (t, _) in enumerate(other):
+            if best is None or abs(t - stamp) < abs(other[best][0] - stamp):
+                best = i
+        if best is None or abs(other[best][0] - stamp) > self.skew:
+            own = self.waiting[role]
+            while own and own[0][0] < self.newest[other_role] - self.skew:
+                own.pop(0)
+            if len(own) >= self.buffer:
+                own.pop(0)
+            own.append((stamp, state))
+            return None
+        partner = other[best]
+        del other[: best + 1]
+        return partner
+
+
+def _cooperation_expectation(cooperation, tool_state, part_state):
+    """("publish"|"either"|"none", candidate CooperationStates) for two accepted states.
+
+    Evaluated with the generic and the generated evaluators of each robot. For sane inputs
+    both are finite and agree to 1e-12. For absurd ones (1e154 rad/s and beyond) one may
+    overflow where the other does not, or both stay finite but differ (cancellation at
+    1e300); then the node may refuse the pair or publish either finite result.
+    """
+    finite = []
+    verdicts = []
+    for method in ("reference", "fast"):
+        with np.errstate(over="ignore", invalid="ignore"):
+            st_t = cooperation.tool_robot.kinematics(*tool_state, method=method)
+            st_s = cooperation.part_robot.kinematics(*part_state, method=method)
+            st = cooperation.combine(st_t, st_s)
+            verdict = _result_verdict(st.pose, st.twist, st.twist_part, st.accel, st.jacobian)
+        verdicts.append(verdict)
+        if verdict != "non_finite":
+            finite.append(st)
+    if verdicts == ["finite", "finite"]:
+        return "publish", finite
+    if not finite:
+        return "none", []
+    return "either", finite
+
+
+def _check_coop_candidates(topic: str, msg, candidates) -> str | None:
+    problems = [_check_coop_output(topic, msg, st) for st in candidates]
+    return None if None in problems else problems[0]
+
+
+def _check_coop_output(topic: str, msg, st) -> str | None:
+    kind = COOP_TOPICS[topic][1]
+    if topic == "relative_pose":
+        got, exp = pose_matrix(msg), st.pose
+    elif topic in ("relative_twist", "relative_velocity"):
+        got, exp = values_of(kind, msg), st.twist
+    elif topic == "relative_twist_part":
+        got, exp = twist_vector(msg), st.twist_part
+    elif topic == "relative_accel":
+        got, exp = accel_vector(msg), st.accel
+    else:
+        got, exp = jacobian_matrix(msg), st.jacobian
+    if got.shape != exp.shape or not _close(got, exp):
+        return f"{topic}: got {got.tolist()}, expected {exp.tolist()}"
+    return None
+
+
+def test_fuzz_cooperation(request):
+    """Generated cases for both robots through DDS to the cooperation process.
+
+    Step k sends one tool case (stamp T_k) and one part case (T_k + s_k, s_k < max_skew),
+    except for the stamp kinds (repeated, backwards, zero = node clock; a time jump moves
+    both robots' clocks). Which accepted states pair, hence which steps give one message
+    per output topic, follows from the documented pairing rule (``PairingOracle``). Outputs equal
+    ``Cooperation.combine`` of the core's states with the node's base poses; rejections are
+    counted per robot and reason; nothing non-finite is published.
+    """
+    tool = coop_kinematics.load_robot("3tr")
+    part = coop_kinematics.load_robot("2r")
+    count = fuzz_case_count(request.config)
+    seed = fuzz_seed()
+    tool_cases = list(generate_cases(tool.joint_names, count, seed=seed + 1))
+    part_cases = list(generate_cases(part.joint_names, count, seed=seed + 2))
+    n = count + 1
+    tool_cases.append(_sentinel(tool.joint_names, 0, count))
+    part_cases.append(_sentinel(part.joint_names, 0, count))
+    rng = np.random.default_rng(seed)
+    cooperation = coop_kinematics.Cooperation(tool, part, tool_base=_base(TOOL_BASE),
+                                              part_base=_base(PART_BASE))
+    namespace = "/fuzz_coop"
+    node = NodeProcess("cooperation", [
+        "-r", f"__ns:={namespace}",
+        "-p", "joint_states_qos:=reliable",
+        "-p", "joint_states_depth:=1000",
+        "-p", "output_depth:=1000",
+        "-p", "acceleration_cutoff_hz:=0.0",
+        "-p", f"estimator_max_gap:={MAX_GAP_S}",
+        "-p", f"max_skew:={MAX_SKEW_S}",
+        "-p", "stale_timeout:=600.0",
+        "-p", "pair_buffer:=64",
+        "-p", "diagnostics_period:=0.2",
+        "-p", f"tool_base_pose:={TOOL_BASE}",
+        "-p", f"part_base_pose:={PART_BASE}",
+    ])
+    probe = Probe("fuzz_coop_probe")
+    try:
+        pub_tool = probe.add_joint_state_publisher(f"{namespace}/tool/joint_states")
+        pub_part = probe.add_joint_state_publisher(f"{namespace}/part/joint_states")
+        for topic, (msg_type, _) in COOP_TOPICS.items():
+            probe.record(f"{namespace}/{topic}", msg_type)
+        probe.record_diagnostics()
+        assert probe.wait_matched([pub_tool, pub_part],
+                                  [f"{namespace}/{t}" for t in COOP_TOPICS], 30.0), (
+            "cooperation did not match the probe", node.output())
+        sides = {"tool": SideOracle(tool), "part": SideOracle(part)}
+        pairing = PairingOracle(round(MAX_SKEW_S * 1e9), 64)
+        last_sent = {"tool": 0, "part": 0}
+        reasons = {"tool": Counter(), "part": Counter()}
+        plan: list[tuple[str, int, object]] = []  # (action, stamp of the pair, state)
+        pose_topic = f"{namespace}/relative_pose"
+        clock = 100_000_000_000
+        n_sure = 0
+        n_none = 0  # pairs whose result is not finite in either evaluator
+
+        def stamp_for(role, case, aligned):
+            # zero stamps only for the tool: two node-clock stamps (each robot's) could pair
+            # depending on the wall clock, which the oracle does not know
+            if case.kind == "zero_stamp":
+                return 0 if role == "tool" else aligned
+            if case.kind == "repeated_stamp" and last_sent[role]:
+                return last_sent[role]
+            if case.kind == "backwards_stamp" and last_sent[role]:
+                return last_sent[role] - int(rng.integers(1, 5_000_000))
+            return aligned
+
+        for k in range(n):
+            tc, pc = tool_cases[k], part_cases[k]
+            clock += STEP_NS
+            if "time_jump" in (tc.kind, pc.kind):
+                clock += 2_000_000_000
+            s_k = int(rng.integers(0, 4_000_000))
+            t_stamp = stamp_for("tool", tc, clock)
+            p_stamp = stamp_for("part", pc, clock + s_k)
+            for role, case, stamp, pub in (("tool", tc, t_stamp, pub_tool),
+                                           ("part", pc, p_stamp, pub_part)):
+                outcome = sides[role].accept(case, stamp)
+                pub.publish(joint_state(case, stamp_ns=stamp))
+                if isinstance(outcome, str):
+                    reasons[role][outcome] += 1
+                    continue
+                stamp_sim = stamp or ZERO_STAMP_ORACLE_NS
+                partner = pairing.add(role, stamp_sim, outcome)
+                if partner is None:
+                    continue
+                tool_state, part_state = ((outcome, partner[1]) if role == "tool"
+                                          else (partner[1], outcome))
+                action, st = _cooperation_expectation(cooperation, tool_state, part_state)
+                if action == "none":
+                    n_none += 1
+                else:
+                    plan.append((action, max(stamp_sim, partner[0]), st))
+                    n_sure += action == "publish"
+                if stamp:
+                    last_sent[role] = stamp
+            if ((k + 1) % CHUNK == 0 or k == n - 1) and not probe.wait_for(
+                lambda m=n_sure: probe.count(pose_topic) >= m, 30.0
+            ):
+                break
+        assert plan and plan[-1][0] == "publish", "the sentinel step must pair"
+        sentinel_stamp = plan[-1][1]
+        poses = probe.received[pose_topic]
+        assert probe.wait_for(
+            lambda: probe.count(pose_topic) > 0 and stamp_ns_of(poses[-1]) == sentinel_stamp,
+            30.0,
+        ), (probe.count(pose_topic), n_sure, node.output()[-2000:])
+        expected = []
+        j = 0
+        n_either_refused = 0
+        for action, stamp, st in plan:
+            if action == "either":
+                published = (j < len(poses) and stamp_ns_of(poses[j]) == stamp
+                             and _check_coop_candidates("relative_pose", poses[j], st) is None)
+                if not published:
+                    n_either_refused += 1
+                    continue
+            expected.append((stamp, st))
+            j += 1
+        for topic in COOP_TOPICS:
+            full = f"{namespace}/{topic}"
+            if not probe.wait_for(lambda full=full: probe.count(full) >= len(expected), 30.0):
+                got_stamps = [stamp_ns_of(m) for m in poses]
+                want_stamps = [stamp for stamp, _ in expected]
+                first = next((i for i in range(min(len(got_stamps), len(want_stamps)))
+                              if got_stamps[i] != want_stamps[i]), None)
+                pytest.fail(f"{topic}: {probe.count(full)} messages for {len(expected)} pairs; "
+                            f"first stamp difference at output {first}")
+        failures = []
+        for topic, (_, kind) in COOP_TOPICS.items():
+            got = probe.received[f"{namespace}/{topic}"]
+            if len(got) != len(expected):
+                failures.append(f"{topic}: {len(got)} messages for {len(expected)} pairs")
+            for msg in got:
+                if not np.all(np.isfinite(values_of(kind, msg))):
+                    failures.append(f"{topic}: non-finite values published: {msg}")
+            for msg, (stamp, st) in zip(got, expected, strict=False):
+                if topic != "relative_jacobian" and stamp_ns_of(msg) != stamp:
+                    failures.append(f"{topic}: stamped {stamp_ns_of(msg)}, expected {stamp}")
+                problem = _check_coop_candidates(topic, msg, st)
+                if problem:
+                    failures.append(f"pair at {stamp}: {problem}")
+        assert not failures, "\n".join(failures[:20]) + f"\n({len(failures)} failures)"
+
+        def diagnostics_complete() -> bool:
+            values = probe.diagnostic_values(f"{namespace}/cooperation")
+            return values is not None and all(
+                int(values[f"{r}.accepted"]) + int(values[f"{r}.rejected"]) == n
+                for r in ("tool", "part"))
+
+        assert probe.wait_for(diagnostics_complete, 10.0), probe.diagnostic_values(namespace)
+        values = probe.diagnostic_values(f"{namespace}/cooperation")
+        assert int(values["pairs_made"]) == len(expected), values
+        assert int(values["non_finite_results"]) == n_none + n_either_refused, values
+        for role in ("tool", "part"):
+            assert int(values[f"{role}.rejected"]) == sum(reasons[role].values()), (
+                role, values, dict(reasons[role]))
+            for reason in ("missing_joint", "length_mismatch", "duplicate_name", "non_finite",
+                           "internal_error"):
+                assert int(values[f"{role}.rejected.{reason}"]) == reasons[role].get(reason, 0), (
+                    role, reason, values, dict(reasons[role]))
+            assert int(values[f"{role}.lost"]) == 0
     finally:
         probe.close()
         code = node.stop()
