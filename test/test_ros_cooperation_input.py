@@ -188,3 +188,30 @@ def test_console_script_in_its_own_process_matches_core(ros):
                 proc.kill()
                 proc.wait()
     assert proc.returncode == 0, err
+
+
+def test_robot_never_heard_from_is_error_since_start(ros):
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    from coop_kinematics.ros.diagnostics import ERROR
+
+    node = ros.start_node(CooperationNode, parameters={"stale_timeout": 0.1,
+                                                       "diagnostics_period": 0.2})
+    tool_pub = ros.publisher("/tool/joint_states")
+    diags = ros.collect("/diagnostics", DiagnosticArray)
+    ros.wait_for_matching(tool_pub, diags)
+    k = 0
+    while True:
+        k += 1
+        tool_pub.publish(joint_state(TOOL_JOINTS, [0.0] * 4, [0.0] * 4, stamp_ns=T0 + k * MS))
+        statuses = [s for m in diags.wait_for(1) for s in m.status
+                    if s.name.endswith("cooperation: cooperation")]
+        if statuses and node.inputs["tool"].counter.accepted > 0 \
+                and "tool robot" not in statuses[-1].message:
+            break
+        assert k < 500, [s.message for s in statuses]
+        ros.wait_until(lambda k=k: node.inputs["tool"].counter.accepted >= k, 10.0, "tool")
+    status = statuses[-1]
+    assert status.level == ERROR
+    assert "part robot '2r' stale: no part/joint_states since start" in status.message
+    assert node.pairs_made == 0
