@@ -280,7 +280,7 @@ def test_fuzz_robot_kinematics(robot_name, method, request):
             assert int(values[f"rejected.{reason}"]) == reasons.get(reason, 0), (
                 reason, values, dict(reasons))
         assert int(values["zero_stamps"]) == sum(c.kind == "zero_stamp" for c in cases)
-        assert int(values["dropped"]) == 0
+        assert int(values["dropped"].split()[0]) == 0  # may be followed by an explanation
         kinds = Counter(c.kind for c in cases)
         assert len(kinds) == 28 or count < 56, kinds  # every kind tried (short runs: most)
     finally:
