@@ -39,6 +39,7 @@ from coop_kinematics.ros.executors import make_executor  # noqa: E402
 from coop_kinematics.ros.qos import output_qos  # noqa: E402
 
 CLOCK_TICK = os.sysconf("SC_CLK_TCK")
+RECEIVER = "bench receiver (this process: /relative_twist, /diagnostics)"
 OUTPUT_TYPES = {"pose": PoseStamped, "twist": TwistStamped, "twist_local": TwistStamped,
                 "accel": AccelStamped, "accel_local": AccelStamped,
                 "jacobian": Float64MultiArray}
@@ -313,12 +314,14 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
         driver.wait_for(lambda: rx["relative_twist"] > 0, 30.0, "the first relative_twist")
         time.sleep(warmup)
         cpu0 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+        cpu0[RECEIVER] = time.process_time()
         t0 = time.monotonic()
         window["on"] = True
         time.sleep(duration)
         window["on"] = False
         t1 = time.monotonic()
         cpu1 = {name: process_cpu_seconds(p.pid) for name, p in processes.items()}
+        cpu1[RECEIVER] = time.process_time()
         for name in sims:
             out, _ = processes[name].communicate(timeout=total + 30.0)
             reports[name] = json.loads(out.strip().splitlines()[-1])
@@ -368,7 +371,10 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
                         "no input lost"))
     rows.append(Row("e2e", f"[{label}] cooperation: pairs made, of the smaller published count",
                     int(coop.get("pairs_made", 0)), min(published.values()), "msgs"))
-    for name in processes:
+    load = os.getloadavg()[0]
+    rows.append(Row("e2e", f"[{label}] machine load average (1 min) at the end", load, None,
+                    "", "", "2 cores; other work shares the machine"))
+    for name in [*processes, RECEIVER]:
         share = (cpu1[name] - cpu0[name]) / elapsed * 100.0
         rows.append(Row("e2e", f"[{label}] CPU share: {name}", share, None, "%", "",
                         "of one core over the window"))
