@@ -64,7 +64,6 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
-from coop_kinematics import RobotFileError, load_robot
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.model.robot import rotation_from_rpy
 from coop_kinematics.ros.convert import MatrixMessage, fill_accel, fill_pose, fill_twist
@@ -91,6 +90,7 @@ from coop_kinematics.ros.params import (
     install_runtime_validation,
 )
 from coop_kinematics.ros.qos import INPUT_QOS_CHOICES, joint_state_qos, output_qos
+from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
@@ -123,11 +123,10 @@ def base_pose_matrix(xyz_rpy: list[float]) -> np.ndarray:
 
 
 PARAMETERS = (
-    ParameterSpec("tool_robot", "3tr",
-                  "Robot carrying the tool frame {T}: a built-in name (3r, 3tr, 2r) or the path "
-                  "of a .yaml/.urdf robot file."),
-    ParameterSpec("part_robot", "2r",
-                  "Robot carrying the workpiece frame {S}: a built-in name or a robot file path."),
+    # tool_robot / part_robot (built-in name or file), *_robot_description (URDF text),
+    # *_base_link / *_tip_link: the tool robot carries {T}, the part robot {S}
+    *robot_parameter_specs("tool_", default_robot="3tr"),
+    *robot_parameter_specs("part_", default_robot="2r"),
     ParameterSpec("tool_base_pose", [0.0] * 6,
                   "Pose of the tool robot's base in world_frame: [x, y, z, roll, pitch, yaw] "
                   "(m, rad; URDF fixed-axis rpy).", read_only=False, check=_check_pose6),
@@ -215,13 +214,7 @@ class CooperationNode(Node):
     def __init__(self, node_name: str = "cooperation", **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
         values = declare_parameters(self, PARAMETERS)
-        robots = {}
-        for role in ROLES:
-            key = f"{role}_robot"
-            try:
-                robots[role] = load_robot(values[key])
-            except RobotFileError as exc:
-                raise ConfigurationError(f"parameter '{key}': {exc}") from exc
+        robots = {role: robot_from_parameters(values, f"{role}_") for role in ROLES}
         self.tool_robot, self.part_robot = robots["tool"], robots["part"]
         self.world_frame = values["world_frame"]
         self.part_frame = values["part_frame"] or self.part_robot.tip_frame
