@@ -21,7 +21,7 @@ from coop_kinematics.model.robot import Joint, Robot
 from coop_kinematics.model.robot_file import load_robot
 
 if TYPE_CHECKING:
-    from coop_kinematics.cooperation import Cooperation, CooperationState
+    from coop_kinematics.cooperation import Cooperation, CooperationState, SymbolicCooperation
 
 __all__ = [
     "Cooperation",
@@ -31,13 +31,14 @@ __all__ = [
     "KinematicStateBatch",
     "Robot",
     "RobotFileError",
+    "SymbolicCooperation",
     "load_robot",
 ]
 
 
 def __getattr__(name: str) -> Any:
     # The cooperation module is imported on first use, so that a robot node never pays for it.
-    if name in ("Cooperation", "CooperationState"):
+    if name in ("Cooperation", "CooperationState", "SymbolicCooperation"):
         from coop_kinematics import cooperation
 
         return getattr(cooperation, name)
