@@ -315,3 +315,68 @@ def values_of(topic_kind: str, msg) -> np.ndarray:
                          msg.velocity.angular.x, msg.velocity.angular.y,
                          msg.velocity.angular.z])
     raise ValueError(topic_kind)
+
+
+def trajectory(n_joints: int, t_s: float) -> tuple[list[float], list[float]]:
+    """Smooth joint positions and their exact velocities at time ``t_s`` (s): joint i moves
+    as 0.5 sin((1 + 0.3 i) t + 0.7 i)."""
+    q, qd = [], []
+    for i in range(n_joints):
+        w = 1.0 + 0.3 * i
+        q.append(0.5 * np.sin(w * t_s + 0.7 * i))
+        qd.append(0.5 * w * np.cos(w * t_s + 0.7 * i))
+    return q, qd
+
+
+class Feeder:
+    """Publishes JointState for several robots from a background thread at ``rate_hz``.
+
+    roles: ``{role: (publisher, joint_names)}``. Every tick publishes one message per
+    *active* role (``active`` set, changeable while running), all stamped with the same
+    time: the wall clock plus ``offset_ns[role]`` (to make a source jump in time). Values
+    follow ``trajectory`` at the stamp. ``sent[role]`` counts messages, ``last_stamp_ns``
+    the newest stamp per role.
+    """
+
+    def __init__(self, roles: dict, rate_hz: float = 100.0) -> None:
+        self.roles = roles
+        self.period = 1.0 / rate_hz
+        self.active = set(roles)
+        self.offset_ns = {role: 0 for role in roles}
+        self.sent = {role: 0 for role in roles}
+        self.last_stamp_ns = {role: 0 for role in roles}
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, daemon=True)
+
+    def start(self) -> Feeder:
+        """Start the thread; returns self."""
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        msg = JointState()
+        next_t = time.monotonic()
+        while not self._stop.is_set():
+            now_ns = time.time_ns()
+            for role in list(self.active):
+                publisher, names = self.roles[role]
+                stamp = now_ns + self.offset_ns[role]
+                q, qd = trajectory(len(names), stamp * 1e-9 - 1.7e9)
+                set_stamp_ns(msg, stamp)
+                msg.name = list(names)
+                msg.position = q
+                msg.velocity = qd
+                publisher.publish(msg)
+                self.sent[role] += 1
+                self.last_stamp_ns[role] = stamp
+            next_t += self.period
+            delay = next_t - time.monotonic()
+            if delay > 0:
+                time.sleep(delay)
+            else:
+                next_t = time.monotonic()
+
+    def stop(self) -> None:
+        """Stop the thread."""
+        self._stop.set()
+        self._thread.join(timeout=5)
