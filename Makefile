@@ -12,7 +12,7 @@
 
 PYTHON ?= python3
 VENV ?= .venv
-PIP_ARGS ?= --progress-bar off
+PIP_ARGS ?= --progress-bar off --quiet
 PYTEST_ARGS ?=
 DEMO_ARGS ?=
 
@@ -31,6 +31,9 @@ REQUIREMENTS := requirements/ros-wheels.txt requirements/base.txt requirements/d
 endif
 
 STAMP := $(VENV)/.installed-$(ROS_SOURCE)
+# A console script of this package: if it is missing (the package was uninstalled), the
+# stamp is out of date and the next make reinstalls.
+INSTALLED_SCRIPT := $(VENV)/bin/coop_demo
 
 .DEFAULT_GOAL := help
 .PHONY: help setup demo test lint bench bench-quick fuzz clean distclean
@@ -53,7 +56,9 @@ $(VENV_PYTHON):
 	  exit 1; }
 	$(PYTHON) -m venv $(VENV_ARGS) $(VENV)
 
-$(STAMP): $(REQUIREMENTS) setup.py setup.cfg package.xml | $(VENV_PYTHON)
+$(INSTALLED_SCRIPT): ;
+
+$(STAMP): $(REQUIREMENTS) setup.py setup.cfg package.xml $(INSTALLED_SCRIPT) | $(VENV_PYTHON)
 	@grep -q "^include-system-site-packages = $(SYSTEM_SITE_PACKAGES)" $(VENV)/pyvenv.cfg || { \
 	  echo "error: $(VENV) was not made for ROS from '$(ROS_SOURCE)'" \
 	       "(include-system-site-packages should be $(SYSTEM_SITE_PACKAGES));" \
