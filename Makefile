@@ -52,7 +52,7 @@ setup: $(STAMP)
 $(VENV_PYTHON):
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else 1)' 2>/dev/null || { \
 	  echo "error: Python 3.11 or newer is needed to create $(VENV), but PYTHON=$(PYTHON)" \
-	       "is '$$($(PYTHON) --version 2>&1 || echo not found)'. Run e.g. make test PYTHON=python3.11" >&2; \
+	       "is '$$($(PYTHON) --version 2>/dev/null || echo not found)'. Run e.g. make test PYTHON=python3.11" >&2; \
 	  exit 1; }
 	$(PYTHON) -m venv $(VENV_ARGS) $(VENV)
 
