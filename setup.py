@@ -59,6 +59,8 @@ setup(
     # "ros" extra (PyPI wheels), so a system install's rclpy is never shadowed.
     install_requires=["numpy", "sympy", "PyYAML", "urdfdom-py", "lxml"],
     extras_require={
+        # compiled fast path for the generated evaluators (optional: plain numpy without it)
+        "fast": ["numba"],
         "ros": [
             "ros-jazzy-rclpy[fastrtps]",
             "ros-jazzy-common-interfaces",
