@@ -376,3 +376,44 @@ def test_pip_console_script_on_path_runs_help(pip_prefix, tmp_path, executable):
     result = _run([executable, "--help"], cwd=tmp_path, env=env)
     assert result.returncode == 0, _explain(result)
     assert executable in result.stdout, _explain(result)
+
+
+# --------------------------------------------------------------------------- make set-up
+
+
+def _make_venv() -> Path:
+    """The venv this suite runs in, if `make` made it (it holds an install stamp)."""
+    venv = Path(sys.prefix)
+    if not list(venv.glob(".installed-*")):
+        pytest.skip(f"{venv} was not set up by make (no .installed-* stamp)")
+    if shutil.which("make") is None:
+        pytest.skip("make is not installed")
+    return venv
+
+
+def test_make_set_up_is_a_no_op_when_nothing_changed():
+    venv = _make_venv()
+    result = _run(["make", "--question", "-C", str(REPO), "setup", f"VENV={venv}"])
+    assert result.returncode == 0, "make would reinstall although nothing changed\n" + _explain(
+        result
+    )
+
+
+@pytest.mark.parametrize(
+    "changed",
+    [
+        "requirements/base.txt",
+        "requirements/dev.txt",
+        "setup.py",
+        "setup.cfg",
+        "package.xml",
+    ],
+)
+def test_make_set_up_reinstalls_when_an_install_input_changes(changed):
+    venv = _make_venv()
+    result = _run(
+        ["make", "--question", "-C", str(REPO), "setup", f"VENV={venv}", f"--what-if={changed}"]
+    )
+    assert result.returncode == 1, f"a change of {changed} would not reinstall\n" + _explain(
+        result
+    )
