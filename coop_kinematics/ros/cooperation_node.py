@@ -94,8 +94,14 @@ from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parame
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
-OUTPUTS = ("relative_pose", "relative_twist", "relative_velocity", "relative_twist_part",
-           "relative_accel", "relative_jacobian")
+OUTPUTS = (
+    "relative_pose",
+    "relative_twist",
+    "relative_velocity",
+    "relative_twist_part",
+    "relative_accel",
+    "relative_jacobian",
+)
 INTERNAL_ERROR = "internal_error"
 ROLES = ("tool", "part")
 
@@ -127,56 +133,125 @@ PARAMETERS = (
     # *_base_link / *_tip_link: the tool robot carries {T}, the part robot {S}
     *robot_parameter_specs("tool_", default_robot="3tr"),
     *robot_parameter_specs("part_", default_robot="2r"),
-    ParameterSpec("tool_base_pose", [0.0] * 6,
-                  "Pose of the tool robot's base in world_frame: [x, y, z, roll, pitch, yaw] "
-                  "(m, rad; URDF fixed-axis rpy).", read_only=False, check=_check_pose6),
-    ParameterSpec("part_base_pose", [0.0] * 6,
-                  "Pose of the part robot's base in world_frame: [x, y, z, roll, pitch, yaw] "
-                  "(m, rad).", read_only=False, check=_check_pose6),
-    ParameterSpec("world_frame", "world",
-                  "Name of the common frame the two base poses are given in (reported in "
-                  "diagnostics; outputs are in the part/tool frames)."),
-    ParameterSpec("part_frame", "",
-                  "frame_id of part-frame outputs; empty: the part robot's tip frame."),
-    ParameterSpec("tool_frame", "",
-                  "frame_id of tool-frame outputs (relative_twist_part, body_frame_id of "
-                  "relative_velocity); empty: the tool robot's tip frame."),
-    ParameterSpec("max_skew", 0.005,
-                  "Largest difference (s) between the header stamps of the two states of a "
-                  "pair.", read_only=False, minimum=0.0, maximum=10.0),
-    ParameterSpec("stale_timeout", 0.25,
-                  "A robot with no accepted joint_states for longer than this (s) is stale: "
-                  "diagnostics ERROR naming it, no output.", read_only=False, minimum=0.001,
-                  maximum=3600.0),
-    ParameterSpec("pair_buffer", 64,
-                  "States of one robot kept waiting for a partner (oldest dropped beyond).",
-                  minimum=1, maximum=100000),
-    ParameterSpec("outputs", list(OUTPUTS),
-                  "Topics to create and publish; topics not listed are neither created nor "
-                  "filled.", choices=OUTPUTS, check=_check_outputs),
-    ParameterSpec("acceleration_mode", "estimate",
-                  "How qdd is obtained for both robots: 'estimate' (low-pass filtered finite "
-                  "differences of velocities over header stamps) or 'zero'.", read_only=False,
-                  choices=ACCELERATION_MODES),
-    ParameterSpec("acceleration_cutoff_hz", 20.0,
-                  "Cutoff (Hz) of the low-pass filter on velocity differences; 0 = unfiltered.",
-                  read_only=False, minimum=0.0, maximum=1.0e6),
-    ParameterSpec("estimator_max_gap", 0.5,
-                  "A step between one robot's input stamps longer than this (s) resets its "
-                  "qd/qdd estimator.", read_only=False, minimum=1.0e-6, maximum=3600.0),
-    ParameterSpec("joint_states_qos", "sensor_data",
-                  "joint_states subscriptions QoS: 'sensor_data' (best effort, matches every "
-                  "publisher) or 'reliable'.", choices=INPUT_QOS_CHOICES),
-    ParameterSpec("joint_states_depth", 5,
-                  "joint_states queue depth (keep last) per subscription.", minimum=1,
-                  maximum=10000),
-    ParameterSpec("output_depth", 10, "Queue depth (keep last) of the output publishers.",
-                  minimum=1, maximum=10000),
-    ParameterSpec("executor", DEFAULT_EXECUTOR,
-                  "Executor of the console script: 'events' (rclpy EventsExecutor) or "
-                  "'single_threaded'.", choices=EXECUTOR_CHOICES),
-    ParameterSpec("diagnostics_period", 1.0, "Period (s) of the /diagnostics status.",
-                  minimum=0.01, maximum=3600.0),
+    ParameterSpec(
+        "tool_base_pose",
+        [0.0] * 6,
+        "Pose of the tool robot's base in world_frame: [x, y, z, roll, pitch, yaw] "
+        "(m, rad; URDF fixed-axis rpy).",
+        read_only=False,
+        check=_check_pose6,
+    ),
+    ParameterSpec(
+        "part_base_pose",
+        [0.0] * 6,
+        "Pose of the part robot's base in world_frame: [x, y, z, roll, pitch, yaw] (m, rad).",
+        read_only=False,
+        check=_check_pose6,
+    ),
+    ParameterSpec(
+        "world_frame",
+        "world",
+        "Name of the common frame the two base poses are given in (reported in "
+        "diagnostics; outputs are in the part/tool frames).",
+    ),
+    ParameterSpec(
+        "part_frame", "", "frame_id of part-frame outputs; empty: the part robot's tip frame."
+    ),
+    ParameterSpec(
+        "tool_frame",
+        "",
+        "frame_id of tool-frame outputs (relative_twist_part, body_frame_id of "
+        "relative_velocity); empty: the tool robot's tip frame.",
+    ),
+    ParameterSpec(
+        "max_skew",
+        0.005,
+        "Largest difference (s) between the header stamps of the two states of a pair.",
+        read_only=False,
+        minimum=0.0,
+        maximum=10.0,
+    ),
+    ParameterSpec(
+        "stale_timeout",
+        0.25,
+        "A robot with no accepted joint_states for longer than this (s) is stale: "
+        "diagnostics ERROR naming it, no output.",
+        read_only=False,
+        minimum=0.001,
+        maximum=3600.0,
+    ),
+    ParameterSpec(
+        "pair_buffer",
+        64,
+        "States of one robot kept waiting for a partner (oldest dropped beyond).",
+        minimum=1,
+        maximum=100000,
+    ),
+    ParameterSpec(
+        "outputs",
+        list(OUTPUTS),
+        "Topics to create and publish; topics not listed are neither created nor filled.",
+        choices=OUTPUTS,
+        check=_check_outputs,
+    ),
+    ParameterSpec(
+        "acceleration_mode",
+        "estimate",
+        "How qdd is obtained for both robots: 'estimate' (low-pass filtered finite "
+        "differences of velocities over header stamps) or 'zero'.",
+        read_only=False,
+        choices=ACCELERATION_MODES,
+    ),
+    ParameterSpec(
+        "acceleration_cutoff_hz",
+        20.0,
+        "Cutoff (Hz) of the low-pass filter on velocity differences; 0 = unfiltered.",
+        read_only=False,
+        minimum=0.0,
+        maximum=1.0e6,
+    ),
+    ParameterSpec(
+        "estimator_max_gap",
+        0.5,
+        "A step between one robot's input stamps longer than this (s) resets its qd/qdd estimator.",
+        read_only=False,
+        minimum=1.0e-6,
+        maximum=3600.0,
+    ),
+    ParameterSpec(
+        "joint_states_qos",
+        "sensor_data",
+        "joint_states subscriptions QoS: 'sensor_data' (best effort, matches every "
+        "publisher) or 'reliable'.",
+        choices=INPUT_QOS_CHOICES,
+    ),
+    ParameterSpec(
+        "joint_states_depth",
+        5,
+        "joint_states queue depth (keep last) per subscription.",
+        minimum=1,
+        maximum=10000,
+    ),
+    ParameterSpec(
+        "output_depth",
+        10,
+        "Queue depth (keep last) of the output publishers.",
+        minimum=1,
+        maximum=10000,
+    ),
+    ParameterSpec(
+        "executor",
+        DEFAULT_EXECUTOR,
+        "Executor of the console script: 'events' (rclpy EventsExecutor) or 'single_threaded'.",
+        choices=EXECUTOR_CHOICES,
+    ),
+    ParameterSpec(
+        "diagnostics_period",
+        1.0,
+        "Period (s) of the /diagnostics status.",
+        minimum=0.01,
+        maximum=3600.0,
+    ),
 )
 
 
@@ -223,18 +298,23 @@ class CooperationNode(Node):
         self.stale_timeout = float(values["stale_timeout"])
         self.pair_buffer = int(values["pair_buffer"])
         self.outputs = tuple(values["outputs"])
-        self._base_values = {"tool_base_pose": list(values["tool_base_pose"]),
-                             "part_base_pose": list(values["part_base_pose"])}
+        self._base_values = {
+            "tool_base_pose": list(values["tool_base_pose"]),
+            "part_base_pose": list(values["part_base_pose"]),
+        }
         self.cooperation = self._make_cooperation(self._base_values)
         try:
-            config = EstimatorConfig(acceleration_mode=values["acceleration_mode"],
-                                     cutoff_hz=values["acceleration_cutoff_hz"],
-                                     max_gap_s=values["estimator_max_gap"])
+            config = EstimatorConfig(
+                acceleration_mode=values["acceleration_mode"],
+                cutoff_hz=values["acceleration_cutoff_hz"],
+                max_gap_s=values["estimator_max_gap"],
+            )
         except ValueError as exc:
             raise ConfigurationError(f"estimator parameters: {exc}") from exc
         self.inputs = {
-            role: _RobotInput(role, robots[role], JointStateAdapter(robots[role].joint_names,
-                                                                    config))
+            role: _RobotInput(
+                role, robots[role], JointStateAdapter(robots[role].joint_names, config)
+            )
             for role in ROLES
         }
         self.pairs_made = 0
@@ -262,11 +342,17 @@ class CooperationNode(Node):
         self._accel_msg = AccelStamped()
         self._accel_msg.header.frame_id = self.part_frame
         self._jacobian = MatrixMessage(6, self.cooperation.n_joints)
-        types = {"relative_pose": PoseStamped, "relative_twist": TwistStamped,
-                 "relative_velocity": VelocityStamped, "relative_twist_part": TwistStamped,
-                 "relative_accel": AccelStamped, "relative_jacobian": Float64MultiArray}
-        self.output_publishers = {name: self.create_publisher(types[name], name, qos)
-                                  for name in self.outputs}
+        types = {
+            "relative_pose": PoseStamped,
+            "relative_twist": TwistStamped,
+            "relative_velocity": VelocityStamped,
+            "relative_twist_part": TwistStamped,
+            "relative_accel": AccelStamped,
+            "relative_jacobian": Float64MultiArray,
+        }
+        self.output_publishers = {
+            name: self.create_publisher(types[name], name, qos) for name in self.outputs
+        }
         pubs = self.output_publishers
         self._pub_pose = pubs.get("relative_pose")
         self._pub_twist = pubs.get("relative_twist")
@@ -289,32 +375,42 @@ class CooperationNode(Node):
             else:
                 callback = functools.partial(self._on_joint_state, role)
                 events = SubscriptionEventCallbacks(
-                    message_lost=functools.partial(self._on_message_lost, entry))
+                    message_lost=functools.partial(self._on_message_lost, entry)
+                )
             self.subscriptions_by_role[role] = self.create_subscription(
-                JointState, f"{role}/joint_states", callback, in_qos, event_callbacks=events)
+                JointState, f"{role}/joint_states", callback, in_qos, event_callbacks=events
+            )
         self.diagnostics = DiagnosticsPublisher(
-            self, f"{self.get_fully_qualified_name()}: cooperation",
-            f"{self.tool_robot.name}+{self.part_robot.name}", self._fill_status,
-            period_s=values["diagnostics_period"])
+            self,
+            f"{self.get_fully_qualified_name()}: cooperation",
+            f"{self.tool_robot.name}+{self.part_robot.name}",
+            self._fill_status,
+            period_s=values["diagnostics_period"],
+        )
         self._stale_timer = self.create_timer(self._stale_check_period(), self._check_stale)
         install_runtime_validation(self, PARAMETERS, self._apply_parameters)
         self.get_logger().info(
             f"tool robot '{self.tool_robot.name}' {list(self.tool_robot.joint_names)} -> "
             f"{self.tool_frame}; part robot '{self.part_robot.name}' "
             f"{list(self.part_robot.joint_names)} -> {self.part_frame}; "
-            f"publishing {list(self.outputs)}")
+            f"publishing {list(self.outputs)}"
+        )
 
     # -- configuration -----------------------------------------------------------------
 
     def _make_cooperation(self, bases: dict) -> Cooperation:
-        cooperation = Cooperation(self.tool_robot, self.part_robot,
-                                  base_pose_matrix(bases["tool_base_pose"]),
-                                  base_pose_matrix(bases["part_base_pose"]))
+        cooperation = Cooperation(
+            self.tool_robot,
+            self.part_robot,
+            base_pose_matrix(bases["tool_base_pose"]),
+            base_pose_matrix(bases["part_base_pose"]),
+        )
         # build (and with numba compile, or load from numba's cache) the fast paths now,
         # so the first message is not delayed
         cooperation.prepare()
-        cooperation.evaluate(np.zeros(cooperation.n_tool), None, None,
-                             np.zeros(cooperation.n_part), None, None)
+        cooperation.evaluate(
+            np.zeros(cooperation.n_tool), None, None, np.zeros(cooperation.n_part), None, None
+        )
         return cooperation
 
     def _stale_check_period(self) -> float:
@@ -326,7 +422,8 @@ class CooperationNode(Node):
             new = EstimatorConfig(
                 acceleration_mode=changes.get("acceleration_mode", config.acceleration_mode),
                 cutoff_hz=changes.get("acceleration_cutoff_hz", config.cutoff_hz),
-                max_gap_s=changes.get("estimator_max_gap", config.max_gap_s))
+                max_gap_s=changes.get("estimator_max_gap", config.max_gap_s),
+            )
         except ValueError as exc:
             return str(exc)
         bases = dict(self._base_values)
@@ -370,7 +467,8 @@ class CooperationNode(Node):
             self.inputs[role].counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
             self.get_logger().error(
                 f"{role}/joint_states processing failed: {type(exc).__name__}: {exc}",
-                throttle_duration_sec=1.0)
+                throttle_duration_sec=1.0,
+            )
 
     def _process(self, role: str, msg: JointState) -> None:
         entry = self.inputs[role]
@@ -383,13 +481,15 @@ class CooperationNode(Node):
                 self._zero_stamp_warned = True
                 self.get_logger().warning(
                     f"{role}/joint_states with a zero stamp: paired by the node clock at "
-                    "arrival instead")
+                    "arrival instead"
+                )
         rejection = entry.adapter.update(msg, stamp_ns)
         if rejection is not None:
             entry.counter.reject(rejection.reason.value, rejection.detail)
             self.get_logger().warning(
                 f"{role}/joint_states rejected ({rejection.reason.value}): {rejection.detail}",
-                throttle_duration_sec=1.0)
+                throttle_duration_sec=1.0,
+            )
             return
         entry.counter.accept()
         entry.last_arrival = time.monotonic()
@@ -423,8 +523,7 @@ class CooperationNode(Node):
             if len(own) >= self.pair_buffer:
                 own.popleft()
                 entry.unpaired += 1
-            own.append(_Waiting(stamp_ns, adapter.q.copy(), adapter.qd.copy(),
-                                adapter.qdd.copy()))
+            own.append(_Waiting(stamp_ns, adapter.q.copy(), adapter.qd.copy(), adapter.qdd.copy()))
             return
         # pair found: states older than the partner can only pair with older states of
         # this robot, which have had their chance
@@ -433,22 +532,46 @@ class CooperationNode(Node):
             other.unpaired += 1
         waiting.popleft()
         if role == "tool":
-            self._publish_pair(stamp_ns, adapter.q, adapter.qd, adapter.qdd,
-                               best.stamp_ns, best.q, best.qd, best.qdd)
+            self._publish_pair(
+                stamp_ns,
+                adapter.q,
+                adapter.qd,
+                adapter.qdd,
+                best.stamp_ns,
+                best.q,
+                best.qd,
+                best.qdd,
+            )
         else:
-            self._publish_pair(best.stamp_ns, best.q, best.qd, best.qdd,
-                               stamp_ns, adapter.q, adapter.qd, adapter.qdd)
+            self._publish_pair(
+                best.stamp_ns,
+                best.q,
+                best.qd,
+                best.qdd,
+                stamp_ns,
+                adapter.q,
+                adapter.qd,
+                adapter.qdd,
+            )
 
-    def _publish_pair(self, tool_stamp: int, q_t, qd_t, qdd_t, part_stamp: int, q_p, qd_p,
-                      qdd_p) -> None:
+    def _publish_pair(
+        self, tool_stamp: int, q_t, qd_t, qdd_t, part_stamp: int, q_p, qd_p, qdd_p
+    ) -> None:
         st = self.cooperation.evaluate(q_t, qd_t, qdd_t, q_p, qd_p, qdd_p)
-        total = (float(st.pose.sum()) + float(st.twist.sum()) + float(st.twist_part.sum())
-                 + float(st.accel.sum()) + float(st.jacobian.sum()))
+        total = (
+            float(st.pose.sum())
+            + float(st.twist.sum())
+            + float(st.twist_part.sum())
+            + float(st.accel.sum())
+            + float(st.jacobian.sum())
+        )
         if not math.isfinite(total):
             self.non_finite_results += 1
             self.get_logger().warning(
                 f"{RejectReason.NON_FINITE_RESULT.value}: relative kinematics of a pair is not "
-                "finite (values too large); nothing published", throttle_duration_sec=1.0)
+                "finite (values too large); nothing published",
+                throttle_duration_sec=1.0,
+            )
             return
         gap = abs(tool_stamp - part_stamp)
         self.pairs_made += 1
@@ -509,7 +632,8 @@ class CooperationNode(Node):
                 since = "since start" if entry.last_arrival is None else "for"
                 self.get_logger().warning(
                     f"{role} robot '{entry.robot.name}' stale: no {role}/joint_states {since} "
-                    f"{self.silence_s(role):.3f} s (stale_timeout {self.stale_timeout:g} s)")
+                    f"{self.silence_s(role):.3f} s (stale_timeout {self.stale_timeout:g} s)"
+                )
         if changed:
             self.diagnostics.publish_now()
 
@@ -521,17 +645,24 @@ class CooperationNode(Node):
         self._period_pairs = 0
         level = OK
         problems: list[str] = []
-        pairs = [("tool_robot", self.tool_robot.name), ("part_robot", self.part_robot.name),
-                 ("world_frame", self.world_frame), ("part_frame", self.part_frame),
-                 ("tool_frame", self.tool_frame), ("outputs", ",".join(self.outputs)),
-                 ("pairs_made", self.pairs_made), ("pair_rate_hz", f"{pair_rate:.3f}"),
-                 ("max_skew_s", f"{self.max_skew_ns * 1e-9:g}"),
-                 ("last_skew_s", "" if self.last_skew_ns is None
-                  else f"{self.last_skew_ns * 1e-9:.6f}"),
-                 ("largest_skew_s", f"{self.largest_skew_ns * 1e-9:.6f}"),
-                 ("closest_unpaired_skew_s", "" if self.closest_miss_ns is None
-                  else f"{self.closest_miss_ns * 1e-9:.6f}"),
-                 ("non_finite_results", self.non_finite_results)]
+        pairs = [
+            ("tool_robot", self.tool_robot.name),
+            ("part_robot", self.part_robot.name),
+            ("world_frame", self.world_frame),
+            ("part_frame", self.part_frame),
+            ("tool_frame", self.tool_frame),
+            ("outputs", ",".join(self.outputs)),
+            ("pairs_made", self.pairs_made),
+            ("pair_rate_hz", f"{pair_rate:.3f}"),
+            ("max_skew_s", f"{self.max_skew_ns * 1e-9:g}"),
+            ("last_skew_s", "" if self.last_skew_ns is None else f"{self.last_skew_ns * 1e-9:.6f}"),
+            ("largest_skew_s", f"{self.largest_skew_ns * 1e-9:.6f}"),
+            (
+                "closest_unpaired_skew_s",
+                "" if self.closest_miss_ns is None else f"{self.closest_miss_ns * 1e-9:.6f}",
+            ),
+            ("non_finite_results", self.non_finite_results),
+        ]
         reasons = [r.value for r in RejectReason] + [INTERNAL_ERROR]
         for role, entry in self.inputs.items():
             publishers = self.subscriptions_by_role[role].get_publisher_count()
@@ -546,47 +677,79 @@ class CooperationNode(Node):
                 problems.append(f"{name} stale: no {role}/joint_states {since} {silence:.3f} s")
             elif period.received > 0 and period.accepted == 0:
                 level = ERROR
-                problems.append(f"{name}: all {period.rejected} joint_states rejected (last: "
-                                f"{counter.last_reason}: {counter.last_detail})")
+                problems.append(
+                    f"{name}: all {period.rejected} joint_states rejected (last: "
+                    f"{counter.last_reason}: {counter.last_detail})"
+                )
             elif period.rejected > 0:
                 level = max(level, WARN)
-                problems.append(f"{name}: {period.rejected} of {period.received} joint_states "
-                                f"rejected (last: {counter.last_reason}: {counter.last_detail})")
+                problems.append(
+                    f"{name}: {period.rejected} of {period.received} joint_states "
+                    f"rejected (last: {counter.last_reason}: {counter.last_detail})"
+                )
             if period.dropped > 0:
                 level = max(level, WARN)
-                problems.append(f"{name}: {period.dropped} joint_states lost before the node "
-                                "(queue overflow or best-effort loss)")
-            pairs += [(f"{role}.accepted", counter.accepted),
-                      (f"{role}.rejected", counter.rejected)]
-            pairs += [(f"{role}.rejected.{r}", counter.rejected_by_reason.get(r, 0))
-                      for r in reasons]
-            pairs += [(f"{role}.last_rejection", f"{counter.last_reason}: {counter.last_detail}"
-                       if counter.last_reason else ""),
-                      (f"{role}.lost", counter.dropped),
-                      (f"{role}.loss_counting", "sequence gaps" if self.counts_losses
-                       else "DDS message-lost events (partial; executor=events)"),
-                      (f"{role}.unpaired_dropped", entry.unpaired),
-                      (f"{role}.waiting", len(entry.waiting)),
-                      (f"{role}.input_rate_hz", f"{period.input_rate_hz:.3f}"),
-                      (f"{role}.seconds_since_last", f"{silence:.3f}"),
-                      (f"{role}.stale", entry.stale),
-                      (f"{role}.stale_events", entry.stale_events),
-                      (f"{role}.zero_stamps", entry.zero_stamps)]
-        if level == OK and all(e.counter.accepted for e in self.inputs.values()) \
-                and pair_rate == 0.0:
+                problems.append(
+                    f"{name}: {period.dropped} joint_states lost before the node "
+                    "(queue overflow or best-effort loss)"
+                )
+            pairs += [
+                (f"{role}.accepted", counter.accepted),
+                (f"{role}.rejected", counter.rejected),
+            ]
+            pairs += [
+                (f"{role}.rejected.{r}", counter.rejected_by_reason.get(r, 0)) for r in reasons
+            ]
+            pairs += [
+                (
+                    f"{role}.last_rejection",
+                    f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else "",
+                ),
+                (f"{role}.lost", counter.dropped),
+                (
+                    f"{role}.loss_counting",
+                    "sequence gaps"
+                    if self.counts_losses
+                    else "DDS message-lost events (partial; executor=events)",
+                ),
+                (f"{role}.unpaired_dropped", entry.unpaired),
+                (f"{role}.waiting", len(entry.waiting)),
+                (f"{role}.input_rate_hz", f"{period.input_rate_hz:.3f}"),
+                (f"{role}.seconds_since_last", f"{silence:.3f}"),
+                (f"{role}.stale", entry.stale),
+                (f"{role}.stale_events", entry.stale_events),
+                (f"{role}.zero_stamps", entry.zero_stamps),
+            ]
+        if (
+            level == OK
+            and all(e.counter.accepted for e in self.inputs.values())
+            and pair_rate == 0.0
+        ):
             level = WARN
-            miss = ("" if self.closest_miss_ns is None
-                    else f" (closest stamps {self.closest_miss_ns * 1e-9:.6f} s apart)")
-            problems.append(f"no pairs in the last period: stamps differ by more than "
-                            f"max_skew {self.max_skew_ns * 1e-9:g} s{miss}")
+            miss = (
+                ""
+                if self.closest_miss_ns is None
+                else f" (closest stamps {self.closest_miss_ns * 1e-9:.6f} s apart)"
+            )
+            problems.append(
+                f"no pairs in the last period: stamps differ by more than "
+                f"max_skew {self.max_skew_ns * 1e-9:g} s{miss}"
+            )
         status.level = level
         status.message = "; ".join(problems) if problems else "ok"
         status.values = key_values(pairs)
 
 
+_SUMMARY = (
+    "Pairs tool/joint_states and part/joint_states by stamp and publishes the tool's motion "
+    "relative to the workpiece: relative_pose, relative_twist, relative_velocity, "
+    "relative_twist_part, relative_accel, relative_jacobian and /diagnostics."
+)
+
+
 def main(args: list[str] | None = None) -> int:
     """Console script ``cooperation``: returns 0 on shutdown, 2 on bad configuration."""
-    return run_node_main(CooperationNode, args, "cooperation")
+    return run_node_main(CooperationNode, args, "cooperation", PARAMETERS, _SUMMARY)
 
 
 if __name__ == "__main__":

@@ -12,7 +12,10 @@ What this module offers:
   ``spin()`` busy-polls (about a third of a core while idle) and never returns to Python,
   so Ctrl-C is not seen; its ``spin_once(timeout)`` loop idles at ~0 CPU and is
   interruptible.
-- ``run_node_main(build_node, args, prog)``: the body of a node's ``main(args=None)``:
+- ``run_node_main(build_node, args, prog, parameters=(), summary="")``: the body of a
+  node's ``main(args=None)``: ``--help`` (the arguments that are not ``--ros-args``)
+  prints the summary and the parameter table and returns 0 without starting ROS; an
+  unknown argument returns 2; otherwise
   ``rclpy.init(args)``, ``node = build_node()``, spin it on the executor named by the
   node's ``executor`` parameter (if it has one), and return the exit code: 0 after
   Ctrl-C / SIGTERM (at any moment, start-up included) / ``ExternalShutdownException``;
@@ -22,16 +25,19 @@ What this module offers:
 
 from __future__ import annotations
 
+import argparse
 import signal
 import sys
+import textwrap
 import threading
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.signals import SignalHandlerOptions
+from rclpy.utilities import remove_ros_args
 
-from coop_kinematics.ros.params import ConfigurationError
+from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
 
 __all__ = [
     "DEFAULT_EXECUTOR",
@@ -80,8 +86,57 @@ def _configuration_error_types() -> tuple[type[BaseException], ...]:
     return tuple(types)
 
 
-def run_node_main(build_node: Callable[[], object], args: list[str] | None, prog: str) -> int:
+def _first_line(exc: BaseException) -> str:
+    text = str(exc).strip()
+    return text.splitlines()[0] if text else type(exc).__name__
+
+
+def parameter_help(parameters: Sequence[ParameterSpec]) -> str:
+    """The parameter table of a node's ``--help``: name, default, description."""
+    lines = ["ROS parameters (set with --ros-args -p name:=value):"]
+    for spec in parameters:
+        lines.append(f"  {spec.name} (default: {spec.default!r})")
+        lines.extend(
+            textwrap.wrap(spec.description, 76, initial_indent="      ", subsequent_indent="      ")
+        )
+    return "\n".join(lines)
+
+
+def _parse_command_line(
+    args: list[str] | None, prog: str, parameters: Sequence[ParameterSpec], summary: str
+) -> int | None:
+    """Handle ``--help`` and unknown arguments; None means: go on and start the node."""
+    parser = argparse.ArgumentParser(
+        prog=prog,
+        usage=f"{prog} [-h] [--ros-args ...]",
+        description=summary,
+        epilog=parameter_help(parameters),
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+    )
+    argv = list(sys.argv if args is None else args)
+    try:
+        own_args = remove_ros_args(argv)[1:]
+    except Exception as exc:  # rcl refuses malformed --ros-args with RCLError
+        print(f"{prog}: error: invalid arguments: {_first_line(exc)}", file=sys.stderr)
+        return 2
+    try:
+        parser.parse_args(own_args)
+    except SystemExit as exc:  # --help (0) or an unknown argument (2, message printed)
+        return int(exc.code or 0)
+    return None
+
+
+def run_node_main(
+    build_node: Callable[[], object],
+    args: list[str] | None,
+    prog: str,
+    parameters: Sequence[ParameterSpec] = (),
+    summary: str = "",
+) -> int:
     """Run one node until shutdown; return the process exit code (0 or 2)."""
+    early = _parse_command_line(args, prog, parameters, summary)
+    if early is not None:
+        return early
     config_errors = _configuration_error_types()
     node = None
     executor = None
@@ -104,8 +159,7 @@ def run_node_main(build_node: Callable[[], object], args: list[str] | None, prog
         except rclpy.exceptions.ROSInterruptException:
             return 0
         except Exception as exc:  # rcl refuses malformed --ros-args with RCLError
-            first = str(exc).strip().splitlines()[0] if str(exc).strip() else type(exc).__name__
-            print(f"{prog}: error: invalid arguments: {first}", file=sys.stderr)
+            print(f"{prog}: error: invalid arguments: {_first_line(exc)}", file=sys.stderr)
             return 2
         node = build_node()
         name = DEFAULT_EXECUTOR

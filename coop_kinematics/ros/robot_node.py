@@ -495,9 +495,16 @@ class RobotKinematicsNode(Node):
         status.values = key_values(pairs)
 
 
+_SUMMARY = (
+    "JointState in; tip pose, twists, classical accelerations and Jacobian out (one robot). "
+    "Subscribes joint_states; publishes pose, twist, twist_local, accel, accel_local, "
+    "jacobian and /diagnostics (relative names: use -r __ns:=/my_robot)."
+)
+
+
 def main(args: list[str] | None = None) -> int:
     """Console script ``robot_kinematics``: returns 0 on shutdown, 2 on bad configuration."""
-    return run_node_main(RobotKinematicsNode, args, "robot_kinematics")
+    return run_node_main(RobotKinematicsNode, args, "robot_kinematics", PARAMETERS, _SUMMARY)
 
 
 if __name__ == "__main__":

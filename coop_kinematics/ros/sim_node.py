@@ -174,9 +174,15 @@ class JointStateSimNode(Node):
         self.published += 1
 
 
+_SUMMARY = (
+    "Publishes joint_states for a robot model along a smooth sum-of-sines trajectory, with "
+    "exact velocities."
+)
+
+
 def main(args: list[str] | None = None) -> int:
     """Console script ``joint_state_sim``: returns 0 on shutdown, 2 on bad configuration."""
-    return run_node_main(JointStateSimNode, args, "joint_state_sim")
+    return run_node_main(JointStateSimNode, args, "joint_state_sim", PARAMETERS, _SUMMARY)
 
 
 if __name__ == "__main__":
