@@ -21,6 +21,7 @@ from __future__ import annotations
 import pytest
 import sympy as sp
 import yaml
+from symbolic_equality import assert_equal_elementwise
 
 from coop_kinematics import load_robot
 from coop_kinematics.model.builtin import builtin_robot_path
@@ -32,50 +33,6 @@ _GENERIC_QDD = {"qdd1": -0.4, "qdd2": 0.8, "qdd3": 0.1, "qdd4": 0.6, "qdd5": 0.7
 
 
 # --------------------------------------------------------------------------- helpers
-def _is_zero(expr: sp.Expr) -> bool:
-    """True when ``expr`` is identically zero.
-
-    Exact and fast for the polynomials in sin/cos of the joint symbols that kinematics gives:
-    sin q_k, cos q_k become symbols s_k, c_k and the polynomial is reduced modulo the ideal of
-    s_k^2 + c_k^2 - 1 (already a Groebner basis: the leading terms are coprime), whose
-    remainder is zero exactly when the trigonometric expression is. Anything else falls back
-    to ``sympy.simplify``.
-    """
-    expr = sp.expand(sp.expand_trig(sp.sympify(expr)))
-    if expr == 0:
-        return True
-    funcs = expr.atoms(sp.sin, sp.cos)
-    angles = {f.args[0] for f in funcs}
-    if all(a.is_Symbol for a in angles):
-        subs, ideal, gens = {}, [], []
-        for a in sorted(angles, key=str):
-            s_, c_ = sp.Dummy(f"s_{a}"), sp.Dummy(f"c_{a}")
-            subs[sp.sin(a)], subs[sp.cos(a)] = s_, c_
-            ideal.append(s_**2 + c_**2 - 1)
-            gens += [s_, c_]
-        poly = sp.expand(expr.xreplace(subs))
-        if not poly.atoms(sp.Function) and poly.is_polynomial(*gens):
-            if not gens:
-                return poly == 0
-            _, remainder = sp.reduced(poly, ideal, *gens, order="lex")
-            return sp.expand(remainder) == 0
-    return sp.simplify(expr) == 0
-
-
-def assert_equal_elementwise(derived, printed, what: str,
-                             entries: list[tuple[int, int]] | None = None) -> None:
-    """Assert ``derived[r, c] == printed[r, c]`` symbolically for every (or the listed) entry."""
-    derived = sp.Matrix(derived)
-    printed = sp.Matrix(printed)
-    if entries is None:
-        assert derived.shape == printed.shape, f"{what}: shape {derived.shape} != {printed.shape}"
-        entries = [(r, c) for r in range(printed.rows) for c in range(printed.cols)]
-    for r, c in entries:
-        assert _is_zero(derived[r, c] - printed[r, c]), (
-            f"{what}[{r + 1},{c + 1}]: library gives {derived[r, c]}, paper {printed[r, c]}"
-        )
-
-
 def assert_differs_numerically(derived: sp.Expr, printed: sp.Expr, sym, robot, what: str) -> None:
     """A printing error: the printed entry is not the algorithm's, at a generic state."""
     values = {**_GENERIC_Q, **_GENERIC_QD, **_GENERIC_QDD}

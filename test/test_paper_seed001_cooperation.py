@@ -17,53 +17,12 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from symbolic_equality import assert_equal_elementwise, is_identically_zero
 
 from coop_kinematics import Cooperation, load_robot
 
 
 # --------------------------------------------------------------------------- helpers
-def _is_zero(expr: sp.Expr) -> bool:
-    """True when ``expr`` is identically zero.
-
-    Exact and fast for the polynomials in sin/cos of the joint symbols that kinematics gives:
-    sin q_k, cos q_k become symbols s_k, c_k and the polynomial is reduced modulo the ideal of
-    s_k^2 + c_k^2 - 1 (already a Groebner basis: the leading terms are coprime), whose
-    remainder is zero exactly when the trigonometric expression is. Anything else falls back
-    to ``sympy.simplify``.
-    """
-    expr = sp.expand(sp.expand_trig(sp.sympify(expr)))
-    if expr == 0:
-        return True
-    funcs = expr.atoms(sp.sin, sp.cos)
-    angles = {f.args[0] for f in funcs}
-    if all(a.is_Symbol for a in angles):
-        subs, ideal, gens = {}, [], []
-        for a in sorted(angles, key=str):
-            s_, c_ = sp.Dummy(f"s_{a}"), sp.Dummy(f"c_{a}")
-            subs[sp.sin(a)], subs[sp.cos(a)] = s_, c_
-            ideal.append(s_**2 + c_**2 - 1)
-            gens += [s_, c_]
-        poly = sp.expand(expr.xreplace(subs))
-        if not poly.atoms(sp.Function) and poly.is_polynomial(*gens):
-            if not gens:
-                return poly == 0
-            _, remainder = sp.reduced(poly, ideal, *gens, order="lex")
-            return sp.expand(remainder) == 0
-    return sp.simplify(expr) == 0
-
-
-def assert_equal_elementwise(derived, printed, what: str) -> None:
-    """Assert ``derived[r, c] == printed[r, c]`` symbolically for every entry."""
-    derived = sp.Matrix(derived)
-    printed = sp.Matrix(printed)
-    assert derived.shape == printed.shape, f"{what}: shape {derived.shape} != {printed.shape}"
-    for r in range(printed.rows):
-        for c in range(printed.cols):
-            assert _is_zero(derived[r, c] - printed[r, c]), (
-                f"{what}[{r + 1},{c + 1}]: library gives {derived[r, c]}, paper {printed[r, c]}"
-            )
-
-
 def _skew(x) -> sp.Matrix:
     return sp.Matrix([[0, -x[2], x[1]], [x[2], 0, -x[0]], [-x[1], x[0], 0]])
 
@@ -200,7 +159,7 @@ def test_seed001_eq52_skew_of_part_angular_velocity(states, printed, x):
     ``twist_local``); last row corrected cq5 -> cq6 and sq5 -> sq6."""
     S_w_S = sp.Matrix(states[1].twist_local)[3:, 0]
     assert_equal_elementwise(_skew(S_w_S), printed["52"], "{Sw_S x}")
-    assert not _is_zero(printed["52"][2, 0] - (-x.qd5 * x.c5))  # the printed entry differs
+    assert not is_identically_zero(printed["52"][2, 0] - (-x.qd5 * x.c5))  # printed differs
 
 
 def test_seed001_eq50_52_full_derivative_of_eq49(coop_sym, rel, ddt, printed):
