@@ -166,7 +166,8 @@ import time
 start = time.perf_counter()
 import numpy as np
 from coop_kinematics import load_robot
-robot = load_robot({robot!r})
+from coop_kinematics.model.urdf import robot_from_urdf_file
+robot = {loader}
 evaluator = robot.fast_evaluator()
 zeros = np.zeros(robot.n_joints)
 evaluator(zeros, zeros, zeros, evaluator.new_buffers())
@@ -174,7 +175,17 @@ print(time.perf_counter() - start, evaluator.backend)
 """
 
 
-def bench_startup(robot_names: tuple[str, ...] = ("3r", "3tr"), repeats: int = 3) -> list[Row]:
+def _loader(robot_name: str) -> str:
+    """Source text that loads the robot in the start-up script (UR5 from its URDF)."""
+    if robot_name == "ur5":
+        base, tip, _ = example_robot_chain("ur5")
+        path = str(example_robot_urdf("ur5"))
+        return f"robot_from_urdf_file({path!r}, {base!r}, {tip!r})"
+    return f"load_robot({robot_name!r})"
+
+
+def bench_startup(robot_names: tuple[str, ...] = ("3r", "3tr", "ur5"), repeats: int = 3
+                  ) -> list[Row]:
     """Wall time of a new process to load a robot and make its first fast evaluation."""
     import os
     import subprocess
@@ -184,7 +195,7 @@ def bench_startup(robot_names: tuple[str, ...] = ("3r", "3tr"), repeats: int = 3
         env = dict(os.environ, COOP_KINEMATICS_CACHE_DIR=cache_dir)
         repo = str(Path(__file__).resolve().parents[1])
         env["PYTHONPATH"] = os.pathsep.join([repo, env.get("PYTHONPATH", "")])
-        out = subprocess.run([sys.executable, "-c", _STARTUP.format(robot=robot_name)],
+        out = subprocess.run([sys.executable, "-c", _STARTUP.format(loader=_loader(robot_name))],
                              env=env, capture_output=True, text=True, check=True).stdout.split()
         return float(out[0]), out[1]
 
