@@ -13,6 +13,7 @@ import sympy
 from kinematics_cases import BUILTIN_ROBOTS, builtin, random_chain, random_states
 
 from coop_kinematics import load_robot
+from coop_kinematics.kinematics.state import KINEMATIC_FIELDS
 
 H = 1e-4
 
@@ -64,16 +65,7 @@ def test_batch_equals_per_state(robot) -> None:
         assert len(batch) == 50
         for i in range(50):
             one = robot.kinematics(q[i], qd[i], qdd[i], frame=frame)
-            for field in (
-                "pose",
-                "jacobian",
-                "jacobian_local",
-                "jacobian_dot",
-                "twist",
-                "twist_local",
-                "accel",
-                "accel_local",
-            ):
+            for field in KINEMATIC_FIELDS:
                 np.testing.assert_allclose(
                     getattr(batch, field)[i], getattr(one, field), rtol=0, atol=1e-14
                 )
@@ -91,16 +83,7 @@ def test_symbolic_forms_equal_numeric_values(name: str, frame) -> None:
         values.update(zip(sym.qd, qd, strict=True))
         values.update(zip(sym.qdd, qdd, strict=True))
         st = robot.kinematics(q, qd, qdd, frame=frame)
-        for field in (
-            "pose",
-            "jacobian",
-            "jacobian_local",
-            "jacobian_dot",
-            "twist",
-            "twist_local",
-            "accel",
-            "accel_local",
-        ):
+        for field in KINEMATIC_FIELDS:
             exact = np.array(getattr(sym, field).subs(values).evalf(), dtype=float)
             np.testing.assert_allclose(
                 exact.reshape(getattr(st, field).shape),

@@ -15,16 +15,8 @@ from pinocchio_reference import (
     pinocchio_model_from_robot,
 )
 
-FIELDS = (
-    "pose",
-    "jacobian",
-    "jacobian_local",
-    "jacobian_dot",
-    "twist",
-    "twist_local",
-    "accel",
-    "accel_local",
-)
+from coop_kinematics.kinematics.state import KINEMATIC_FIELDS
+
 TOL = 1e-10
 
 
@@ -40,7 +32,7 @@ def assert_matches_pinocchio(robot, states, frame=None) -> None:
     for q, qd, qdd in zip(*states, strict=True):
         ours = robot.kinematics(q, qd, qdd, frame=frame)
         ref = pinocchio_kinematics(model, frame_id, q, qd, qdd, data)
-        for field in FIELDS:
+        for field in KINEMATIC_FIELDS:
             value = getattr(ours, field)
             # eigenpy hands a 6x1 Jacobian back as a (6,) array
             expected = np.reshape(ref[field], value.shape)

@@ -38,21 +38,13 @@ from typing import TextIO
 
 import sympy
 
+from coop_kinematics.kinematics.state import KINEMATIC_FIELDS
 from coop_kinematics.kinematics.symbolic import SymbolicKinematics
 from coop_kinematics.model.errors import RobotFileError
 from coop_kinematics.model.robot import Robot
 from coop_kinematics.model.robot_file import load_robot
 
-QUANTITIES: tuple[str, ...] = (
-    "pose",
-    "jacobian",
-    "jacobian_local",
-    "jacobian_dot",
-    "twist",
-    "twist_local",
-    "accel",
-    "accel_local",
-)
+QUANTITIES: tuple[str, ...] = KINEMATIC_FIELDS
 DEFAULT_WHAT = "pose,jacobian"
 _VECTOR_ROWS = ("vx", "vy", "vz", "wx", "wy", "wz")
 _ACCEL_ROWS = ("ax", "ay", "az", "alpha_x", "alpha_y", "alpha_z")

@@ -18,6 +18,18 @@ from dataclasses import dataclass
 
 import numpy as np
 
+#: The computed fields of a state, in the order the documentation lists them.
+KINEMATIC_FIELDS: tuple[str, ...] = (
+    "pose",
+    "jacobian",
+    "jacobian_local",
+    "jacobian_dot",
+    "twist",
+    "twist_local",
+    "accel",
+    "accel_local",
+)
+
 
 @dataclass(frozen=True, eq=False)
 class KinematicState:
