@@ -9,6 +9,7 @@ zero-configuration frame is a known number, so products with 0 and 1 disappear
 ``cos(q_i)``, ``q_i``, ``qd_i`` and ``qdd_i``. That list becomes Python source:
 
 - ``evaluate_python(q, qd, qdd)`` -- floats in (lists), a tuple of every output out;
+- ``evaluate_python_into(q, qd, qdd, out)`` -- the same, packed into a float64 buffer;
 - ``evaluate_into(q, qd, qdd, out)`` -- numpy arrays in, fills the flat ``out``;
 - ``evaluate_batch_into(Q, QD, QDD, OUT)`` -- a loop over N rows (numba), or the same
   assignments over numpy columns (``evaluate_numpy_batch``).
@@ -17,7 +18,9 @@ Under numba (optional, ``pip install numba``) the ``_into`` functions are compil
 ``cache=True`` from a module file written to a per-user cache directory and named by
 a hash of the generated source (the source is a function of the model's numbers only).
 Without numba, or with ``COOP_KINEMATICS_NO_NUMBA=1``, the same source runs as plain
-Python / numpy: the same operations in the same order, so the two agree to rounding.
+Python / numpy: the same operations in the same order (numba may fuse a multiply and an
+add, ``fastmath={'contract'}``), so the two agree to a few units in the last place, and both
+agree with the reference to 1e-12 (test/test_fast_path.py).
 
 Security: the generated text contains only this module's own identifiers (``q[0]``,
 ``t17``, ``out[5]``) and numbers written with ``repr(float)``; nothing from a robot
