@@ -6,6 +6,7 @@ Usage (from the repository root, after `make setup`)::
     .venv/bin/python scripts/reliability.py load [--node robot|cooperation|all]
         [--rate 5000] [--seconds 10] [--bursts 3] [--executor events|single_threaded]
     .venv/bin/python scripts/reliability.py recovery [--trials 5]
+    .venv/bin/python scripts/reliability.py mix [--cases 10000] [--seed 20260613]
 
 ``load``: starts the node as a console-script subprocess with its default QoS (sensor-data
 best effort, keep last 5), publishes JointState as fast as ``--rate`` allows for
@@ -16,6 +17,8 @@ after each burst (VmRSS from /proc), CPU seconds, whether the newest input of th
 came out (keep-last drops the *oldest*), the latency of single messages sent after the
 burst (does it keep up again, or has it fallen behind?), and whether the process is still
 alive and exits 0 without a traceback.
+
+``mix``: the kinds and expected rejection reasons of the fuzz cases for a count and seed.
 
 ``recovery``: the cooperation node with stale_timeout 0.25 s fed at 100 Hz on both inputs;
 per trial the tool's source stops (time until diagnostics ERROR naming it) and restarts
@@ -264,6 +267,28 @@ def measure_recovery(trials: int) -> dict:
     return out
 
 
+def case_mix(count: int, seed: int) -> dict:
+    """Kinds and expected reasons of the fuzz cases (test/test_reliability_fuzz.py seeds)."""
+    from collections import Counter
+
+    from reliability_generators import generate_cases
+
+    out = {}
+    for label, robot_name, s in (("robot_kinematics 3tr", "3tr", seed),
+                                 ("cooperation tool (3tr)", "3tr", seed + 1),
+                                 ("cooperation part (2r)", "2r", seed + 2)):
+        robot = coop_kinematics.load_robot(robot_name)
+        cases = list(generate_cases(robot.joint_names, count, seed=s))
+        out[label] = {
+            "cases": len(cases),
+            "valid_kinds": sum(c.reason is None for c in cases),
+            "malformed": sum(c.reason is not None for c in cases),
+            "by_reason": dict(Counter(c.reason for c in cases if c.reason)),
+            "by_kind": dict(sorted(Counter(c.kind for c in cases).items())),
+        }
+    return out
+
+
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     sub = parser.add_subparsers(dest="command", required=True)
@@ -275,7 +300,13 @@ def main(argv: list[str] | None = None) -> int:
     load.add_argument("--executor", choices=("events", "single_threaded"), default="events")
     rec = sub.add_parser("recovery")
     rec.add_argument("--trials", type=int, default=5)
+    mix = sub.add_parser("mix")
+    mix.add_argument("--cases", type=int, default=10_000)
+    mix.add_argument("--seed", type=int, default=20260613)
     args = parser.parse_args(argv)
+    if args.command == "mix":
+        print(json.dumps(case_mix(args.cases, args.seed), indent=1))
+        return 0
     if args.command == "load":
         which = ("robot", "cooperation") if args.node == "all" else (args.node,)
         results = [measure_load(w, args.rate, args.seconds, args.bursts, args.executor)

@@ -283,6 +283,9 @@ def test_fuzz_robot_kinematics(robot_name, method, request):
         assert int(values["dropped"].split()[0]) == 0  # may be followed by an explanation
         kinds = Counter(c.kind for c in cases)
         assert len(kinds) == 28 or count < 56, kinds  # every kind tried (short runs: most)
+        print(f"FUZZ robot_kinematics {robot_name} {method}: {len(cases)} cases, "
+              f"{len(expected)} published and checked, {sum(reasons.values())} refused "
+              f"{dict(sorted(reasons.items()))}, {len(kinds)} kinds, failures 0")
     finally:
         probe.close()
         code = node.stop()
@@ -593,6 +596,10 @@ def test_fuzz_cooperation(request):
                 assert int(values[f"{role}.rejected.{reason}"]) == reasons[role].get(reason, 0), (
                     role, reason, values, dict(reasons[role]))
             assert int(values[f"{role}.lost"]) == 0
+        print(f"FUZZ cooperation: {n} steps ({2 * n} JointState), {len(expected)} pairs "
+              f"published and checked, {n_none + n_either_refused} refused as non-finite, "
+              f"refused inputs tool {dict(sorted(reasons['tool'].items()))} part "
+              f"{dict(sorted(reasons['part'].items()))}, failures 0")
     finally:
         probe.close()
         code = node.stop()
