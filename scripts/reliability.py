@@ -21,9 +21,10 @@ alive and exits 0 without a traceback.
 ``mix``: the kinds and expected rejection reasons of the fuzz cases for a count and seed.
 
 ``recovery``: the cooperation node with stale_timeout 0.25 s fed at 100 Hz on both inputs;
-per trial the tool's source stops (time until diagnostics ERROR naming it) and restarts
-(time until the first new relative_pose and until diagnostics leave ERROR); and a
-robot_kinematics process restart (time from start to its first output).
+per trial the tool's source stops (time from its last message until diagnostics ERROR naming
+it) and restarts (time until the first new relative_pose and until diagnostics leave ERROR);
+and a robot_kinematics process (re)start with a 100 Hz source: time from starting the
+process to its first output.
 
 Environment: ROS_DOMAIN_ID (default 71 here) and ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST
 are set if absent. Output: one JSON object per measurement on stdout, a summary table last.
@@ -249,13 +250,15 @@ def measure_recovery(trials: int) -> dict:
         for _ in range(trials):
             t0 = time.monotonic()
             proc = NodeProcess("robot_kinematics", ["-r", f"__ns:={ns}", "-p", "robot:=3tr"])
-            probe.wait_matched([pub], [f"{ns}/pose"], 30.0)
             count = probe.count(f"{ns}/pose")
             msg = JointState(name=list(tool.joint_names), position=[0.1] * 4,
                              velocity=[0.0] * 4)
-            set_stamp_ns(msg, time.time_ns())
-            pub.publish(msg)
-            probe.wait_for(lambda c=count: probe.count(f"{ns}/pose") > c, 20.0, poll=0.001)
+            # a source publishing at 100 Hz all along (a message sent before the new
+            # process has subscribed is not delivered: volatile durability)
+            while probe.count(f"{ns}/pose") == count and time.monotonic() - t0 < 30.0:
+                set_stamp_ns(msg, time.time_ns())
+                pub.publish(msg)
+                time.sleep(0.01)
             restarts.append(round(time.monotonic() - t0, 3))
             code = proc.stop()
             assert code == 0, proc.output()
