@@ -1,0 +1,141 @@
+"""Overload: every input a node did not process is counted in its diagnostics.
+
+A short burst (as fast as this process can publish, best effort, to the nodes' default
+keep-last-5 subscriptions) usually overruns the node; whether it does is not asserted (no
+timing assertions). What must hold either way, once a final message after a pause has come
+out: accepted + rejected + dropped/lost = sent, exactly, per input (counted from the node's
+first received message: 20 paced messages come first, since a node cannot tell what a
+publisher sent before it). The node keeps the newest
+inputs, so the final message is processed. The 5 kHz / 10 s figures are in
+docs/reliability.md (scripts/reliability.py load).
+"""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+from geometry_msgs.msg import PoseStamped
+from reliability_ros import (
+    NodeProcess,
+    Probe,
+    best_effort_qos,
+    set_stamp_ns,
+    stamp_ns_of,
+    trajectory,
+)
+from sensor_msgs.msg import JointState
+
+import coop_kinematics
+
+BURST = 3000
+WARMUP = 20  # paced messages first: a node cannot know what a publisher sent before its first
+
+
+def _warm_up(publishers, robots, start_ns):
+    for k in range(WARMUP):
+        _publish_burst(publishers, robots, 1, start_ns + k * 10_000_000)
+        time.sleep(0.01)
+    return start_ns + WARMUP * 10_000_000
+
+
+def _first_int(text: str) -> int:
+    return int(text.split()[0])
+
+
+def _publish_burst(publishers, robots, count, start_ns):
+    msgs = [JointState(name=list(r.joint_names)) for r in robots]
+    for k in range(count):
+        stamp = start_ns + k * 200_000  # 5 kHz in stamp time
+        for pub, robot, msg in zip(publishers, robots, msgs, strict=True):
+            q, qd = trajectory(robot.n_joints, stamp * 1e-9)
+            set_stamp_ns(msg, stamp)
+            msg.position, msg.velocity = q, qd
+            pub.publish(msg)
+    return start_ns + count * 200_000
+
+
+@pytest.mark.parametrize("executor", ["events", "single_threaded"])
+def test_robot_kinematics_counts_every_unprocessed_input(executor):
+    ns = f"/overload_robot_{executor}"
+    robot = coop_kinematics.load_robot("3tr")
+    node = NodeProcess("robot_kinematics", ["-r", f"__ns:={ns}", "-p", "robot:=3tr",
+                                            "-p", f"executor:={executor}",
+                                            "-p", "diagnostics_period:=0.2"])
+    probe = Probe(f"overload_robot_probe_{executor}")
+    try:
+        pub = probe.node.create_publisher(JointState, f"{ns}/joint_states", best_effort_qos(10))
+        probe.record(f"{ns}/pose", PoseStamped)
+        probe.record_diagnostics()
+        assert probe.wait_matched([pub], [f"{ns}/pose"], 30.0), node.output()
+        start = _warm_up([pub], [robot], 50_000_000_000)
+        assert probe.wait_for(lambda: probe.count(f"{ns}/pose") >= WARMUP, 20.0)
+        end = _publish_burst([pub], [robot], BURST, start + 10_000_000)
+        time.sleep(0.5)  # let the burst drain; then one more message, which must come out
+        final = end + 1_000_000
+        _publish_burst([pub], [robot], 1, final)
+        poses = probe.received[f"{ns}/pose"]
+        assert probe.wait_for(lambda: poses and stamp_ns_of(poses[-1]) == final, 20.0)
+        sent = WARMUP + BURST + 1
+
+        def settled():
+            v = probe.diagnostic_values(f"{ns}/robot_kinematics")
+            return v is not None and int(v["accepted"]) == len(poses)
+
+        assert probe.wait_for(settled, 10.0)
+        values = probe.diagnostic_values(f"{ns}/robot_kinematics")
+        accepted, rejected = int(values["accepted"]), int(values["rejected"])
+        dropped = _first_int(values["dropped"])
+        assert rejected == 0
+        assert accepted + dropped == sent, (
+            f"sent {sent}, accepted {accepted}, diagnostics 'dropped' = {values['dropped']!r}: "
+            f"{sent - accepted - dropped} inputs lost without a trace (notes/bugs-G.md G1)")
+    finally:
+        probe.close()
+        code = node.stop()
+    assert code == 0 and "Traceback" not in node.output()
+
+
+@pytest.mark.parametrize("executor", ["events", "single_threaded"])
+def test_cooperation_counts_every_unprocessed_input(executor):
+    ns = f"/overload_coop_{executor}"
+    tool = coop_kinematics.load_robot("3tr")
+    part = coop_kinematics.load_robot("2r")
+    node = NodeProcess("cooperation", ["-r", f"__ns:={ns}", "-p", f"executor:={executor}",
+                                       "-p", "diagnostics_period:=0.2",
+                                       "-p", "stale_timeout:=60.0"])
+    probe = Probe(f"overload_coop_probe_{executor}")
+    try:
+        pubs = [probe.node.create_publisher(JointState, f"{ns}/{role}/joint_states",
+                                            best_effort_qos(10)) for role in ("tool", "part")]
+        probe.record(f"{ns}/relative_pose", PoseStamped)
+        probe.record_diagnostics()
+        assert probe.wait_matched(pubs, [f"{ns}/relative_pose"], 30.0), node.output()
+        start = _warm_up(pubs, [tool, part], 50_000_000_000)
+        assert probe.wait_for(lambda: probe.count(f"{ns}/relative_pose") >= WARMUP, 20.0)
+        end = _publish_burst(pubs, [tool, part], BURST, start + 10_000_000)
+        time.sleep(0.5)
+        final = end + 1_000_000
+        _publish_burst(pubs, [tool, part], 1, final)
+        poses = probe.received[f"{ns}/relative_pose"]
+        assert probe.wait_for(lambda: poses and stamp_ns_of(poses[-1]) == final, 20.0)
+        sent = WARMUP + BURST + 1
+
+        def settled():
+            v = probe.diagnostic_values(f"{ns}/cooperation")
+            return v is not None and int(v["pairs_made"]) == len(poses)
+
+        assert probe.wait_for(settled, 10.0)
+        values = probe.diagnostic_values(f"{ns}/cooperation")
+        for role in ("tool", "part"):
+            accepted = int(values[f"{role}.accepted"])
+            lost = _first_int(values[f"{role}.lost"])
+            assert int(values[f"{role}.rejected"]) == 0
+            assert accepted + lost == sent, (
+                f"{role}: sent {sent}, accepted {accepted}, diagnostics '{role}.lost' = "
+                f"{values[f'{role}.lost']!r}: {sent - accepted - lost} inputs lost without a "
+                "trace (notes/bugs-G.md G1)")
+    finally:
+        probe.close()
+        code = node.stop()
+    assert code == 0 and "Traceback" not in node.output()
