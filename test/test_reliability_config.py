@@ -235,3 +235,17 @@ def test_at_least_twenty_malformed_configurations():
     assert len(names) >= 20
     assert sum(n.startswith("file_") for n in names) >= 20
     assert sum(n.startswith("code_") or "code" in n for n in names) >= 10
+
+
+@pytest.mark.parametrize("program", ["robot_kinematics", "cooperation"])
+@pytest.mark.parametrize("args", [["-p", "robot"], ["-p", ":=3r"], ["-r", "joint_states"]],
+                         ids=["param_without_value", "param_without_name", "remap_without_to"])
+def test_malformed_ros_args_stop_with_one_line_and_exit_2(program, args, tmp_path):
+    """Malformed ``--ros-args`` are bad configuration too: one line, exit 2 (bugs-G.md G3)."""
+    result = subprocess.run([str(VENV_BIN / program), "--ros-args", *args],
+                            capture_output=True, text=True, timeout=120, cwd=tmp_path)
+    assert result.returncode == 2, result.stderr
+    assert "Traceback" not in result.stderr
+    lines = [line for line in result.stderr.splitlines() if line.strip()]
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith(f"{program}: error: "), lines[0]
