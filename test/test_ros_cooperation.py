@@ -29,7 +29,7 @@ from coop_kinematics.ros.convert import (
     twist_to_array,
 )
 from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
-from coop_kinematics.ros.diagnostics import ERROR
+from coop_kinematics.ros.diagnostics import ERROR, WARN
 from coop_kinematics.testing import RosHarness, joint_state
 
 TOOL_BASE = [0.8, -0.3, 0.15, 0.2, -0.4, 0.9]
@@ -277,3 +277,44 @@ def test_different_rates_one_output_per_slow_state_within_max_skew(ros):
                       for stamp, q_t in tool_states.items() if abs(stamp - part_stamp) <= 5 * MS]
         got = pose_to_matrix(msg)
         assert min(np.abs(got - c).max() for c in candidates) < 1e-9
+
+
+def test_events_executor_estimates_each_robots_lost_input_from_stamp_gaps():
+    with RosHarness(executor="events") as ros:
+        node, tool_pub, part_pub = _start(ros)
+        diags = ros.collect("/diagnostics", DiagnosticArray)
+        pose = ros.collect("/relative_pose", PoseStamped)
+        ros.wait_for_matching(tool_pub, part_pub, diags, pose)
+        assert node.loss_counting == "estimated from header-stamp gaps"
+        tool, part = node.inputs["tool"], node.inputs["part"]
+        for k in range(40):  # 100 Hz; the tool robot's states 25 and 26 never arrive
+            stamp = T0 + k * 10 * MS
+            before = (tool.counter.accepted, part.counter.accepted)
+            if k not in (25, 26):
+                tool_pub.publish(joint_state(TOOL_JOINTS, [0.1] * 4, [0.0] * 4, stamp_ns=stamp))
+            part_pub.publish(joint_state(PART_JOINTS, [0.2] * 2, [0.0] * 2, stamp_ns=stamp))
+            ros.wait_until(
+                lambda b=before, k=k: part.counter.accepted > b[1]
+                and (k in (25, 26) or tool.counter.accepted > b[0]),
+                10.0,
+                f"states {k} taken",
+            )
+        assert (tool.counter.dropped, part.counter.dropped) == (2, 0)
+        assert node.pairs_made == 38
+
+        def reported():
+            return [
+                s
+                for m in diags.messages
+                for s in m.status
+                if s.name.endswith("cooperation: cooperation")
+                and "tool robot '3tr': 2 joint_states lost (queue overflow or transport; "
+                "estimated from stamp gaps)" in s.message
+            ]
+
+        ros.wait_until(reported, 5.0, "the tool robot's loss in diagnostics")
+        status = reported()[0]
+        assert status.level == WARN
+        values = {kv.key: kv.value for kv in status.values}
+        assert (values["tool.lost"], values["part.lost"]) == ("2", "0")
+        assert values["tool.loss_counting"] == "estimated from header-stamp gaps"

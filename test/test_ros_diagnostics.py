@@ -22,6 +22,7 @@ from coop_kinematics.ros.diagnostics import (
     OK,
     DiagnosticsCounter,
     SequenceGapCounter,
+    StampGapCounter,
     manipulability,
 )
 
@@ -102,3 +103,67 @@ def test_fillers_write_in_place_and_matrix_message_shares_memory():
     np.testing.assert_array_equal(matrix_from_multiarray(first), m)
     holder.write(2 * m)
     np.testing.assert_array_equal(np.asarray(first.data), 2 * m.ravel())
+
+
+S_NS = 1_000_000_000
+T = 10_000_000  # 100 Hz
+
+
+def _feed(counter, steps_ns, start_ns=1_000 * S_NS):
+    """Observe the stamps start, start + steps[0], ...; return each call's result."""
+    stamp = start_ns
+    results = [counter.observe(stamp)]
+    for step in steps_ns:
+        stamp += step
+        results.append(counter.observe(stamp))
+    return results
+
+
+def test_stamp_gaps_count_each_hole_of_a_regular_stream_one_message_late():
+    counter = StampGapCounter(max_gap_s=0.5)
+    results = _feed(counter, [T] * 20 + [4 * T] + [T] * 5 + [2 * T, T])
+    assert sum(results) == 4
+    # the 4T step (3 lost) is reported by the next message, the 2T step (1 lost) likewise
+    assert results[22] == 3 and results[28] == 1 and results.count(0) == len(results) - 2
+    assert counter.mean_step_s == pytest.approx(0.01, abs=1e-15)
+
+
+def test_stamp_gaps_a_jittery_but_lossless_stream_counts_nothing():
+    rng = np.random.default_rng(7)
+    counter = StampGapCounter()
+    steps = (T + rng.uniform(-0.3, 0.3, 5000) * T).astype(int)
+    assert sum(_feed(counter, steps)) == 0
+    # steps spread over 1-3 ms (the fuzz generator's) never look like a gap either
+    counter.reset()
+    assert sum(_feed(counter, rng.integers(1_000_000, 3_000_001, 20000))) == 0
+
+
+def test_stamp_gaps_a_stall_followed_by_its_backlog_is_not_a_loss():
+    counter = StampGapCounter()
+    # 30 regular steps, a 5-period stall, then the 4 late messages 0.1 T apart, regular again
+    steps = [T] * 30 + [5 * T] + [T // 10] * 4 + [int(0.6 * T)] + [T] * 10
+    assert sum(_feed(counter, steps)) == 0
+    # the same stall without the backlog: its 4 messages were lost
+    counter.reset()
+    assert sum(_feed(counter, [T] * 30 + [5 * T] + [T] * 10)) == 4
+
+
+def test_stamp_gaps_restart_on_backwards_repeated_gapped_stamps_reset_and_publishers():
+    counter = StampGapCounter(max_gap_s=0.5)
+    _feed(counter, [T] * 20)
+    stamp = 1_000 * S_NS + 20 * T
+    assert counter.observe(stamp) == 0  # repeated: restart, nothing counted
+    # the stream starts again: its first step seeds the mean; right after the seed a 2T
+    # step may still be jitter (dev starts at avg / 4), after one more regular step not
+    assert _feed(counter, [T, T, 2 * T, T], start_ns=stamp)[1:] == [0, 0, 0, 1]
+    assert StampGapCounter().observe(stamp) == 0
+    assert _feed(StampGapCounter(), [T, 2 * T, T]) == [0, 0, 0, 0]
+    assert counter.observe(stamp - T) == 0  # backwards: restart
+    assert counter.observe(stamp + S_NS) == 0  # a 1.01 s pause: not 100 lost messages
+    assert _feed(counter, [T, T, 2 * T, T], start_ns=stamp + S_NS) == [0, 0, 0, 0, 1]
+    counter.reset()  # e.g. a message without a stamp
+    assert counter.observe(stamp + S_NS + 5 * T) == 0  # first stamp of the restarted stream
+    assert counter.mean_step_s == 0.0
+    assert _feed(counter, [T, T, 3 * T, T], start_ns=10**13) == [0, 0, 0, 0, 2]
+    counter.single_publisher = False  # two publishers' stamps interleave: nothing counted
+    assert _feed(counter, [T, T, 3 * T, T], start_ns=2 * 10**13) == [0] * 5

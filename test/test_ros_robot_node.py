@@ -18,7 +18,7 @@ from coop_kinematics.ros.convert import (
     pose_to_matrix,
     twist_to_array,
 )
-from coop_kinematics.ros.diagnostics import ERROR, WARN
+from coop_kinematics.ros.diagnostics import ERROR, LOSS_COUNTING_STAMPS, WARN
 from coop_kinematics.ros.joint_input import DerivativeEstimator, EstimatorConfig
 from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.ros.robot_node import OUTPUTS, RobotKinematicsNode
@@ -262,26 +262,100 @@ def test_overload_drops_the_oldest_input_and_counts_it(ros):
         rig.close()
 
 
-def test_under_the_events_executor_overload_is_survived_but_losses_are_not_counted():
-    with RosHarness(executor="events") as ros_events:
-        rig = Rig(
-            ros_events,
-            "/overload_events",
-            {"robot": "3r", "joint_states_depth": 1},
-            outputs=("pose",),
-        )
-        assert rig.node.counts_losses is False
-        n = 2000
-        for k in range(n):
-            rig.pub.publish(joint_state(["q1", "q2", "q3"], [0.0, 0.1, 0.2], stamp_ns=S + k))
+@pytest.fixture(scope="module")
+def ros_events():
+    with RosHarness(executor="events") as harness:
+        yield harness
+
+
+def _stamp_ns(msg):
+    return msg.header.stamp.sec * S + msg.header.stamp.nanosec
+
+
+def _statuses(diagnostics, name, text):
+    return [
+        s for m in diagnostics.messages for s in m.status if s.name == name and text in s.message
+    ]
+
+
+def test_under_the_events_executor_overload_losses_are_estimated_from_stamps(ros_events):
+    ros = ros_events
+    diagnostics = ros.collect("/diagnostics", DiagnosticArray)
+    rig = Rig(
+        ros,
+        "/overload_events",
+        {"robot": "3r", "joint_states_depth": 1, "diagnostics_period": 0.2},
+        outputs=("pose",),
+    )
+    try:
+        assert rig.node.loss_counting == LOSS_COUNTING_STAMPS
+        # stamps 0.1 ms apart: the whole flood spans less than estimator_max_gap (a longer
+        # gap is a pause that restarts the estimate, not a loss)
+        names, step = ["q1", "q2", "q3"], 100_000
+        warm_up, n = 30, 2000
+        for k in range(warm_up):  # a regular stream the node keeps up with
+            rig.send(joint_state(names, [0.0, 0.1, 0.2], stamp_ns=S + k * step))
+        for k in range(warm_up, warm_up + n):  # far faster than the node takes them
+            rig.pub.publish(joint_state(names, [0.0, 0.1, 0.2], stamp_ns=S + k * step))
         newest = rig.out["pose"]
-        ros_events.wait_until(
-            lambda: newest.messages and newest.messages[-1].header.stamp.nanosec == n - 1,
+        last_ns = S + (warm_up + n - 1) * step
+        ros.wait_until(
+            lambda: newest.messages and _stamp_ns(newest.messages[-1]) == last_ns,
             20.0,
             "the newest input's output",
         )
-        assert rig.node.counter.accepted < n  # the oldest were dropped, not queued
-        assert rig.node.counter.dropped == 0  # ... and cannot be counted without message info
+        # one more regular message reports the last gap (the estimate is one message late)
+        rig.send(joint_state(names, [0.0, 0.1, 0.2], stamp_ns=last_ns + step))
+        counter = rig.node.counter
+        assert counter.rejected == 0
+        assert counter.accepted < warm_up + n  # the oldest were dropped, not queued
+        # exact stamp steps: every message is either taken or estimated lost
+        assert counter.accepted + counter.dropped == warm_up + n + 1
+        fqn = rig.node.get_fully_qualified_name()
+        text = "joint_states lost (queue overflow or transport; estimated from stamp gaps)"
+        ros.wait_until(
+            lambda: _statuses(diagnostics, f"{fqn}: kinematics", text), 5.0, "a loss warning"
+        )
+        status = _statuses(diagnostics, f"{fqn}: kinematics", text)[0]
+        assert status.level == WARN
+        values = {kv.key: kv.value for kv in status.values}
+        assert values["dropped_counting"] == "estimated from header-stamp gaps"
+        assert int(values["dropped"]) > 0
+    finally:
+        rig.close()
+
+
+def test_stamp_gaps_of_a_regular_stream_are_reported_as_lost_input(ros_events):
+    ros = ros_events
+    diagnostics = ros.collect("/diagnostics", DiagnosticArray)
+    rig = Rig(ros, "/holes_events", {"robot": "3r", "diagnostics_period": 0.2}, outputs=("pose",))
+    fqn = rig.node.get_fully_qualified_name()
+    try:
+        names, step = ["q1", "q2", "q3"], 10_000_000  # 100 Hz stamps
+        stamps = [S + k * step for k in range(40) if k not in (20, 21, 22, 31)]
+        for stamp in stamps:
+            if stamp == S + 10 * step:  # a rejected message was received, not lost
+                rig.send(joint_state(names[:2], [0.0, 0.1], stamp_ns=stamp), expect_output=False)
+            else:
+                rig.send(joint_state(names, [0.0, 0.1, 0.2], stamp_ns=stamp))
+        assert rig.node.counter.dropped == 4
+        assert rig.node.counter.rejected_by_reason == {"missing_joint": 1}
+        # a zero stamp restarts the estimate: the node-clock stamp is no step of the stream
+        rig.send(joint_state(names, [0.0, 0.1, 0.2], stamp_ns=0))
+        for k in (41, 42, 44, 45):
+            rig.send(joint_state(names, [0.0, 0.1, 0.2], stamp_ns=S + k * step))
+        assert rig.node.counter.dropped == 4  # 42 -> 44 is the restarted stream's 2nd step
+
+        def reported():
+            return [
+                s
+                for s in _statuses(diagnostics, f"{fqn}: kinematics", "joint_states lost")
+                if {kv.key: kv.value for kv in s.values}["dropped"] == "4"
+            ]
+
+        ros.wait_until(reported, 5.0, "the loss in diagnostics")
+        assert reported()[0].level == WARN
+    finally:
         rig.close()
 
 

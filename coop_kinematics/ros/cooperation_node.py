@@ -59,7 +59,6 @@ from dataclasses import dataclass, field
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, VelocityStamped
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -69,11 +68,14 @@ from coop_kinematics.model.robot import rotation_from_rpy
 from coop_kinematics.ros.convert import MatrixMessage, fill_accel, fill_pose, fill_twist
 from coop_kinematics.ros.diagnostics import (
     ERROR,
+    LOSS_COUNTING_SEQUENCE,
+    LOSS_COUNTING_STAMPS,
     OK,
     WARN,
     DiagnosticsCounter,
     DiagnosticsPublisher,
     SequenceGapCounter,
+    StampGapCounter,
     key_values,
 )
 from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
@@ -242,7 +244,9 @@ PARAMETERS = (
     ParameterSpec(
         "executor",
         DEFAULT_EXECUTOR,
-        "Executor of the console script: 'events' (rclpy EventsExecutor) or 'single_threaded'.",
+        "Executor of the console script: 'events' (rclpy EventsExecutor; input lost under "
+        "overload is estimated from header-stamp gaps) or 'single_threaded' (lost input "
+        "counted exactly from publisher sequence numbers).",
         choices=EXECUTOR_CHOICES,
     ),
     ParameterSpec(
@@ -281,6 +285,9 @@ class _RobotInput:
     stale_events: int = 0
     zero_stamps: int = 0
     sequence_gaps: SequenceGapCounter = field(default_factory=SequenceGapCounter)
+    stamp_gaps: StampGapCounter = field(default_factory=StampGapCounter)
+    # the counter in use on the hot path when losses are estimated from stamps, else None
+    stamp_gaps_in_use: StampGapCounter | None = None
 
 
 class CooperationNode(Node):
@@ -364,21 +371,20 @@ class CooperationNode(Node):
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
         # Losses as in robot_kinematics: with the single-threaded executor from gaps in the
         # publisher's sequence numbers (the message info; the EventsExecutor of rclpy 7.1.6
-        # fails on (msg, info) callbacks), else from DDS's message-lost events (partial).
-        self.counts_losses = values["executor"] != "events"
+        # fails on (msg, info) callbacks), else estimated from gaps in the header stamps.
+        by_sequence = values["executor"] != "events"
+        self.loss_counting = LOSS_COUNTING_SEQUENCE if by_sequence else LOSS_COUNTING_STAMPS
         self.subscriptions_by_role = {}
         for role in ROLES:
             entry = self.inputs[role]
-            if self.counts_losses:
+            entry.stamp_gaps.max_gap_ns = config.max_gap_s * 1e9
+            if by_sequence:
                 callback = functools.partial(self._on_joint_state_info, role)
-                events = SubscriptionEventCallbacks()
             else:
                 callback = functools.partial(self._on_joint_state, role)
-                events = SubscriptionEventCallbacks(
-                    message_lost=functools.partial(self._on_message_lost, entry)
-                )
+                entry.stamp_gaps_in_use = entry.stamp_gaps
             self.subscriptions_by_role[role] = self.create_subscription(
-                JointState, f"{role}/joint_states", callback, in_qos, event_callbacks=events
+                JointState, f"{role}/joint_states", callback, in_qos
             )
         self.diagnostics = DiagnosticsPublisher(
             self,
@@ -436,6 +442,7 @@ class CooperationNode(Node):
             for entry in self.inputs.values():
                 entry.adapter.config = new
                 entry.adapter.reset("parameters changed")
+                entry.stamp_gaps.max_gap_ns = new.max_gap_s * 1e9
         if cooperation is not None:
             self.cooperation = cooperation
             self._base_values = bases
@@ -448,10 +455,6 @@ class CooperationNode(Node):
         return None
 
     # -- hot path ----------------------------------------------------------------------
-
-    @staticmethod
-    def _on_message_lost(entry: _RobotInput, info) -> None:
-        entry.counter.drop(info.total_count_change)
 
     def _on_joint_state_info(self, role: str, msg: JointState, info: dict) -> None:
         lost = self.inputs[role].sequence_gaps.lost(info)
@@ -474,7 +477,15 @@ class CooperationNode(Node):
         entry = self.inputs[role]
         stamp = msg.header.stamp
         stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
-        if stamp_ns == 0:
+        gaps = entry.stamp_gaps_in_use
+        if stamp_ns != 0:
+            if gaps is not None:
+                lost = gaps.observe(stamp_ns)  # every message received counts, rejected or not
+                if lost:
+                    entry.counter.drop(lost)
+        else:
+            if gaps is not None:
+                gaps.reset()  # no stamp: the stream's steps are unknown around it
             stamp_ns = self.get_clock().now().nanoseconds
             entry.zero_stamps += 1
             if not self._zero_stamp_warned:
@@ -667,6 +678,7 @@ class CooperationNode(Node):
         for role, entry in self.inputs.items():
             publishers = self.subscriptions_by_role[role].get_publisher_count()
             entry.sequence_gaps.single_publisher = publishers <= 1
+            entry.stamp_gaps.single_publisher = publishers <= 1
             counter = entry.counter
             period = counter.period_snapshot(self.get_clock().now().nanoseconds)
             silence = self.silence_s(role)
@@ -689,9 +701,12 @@ class CooperationNode(Node):
                 )
             if period.dropped > 0:
                 level = max(level, WARN)
+                estimated = (
+                    "; estimated from stamp gaps" if entry.stamp_gaps_in_use is not None else ""
+                )
                 problems.append(
-                    f"{name}: {period.dropped} joint_states lost before the node "
-                    "(queue overflow or best-effort loss)"
+                    f"{name}: {period.dropped} joint_states lost (queue overflow or "
+                    f"transport{estimated})"
                 )
             pairs += [
                 (f"{role}.accepted", counter.accepted),
@@ -706,12 +721,7 @@ class CooperationNode(Node):
                     f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else "",
                 ),
                 (f"{role}.lost", counter.dropped),
-                (
-                    f"{role}.loss_counting",
-                    "sequence gaps"
-                    if self.counts_losses
-                    else "DDS message-lost events (partial; executor=events)",
-                ),
+                (f"{role}.loss_counting", self.loss_counting),
                 (f"{role}.unpaired_dropped", entry.unpaired),
                 (f"{role}.waiting", len(entry.waiting)),
                 (f"{role}.input_rate_hz", f"{period.input_rate_hz:.3f}"),

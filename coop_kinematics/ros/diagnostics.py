@@ -20,6 +20,11 @@ What this module offers:
   ``publication_sequence_number`` of ``(msg, info)`` callbacks; ``lost(info)`` returns how
   many were lost just before this message. Needs rclpy's SingleThreadedExecutor (the
   EventsExecutor of rclpy 7.1.6 cannot call ``(msg, info)`` callbacks).
+- ``StampGapCounter(max_gap_s)``: the same count *estimated* from gaps in the messages'
+  header stamps, for any executor; ``observe(stamp_ns)`` returns how many messages were
+  lost just before (see the class docstring for the rule), ``reset()`` restarts it.
+- ``LOSS_COUNTING_SEQUENCE`` / ``LOSS_COUNTING_STAMPS``: the diagnostics texts saying
+  which of the two counts a node reports.
 """
 
 from __future__ import annotations
@@ -35,10 +40,13 @@ __all__ = [
     "OK",
     "STALE",
     "WARN",
+    "LOSS_COUNTING_SEQUENCE",
+    "LOSS_COUNTING_STAMPS",
     "DiagnosticsCounter",
     "DiagnosticsPublisher",
     "PeriodCounts",
     "SequenceGapCounter",
+    "StampGapCounter",
     "key_values",
     "manipulability",
 ]
@@ -47,6 +55,9 @@ OK = DiagnosticStatus.OK
 WARN = DiagnosticStatus.WARN
 ERROR = DiagnosticStatus.ERROR
 STALE = DiagnosticStatus.STALE
+
+LOSS_COUNTING_SEQUENCE = "publisher sequence numbers"
+LOSS_COUNTING_STAMPS = "estimated from header-stamp gaps"
 
 
 @dataclass
@@ -198,3 +209,93 @@ class SequenceGapCounter:
         if seq > last + 1 and self.single_publisher:
             return seq - last - 1
         return 0
+
+
+class StampGapCounter:
+    """Estimate the messages lost before a callback from gaps in their header stamps.
+
+    For streams stamped at a steady rate (robot drivers, ``joint_state_sim``), with any
+    executor. Per message ``observe(stamp_ns)`` costs a few float operations.
+
+    Rule. ``avg`` is the mean stamp step (ns) of the regular steps ``dt``: their
+    cumulative mean over the first 16, then an EWMA with weight 1/16 (after those 16,
+    steps shorter than ``avg / 2`` -- jitter -- do not move it). ``dev`` is the EWMA
+    (1/16) of ``|dt - avg|``, starting at ``avg / 4`` (a stream counts as moderately
+    irregular until its steps show otherwise). A step is a *gap* when ``dt > 1.5 avg``
+    and ``dt > avg + 4 dev``; a gap moves neither ``avg`` nor ``dev`` and stands for
+    ``round((dt - avg) / avg)`` = ``round(dt / avg) - 1`` lost messages. Steps shorter
+    than ``0.75 avg`` right after a gap are a late message's followers catching up:
+    their shortfall is taken off the gap (a publisher that stalls and then sends its
+    backlog loses nothing). A gap's count is returned by the first step after it that
+    is not such a short step, i.e. one message late.
+
+    The estimator restarts (nothing counted, the next step seeds ``avg``) on a step
+    ``<= 0`` (repeated or backwards stamp), on a step longer than ``max_gap_s`` (a
+    pause, not a loss: the qd/qdd estimator restarts there too), on ``reset()`` (callers:
+    a message without a stamp) and while ``single_publisher`` is False (stamps of two
+    publishers interleave). Limits: a stream that lowers its rate without a pause or a
+    stamp reset reads as losing messages until it restarts; an irregularly stamped stream
+    (steps spread over more than about +-50 % of their mean) counts nothing.
+    """
+
+    __slots__ = ("_avg", "_dev", "_excess", "_last_ns", "_n", "max_gap_ns", "single_publisher")
+
+    def __init__(self, max_gap_s: float = 0.5) -> None:
+        self.max_gap_ns = max_gap_s * 1e9
+        self.single_publisher = True
+        self._last_ns: int | None = None
+        self._avg = 0.0
+        self._dev = 0.0
+        self._n = 0
+        self._excess = 0.0
+        self.reset()
+
+    @property
+    def mean_step_s(self) -> float:
+        """The current mean stamp step (s); 0 before two stamps of a stream were seen."""
+        return self._avg * 1e-9 if self._n else 0.0
+
+    def reset(self) -> None:
+        """Forget the stream: the next stamp starts it again (nothing pending is counted)."""
+        self._last_ns = None
+        self._n = 0
+        self._excess = 0.0
+
+    def observe(self, stamp_ns: int) -> int:
+        """Take the stamp (ns) of a received message; return the messages lost before it."""
+        last = self._last_ns
+        self._last_ns = stamp_ns
+        if last is None:
+            return 0
+        dt = stamp_ns - last
+        if dt <= 0 or dt > self.max_gap_ns or not self.single_publisher:
+            self._n = 0
+            self._excess = 0.0
+            return 0
+        n = self._n
+        if n == 0:
+            self._avg = float(dt)
+            self._dev = 0.25 * dt
+            self._n = 1
+            return 0
+        avg = self._avg
+        lost = 0
+        excess = self._excess
+        if excess:
+            if dt < 0.75 * avg:  # catching up after a late message: not lost
+                excess += dt - avg
+                self._excess = excess if excess > 0.5 * avg else 0.0
+                return 0
+            self._excess = 0.0
+            lost = int(excess / avg + 0.5)
+        if dt > 1.5 * avg and dt > avg + 4.0 * self._dev:
+            self._excess = dt - avg
+            return lost
+        err = dt - avg
+        self._dev += ((err if err >= 0 else -err) - self._dev) * 0.0625
+        if n < 16:
+            self._avg = avg + err / (n + 1)
+            self._n = n + 1
+        elif dt >= 0.5 * avg:  # a short step (jitter) must not drag the mean down
+            self._avg = avg + err * 0.0625
+        return lost

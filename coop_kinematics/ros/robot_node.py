@@ -26,7 +26,6 @@ import sys
 import numpy as np
 from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
-from rclpy.event_handler import SubscriptionEventCallbacks
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
@@ -39,11 +38,14 @@ from coop_kinematics.ros.convert import (
 )
 from coop_kinematics.ros.diagnostics import (
     ERROR,
+    LOSS_COUNTING_SEQUENCE,
+    LOSS_COUNTING_STAMPS,
     OK,
     WARN,
     DiagnosticsCounter,
     DiagnosticsPublisher,
     SequenceGapCounter,
+    StampGapCounter,
     key_values,
     manipulability,
 )
@@ -145,8 +147,10 @@ PARAMETERS = (
     ParameterSpec(
         "executor",
         DEFAULT_EXECUTOR,
-        "Executor: 'events' (rclpy EventsExecutor, cheaper) or 'single_threaded' (also counts "
-        "input lost under overload: needs message info, which the EventsExecutor cannot give).",
+        "Executor: 'events' (rclpy EventsExecutor, cheaper; input lost under overload is "
+        "estimated from header-stamp gaps) or 'single_threaded' (lost input counted exactly "
+        "from publisher sequence numbers: needs message info, which the EventsExecutor "
+        "cannot give).",
         choices=EXECUTOR_CHOICES,
     ),
     ParameterSpec(
@@ -233,23 +237,22 @@ class RobotKinematicsNode(Node):
         self._pub_accel_local = pubs.get("accel_local")
         self._pub_jacobian = pubs.get("jacobian")
 
+        # Input lost before the callback (keep-last queue overwritten under overload, best
+        # effort or upstream losses): exactly from gaps in the publisher's sequence numbers
+        # where the message info is available; the EventsExecutor of rclpy 7.1.6 fails on
+        # (msg, info) callbacks ("SystemError: null argument to internal routine"), so
+        # there it is estimated from gaps in the header stamps. DDS's message-lost events
+        # are not used (partial: keep-last overwrites are not reported; no double count).
         self.sequence_gaps = SequenceGapCounter()
-        self.counts_losses = values["executor"] != "events"
-        # sequence gaps cover every loss; without them, DDS's message-lost events are the only
-        # (partial: keep-last overwrites are not reported) source. Never both: no double count.
-        callbacks = (
-            SubscriptionEventCallbacks()
-            if self.counts_losses
-            else SubscriptionEventCallbacks(message_lost=self._on_message_lost)
-        )
+        self.stamp_gaps = StampGapCounter(values["estimator_max_gap"])
+        by_sequence = values["executor"] != "events"
+        self.loss_counting = LOSS_COUNTING_SEQUENCE if by_sequence else LOSS_COUNTING_STAMPS
+        self._stamp_gaps = None if by_sequence else self.stamp_gaps
         self.subscription = self.create_subscription(
             JointState,
             "joint_states",
-            # the EventsExecutor of rclpy 7.1.6 fails on (msg, info) callbacks ("SystemError:
-            # null argument to internal routine"): loss accounting needs single_threaded
-            self._on_joint_state if self.counts_losses else self._on_joint_state_no_info,
+            self._on_joint_state if by_sequence else self._on_joint_state_no_info,
             joint_state_qos(values["joint_states_qos"], values["joint_states_depth"]),
-            event_callbacks=callbacks,
         )
         self.diagnostics = DiagnosticsPublisher(
             self,
@@ -279,14 +282,12 @@ class RobotKinematicsNode(Node):
         if new != config:
             self.adapter.config = new
             self.adapter.reset("parameters changed")
+            self.stamp_gaps.max_gap_ns = new.max_gap_s * 1e9
         if "singularity_threshold" in changes:
             self.singularity_threshold = changes["singularity_threshold"]
         return None
 
     # -- hot path ------------------------------------------------------------------------
-
-    def _on_message_lost(self, info) -> None:
-        self.counter.drop(info.total_count_change)
 
     def _on_joint_state_no_info(self, msg: JointState) -> None:
         try:
@@ -315,16 +316,25 @@ class RobotKinematicsNode(Node):
 
     def _process(self, msg: JointState) -> None:
         stamp = msg.header.stamp
-        if stamp.sec == 0 and stamp.nanosec == 0:
+        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        gaps = self._stamp_gaps
+        if stamp_ns == 0:
+            if gaps is not None:
+                gaps.reset()  # no stamp: the stream's steps are unknown around it
             stamp = self.get_clock().now().to_msg()
+            stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
             self.zero_stamps += 1
             if not self._zero_stamp_warned:
                 self._zero_stamp_warned = True
                 self.get_logger().warning(
                     "joint_states with a zero stamp: outputs are stamped with the node clock"
                 )
+        elif gaps is not None:
+            lost = gaps.observe(stamp_ns)  # every message received counts, rejected or not
+            if lost:
+                self.counter.drop(lost)
         adapter = self.adapter
-        rejection = adapter.update(msg, stamp.sec * 1_000_000_000 + stamp.nanosec)
+        rejection = adapter.update(msg, stamp_ns)
         if rejection is not None:
             self._reject(rejection.reason.value, rejection.detail)
             return
@@ -416,6 +426,7 @@ class RobotKinematicsNode(Node):
     def _fill_status(self, status: DiagnosticStatus) -> None:
         publishers = self.subscription.get_publisher_count()
         self.sequence_gaps.single_publisher = publishers <= 1
+        self.stamp_gaps.single_publisher = publishers <= 1
         counter = self.counter
         period = counter.period_snapshot(self.get_clock().now().nanoseconds)
         problems: list[str] = []
@@ -454,9 +465,9 @@ class RobotKinematicsNode(Node):
             )
         if period.dropped > 0:
             level = max(level, WARN)
+            estimated = "; estimated from stamp gaps" if self._stamp_gaps is not None else ""
             problems.append(
-                f"{period.dropped} joint_states dropped (oldest input overwritten in the queue "
-                "or lost)"
+                f"{period.dropped} joint_states lost (queue overflow or transport{estimated})"
             )
         status.level = level
         status.message = "; ".join(problems) if problems else "ok"
@@ -475,13 +486,8 @@ class RobotKinematicsNode(Node):
                 "last_rejection",
                 f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else "",
             ),
-            (
-                "dropped",
-                counter.dropped
-                if self.counts_losses
-                else f"{counter.dropped} reported by DDS; queue overwrites not counted (events "
-                "executor)",
-            ),
+            ("dropped", counter.dropped),
+            ("dropped_counting", self.loss_counting),
             ("joint_states_publishers", publishers),
             ("input_rate_hz", f"{period.input_rate_hz:.3f}"),
             ("velocity_source", self.velocity_source_text()),
