@@ -318,3 +318,35 @@ def test_events_executor_estimates_each_robots_lost_input_from_stamp_gaps():
         values = {kv.key: kv.value for kv in status.values}
         assert (values["tool.lost"], values["part.lost"]) == ("2", "0")
         assert values["tool.loss_counting"] == "estimated from header-stamp gaps"
+
+
+def test_a_refused_pair_restarts_both_robots_estimators(ros):
+    node, tool_pub, part_pub = _start(ros, max_abs_joint_value=1e308)
+    accels = ros.collect("/relative_accel", AccelStamped)
+    ros.wait_for_matching(tool_pub, part_pub, accels)
+    q_t, qd_t = np.array([0.1, 0.2, 0.3, 0.4]), np.array([0.1, 0.0, 0.0, 0.5])
+    q_p, qd_p = np.array([0.3, -0.2]), np.array([0.2, 0.1])
+
+    def pair(k, qd_part):
+        stamp = T0 + k * 10 * MS
+        tool_pub.publish(joint_state(TOOL_JOINTS, q_t, qd_t, stamp_ns=stamp))
+        part_pub.publish(joint_state(PART_JOINTS, q_p, qd_part, stamp_ns=stamp))
+
+    pair(0, qd_p)
+    pair(1, qd_p)
+    accels.wait_for(2)
+    # 1e200 rad/s: a finite input whose relative acceleration (omega^2) overflows
+    pair(2, np.array([0.2, 1e200]))
+    ros.wait_until(lambda: node.non_finite_results == 1, 10.0, "the refused pair")
+    assert [e.adapter.estimator.last_reset_cause for e in node.inputs.values()] == [
+        "non-finite result",
+        "non-finite result",
+    ]
+    pair(3, qd_p)
+    (accel,) = accels.wait_for(3)[2:]
+    # restarted: qdd = 0 for both robots, not (0.1 - 1e200) / 0.01 for the part robot
+    coop = Cooperation(load_robot("3tr"), load_robot("2r"), base_pose_matrix(TOOL_BASE),
+                       base_pose_matrix(PART_BASE))
+    want = coop.evaluate(q_t, qd_t, np.zeros(4), q_p, qd_p, np.zeros(2)).accel
+    np.testing.assert_allclose(accel_to_array(accel), want, rtol=0, atol=1e-9)
+    assert node.pairs_made == 3

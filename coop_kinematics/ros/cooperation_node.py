@@ -577,6 +577,10 @@ class CooperationNode(Node):
             + float(st.jacobian.sum())
         )
         if not math.isfinite(total):
+            # the states of this pair must not seed the next qdd estimates (as in
+            # robot_kinematics): both robots' estimators restart
+            for entry in self.inputs.values():
+                entry.adapter.reset("non-finite result")
             self.non_finite_results += 1
             self.get_logger().warning(
                 f"{RejectReason.NON_FINITE_RESULT.value}: relative kinematics of a pair is not "
