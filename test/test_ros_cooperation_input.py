@@ -51,6 +51,7 @@ def test_bad_input_rejected_by_reason_and_valid_pairs_around_it_still_right(ros)
         joint_state(PART_JOINTS, [0.5, float("nan")], [0.1, 0.2], stamp_ns=T0 + 20 * MS),
         joint_state(PART_JOINTS, [0.5], [0.1, 0.2], stamp_ns=T0 + 30 * MS),        # lengths
         joint_state(("q5", "q6", "q5"), [0.5, 0.6, 0.7], stamp_ns=T0 + 40 * MS),  # repeated
+        joint_state(PART_JOINTS, [0.5, 3e6], [0.1, 0.2], stamp_ns=T0 + 50 * MS),  # 3e6 rad
     ]
     stamps = []
     for i, bad in enumerate(bad_part):
@@ -62,16 +63,17 @@ def test_bad_input_rejected_by_reason_and_valid_pairs_around_it_still_right(ros)
         part_pub.publish(joint_state(PART_JOINTS, q_p, qd_p, stamp_ns=good))
         stamps.append(good)
         twists.wait_for(i + 1)
-    got = twists.wait_for(4)
-    ros.wait_until(lambda: node.inputs["part"].counter.rejected == 4, 10.0, "4 rejections")
+    got = twists.wait_for(5)
+    ros.wait_until(lambda: node.inputs["part"].counter.rejected == 5, 10.0, "5 rejections")
     assert [_stamp_ns(m) for m in got] == stamps
     want = coop.evaluate(q_t, qd_t, None, q_p, qd_p, None).twist
     for msg in got:
         np.testing.assert_allclose(twist_to_array(msg), want, rtol=0, atol=1e-9)
     assert node.inputs["part"].counter.rejected_by_reason == {
-        "missing_joint": 1, "non_finite": 1, "length_mismatch": 1, "duplicate_name": 1}
+        "missing_joint": 1, "non_finite": 1, "length_mismatch": 1, "duplicate_name": 1,
+        "out_of_range": 1}
     assert node.inputs["tool"].counter.rejected == 0
-    assert node.pairs_made == 4
+    assert node.pairs_made == 5
 
 
 def test_default_best_effort_qos_remapping_and_namespace(ros):

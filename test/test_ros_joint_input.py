@@ -64,6 +64,27 @@ def test_matches_by_name_in_any_order_and_ignores_extras():
             "non-finite value for joint(s) 'q3'",
         ),
         ([], [], [], RejectReason.MISSING_JOINT, "joint(s) 'q1', 'q2', 'q3' missing"),
+        (
+            ["q1", "q2", "q3"],
+            [0.0, -1.5e6, 0.0],
+            [],
+            RejectReason.OUT_OF_RANGE,
+            "joint 'q2' position -1.5e+06 beyond max_abs_joint_value 1e+06",
+        ),
+        (
+            ["q1", "q2", "q3"],
+            [0.0, 0.0, 0.0],
+            [0.0, 0.0, 1e300],
+            RejectReason.OUT_OF_RANGE,
+            "joint 'q3' velocity 1e+300 beyond max_abs_joint_value 1e+06",
+        ),
+        (  # NaN is named as such even next to an out-of-range value
+            ["q1", "q2", "q3"],
+            [2e6, 0.0, 0.0],
+            [0.0, math.nan, 0.0],
+            RejectReason.NON_FINITE,
+            "non-finite value for joint(s) 'q2'",
+        ),
     ],
 )
 def test_each_bad_input_class_is_rejected_with_reason_and_changes_nothing(
@@ -175,8 +196,32 @@ def test_zero_mode_gives_zero_acceleration():
         assert estimator.qdd[0] == 0.0
 
 
+def test_max_abs_value_bounds_positions_and_velocities_inclusively():
+    adapter = JointStateAdapter(("a", "b"), max_abs_value=2.0)
+    assert adapter.update(joint_state(["a", "b"], [2.0, -2.0], [-2.0, 2.0]), S) is None
+    rejection = adapter.update(joint_state(["a", "b"], [2.0, 0.0], [0.0, -2.0000001]), S + 1)
+    assert rejection.reason is RejectReason.OUT_OF_RANGE
+    assert rejection.detail == "joint 'b' velocity -2 beyond max_abs_joint_value 2"
+    assert adapter.estimator.samples_since_reset == 1  # the refused message changed nothing
+    # three values of 1.9: the sum of squares (10.83) exceeds 2^2, each value does not
+    adapter = JointStateAdapter(("a", "b", "c"), max_abs_value=2.0)
+    assert adapter.update(joint_state(["a", "b", "c"], [1.9, -1.9, 1.9]), S) is None
+    adapter = JointStateAdapter(("a", "b", "c"))
+    adapter.max_abs_value = 1e308  # up to the float range: squares overflow, values do not
+    assert adapter.update(joint_state(["a", "b", "c"], [1e300, 0.0, 0.0], [0.0] * 3), S) is None
+    for bad in (0.0, -1.0, math.inf, math.nan):
+        with pytest.raises(ValueError):
+            adapter.max_abs_value = bad
+
+
+def test_finite_estimates_whose_sum_overflows_are_not_non_finite():
+    adapter = JointStateAdapter(("a", "b"), max_abs_value=1e308)
+    assert adapter.update(joint_state(["a", "b"], [0.0, 0.0], [1e308, 1e308]), S) is None
+    assert adapter.qd.tolist() == [1e308, 1e308]
+
+
 def test_overflowing_estimates_are_rejected_and_reset():
-    adapter = JointStateAdapter(("a",))
+    adapter = JointStateAdapter(("a",), max_abs_value=1e308)
     assert adapter.update(joint_state(["a"], [0.0], [-1e308]), S) is None
     rejection = adapter.update(joint_state(["a"], [0.0], [1e308]), S + 1)
     assert rejection.reason is RejectReason.NON_FINITE

@@ -147,6 +147,7 @@ BAD_INPUTS = [
     ("non_finite", joint_state(["q1", "q2", "q3"], [0.0, math.nan, 0.0], [0.0, 0.0, 0.0])),
     ("non_finite", joint_state(["q1", "q2", "q3"], [0.0, 0.0, 0.0], [math.inf, 0.0, 0.0])),
     ("duplicate_name", joint_state(["q1", "q2", "q3", "q1"], [0.0] * 4, [0.0] * 4)),
+    ("out_of_range", joint_state(["q1", "q2", "q3"], [0.0, 0.0, 0.0], [0.0, 2e6, 0.0])),
 ]
 
 
@@ -186,6 +187,7 @@ def test_bad_inputs_are_rejected_counted_and_valid_ones_around_them_come_out_rig
             "length_mismatch": 2,
             "non_finite": 2,
             "duplicate_name": 1,
+            "out_of_range": 1,
         }
 
         # /diagnostics says the same, by reason; all-rejected periods are ERROR
@@ -195,17 +197,19 @@ def test_bad_inputs_are_rejected_counted_and_valid_ones_around_them_come_out_rig
             ]
 
         def final(status):
-            return {kv.key: kv.value for kv in status.values}.get("accepted") == "12"
+            accepted = {kv.key: kv.value for kv in status.values}.get("accepted")
+            return accepted == str(2 * len(BAD_INPUTS))
 
         ros.wait_until(lambda: any(final(s) for s in ours()), 5.0, "diagnostics, final counts")
         status = [s for s in ours() if final(s)][-1]
         values = {kv.key: kv.value for kv in status.values}
         assert status.hardware_id == "3r"
         assert values["accepted"] == str(2 * len(BAD_INPUTS))
-        assert values["rejected"] == "6"
+        assert values["rejected"] == str(len(BAD_INPUTS))
         assert values["rejected.missing_joint"] == "1"
         assert values["rejected.non_finite"] == "2"
         assert values["rejected.duplicate_name"] == "1"
+        assert values["rejected.out_of_range"] == "1"
         assert values["velocity_source"] == "from JointState.velocity"
         assert isinstance(status.level, bytes)
 
@@ -224,7 +228,8 @@ def test_bad_inputs_are_rejected_counted_and_valid_ones_around_them_come_out_rig
 @pytest.mark.parametrize("method", ["fast", "reference"])
 def test_huge_but_finite_input_whose_kinematics_overflows_publishes_nothing(ros, method):
     robot = load_robot("3r")
-    rig = Rig(ros, f"/huge_{method}", {"robot": "3r", "kinematics_method": method})
+    parameters = {"robot": "3r", "kinematics_method": method, "max_abs_joint_value": 1e308}
+    rig = Rig(ros, f"/huge_{method}", parameters)
     try:
         # Jdot qd grows like qd^2: 1e200 rad/s overflows the accelerations to inf
         rig.send(
@@ -238,6 +243,44 @@ def test_huge_but_finite_input_whose_kinematics_overflows_publishes_nothing(ros,
         assert all(len(c.messages) == 1 for c in rig.out.values())
         assert_outputs_match(rig, robot, [0.1, 0.2, 0.3], [1.0, 0, 0], [0, 0, 0], later)
         assert rig.node.adapter.estimator.last_reset_cause == "non-finite result"
+    finally:
+        rig.close()
+
+
+@pytest.mark.parametrize("method", ["fast", "reference"])
+def test_finite_kinematics_whose_sum_overflows_is_published(ros, method):
+    robot = load_robot("3r")
+    parameters = {"robot": "3r", "kinematics_method": method, "max_abs_joint_value": 1e308}
+    rig = Rig(ros, f"/finite_sum_overflow_{method}", parameters)
+    try:
+        q, qd = [0.1, 0.2, 0.3], [5.36e153] * 3  # accelerations ~ qd^2: finite, their sum not
+        st = robot.kinematics(q, qd, None, method="reference")
+        fields = (st.pose, st.twist, st.twist_local, st.accel, st.accel_local, st.jacobian)
+        assert all(np.isfinite(a).all() for a in fields)
+        with np.errstate(over="ignore"):
+            assert not np.isfinite(sum(a.sum() for a in fields))
+        rig.send(joint_state(robot.joint_names, q, qd, stamp_ns=S))
+        assert rig.node.counter.rejected == 0 and rig.node.counter.accepted == 1
+        accel = accel_to_array(rig.last("accel"))
+        assert np.isfinite(accel).all()
+        np.testing.assert_allclose(accel, st.accel, rtol=1e-9, atol=0)
+        np.testing.assert_allclose(pose_to_matrix(rig.last("pose")), st.pose, rtol=0, atol=1e-12)
+    finally:
+        rig.close()
+
+
+def test_max_abs_joint_value_is_a_runtime_parameter(ros):
+    rig = Rig(ros, "/max_abs", {"robot": "3r", "max_abs_joint_value": 10.0}, outputs=("pose",))
+    try:
+        names = ["q1", "q2", "q3"]
+        rig.send(joint_state(names, [0.0, 11.0, 0.0], stamp_ns=S), expect_output=False)
+        assert rig.node.counter.rejected_by_reason == {"out_of_range": 1}
+        results = rig.node.set_parameters([Parameter("max_abs_joint_value", value=20.0)])
+        assert results[0].successful
+        rig.send(joint_state(names, [0.0, 11.0, 0.0], stamp_ns=S + 1))
+        results = rig.node.set_parameters([Parameter("max_abs_joint_value", value=-1.0)])
+        assert not results[0].successful
+        assert rig.node.adapter.max_abs_value == 20.0
     finally:
         rig.close()
 

@@ -221,6 +221,15 @@ PARAMETERS = (
         maximum=3600.0,
     ),
     ParameterSpec(
+        "max_abs_joint_value",
+        1.0e6,
+        "Largest accepted |position| (rad or m) and |velocity| (rad/s or m/s) of a model "
+        "joint in joint_states; larger (finite) values are refused as out_of_range.",
+        read_only=False,
+        minimum=1.0e-6,
+        maximum=1.0e308,
+    ),
+    ParameterSpec(
         "joint_states_qos",
         "sensor_data",
         "joint_states subscriptions QoS: 'sensor_data' (best effort, matches every "
@@ -320,7 +329,9 @@ class CooperationNode(Node):
             raise ConfigurationError(f"estimator parameters: {exc}") from exc
         self.inputs = {
             role: _RobotInput(
-                role, robots[role], JointStateAdapter(robots[role].joint_names, config)
+                role,
+                robots[role],
+                JointStateAdapter(robots[role].joint_names, config, values["max_abs_joint_value"]),
             )
             for role in ROLES
         }
@@ -446,6 +457,9 @@ class CooperationNode(Node):
         if cooperation is not None:
             self.cooperation = cooperation
             self._base_values = bases
+        if "max_abs_joint_value" in changes:
+            for entry in self.inputs.values():
+                entry.adapter.max_abs_value = changes["max_abs_joint_value"]
         if "max_skew" in changes:
             self.max_skew_ns = round(changes["max_skew"] * 1e9)
         if "stale_timeout" in changes:
@@ -576,7 +590,11 @@ class CooperationNode(Node):
             + float(st.accel.sum())
             + float(st.jacobian.sum())
         )
-        if not math.isfinite(total):
+        # the sum first (cheap); a finite sum overflow is not a non-finite result
+        if not math.isfinite(total) and not all(
+            bool(np.isfinite(a).all())
+            for a in (st.pose, st.twist, st.twist_part, st.accel, st.jacobian)
+        ):
             # the states of this pair must not seed the next qdd estimates (as in
             # robot_kinematics): both robots' estimators restart
             for entry in self.inputs.values():

@@ -4,15 +4,15 @@ What this module offers:
 
 - ``RejectReason``: the reason codes (``str`` enum) under which a JointState is refused:
   ``missing_joint``, ``length_mismatch``, ``duplicate_name``, ``non_finite``,
-  ``non_finite_result``.
+  ``out_of_range``, ``non_finite_result``.
 - ``Rejection(reason, detail)``: what ``JointStateAdapter.update`` returns for a refused
   message; ``detail`` is one human-readable line (e.g. ``"joint 'q2' missing"``).
 - ``EstimatorConfig(acceleration_mode, cutoff_hz, max_gap_s)``: estimator settings.
 - ``DerivativeEstimator``: the qd/qdd estimator alone (numpy, stamps in ns).
-- ``JointStateAdapter(joint_names, config)``: validates a ``sensor_msgs/JointState``
-  against a robot's joint names and, if valid, fills ``adapter.q``, ``adapter.qd``,
-  ``adapter.qdd`` (numpy arrays in the model's joint order, overwritten in place by the
-  next ``update``: copy them if you keep them).
+- ``JointStateAdapter(joint_names, config, max_abs_value=1e6)``: validates a
+  ``sensor_msgs/JointState`` against a robot's joint names and, if valid, fills
+  ``adapter.q``, ``adapter.qd``, ``adapter.qdd`` (numpy arrays in the model's joint
+  order, overwritten in place by the next ``update``: copy them if you keep them).
 
 Validation (like robot_state_publisher: joints matched by name in any order, names the
 model does not have are ignored):
@@ -24,6 +24,9 @@ model does not have are ignored):
 - ``non_finite``: a position or velocity of one of the model's joints is NaN or
   infinite (values of ignored joints are not looked at), or the estimated qd/qdd
   overflow (then the estimator is also reset).
+- ``out_of_range``: a position or velocity of one of the model's joints is finite but
+  larger in magnitude than ``max_abs_value`` (rad, m, rad/s, m/s; default 1e6): sin(1e300)
+  is a number, but not a joint angle.
 - ``non_finite_result``: not produced here; for callers whose computation from a valid
   state overflows (huge values): nodes count it under this code.
 A rejected message changes nothing in the adapter (the estimator state is untouched).
@@ -54,6 +57,8 @@ from __future__ import annotations
 
 import enum
 import math
+import sys
+import warnings
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -70,6 +75,16 @@ __all__ = [
 
 ACCELERATION_MODES = ("estimate", "zero")
 
+# The range check squares the values (one dot product); beyond 1.3e154 the square overflows
+# to inf, which is what the check wants (the value is then looked at exactly), not a problem
+# to report on stderr.
+warnings.filterwarnings(
+    "ignore",
+    message="overflow encountered in dot",
+    category=RuntimeWarning,
+    module=r"coop_kinematics\.ros\.joint_input",
+)
+
 
 class RejectReason(enum.StrEnum):
     """Why a JointState was refused (the value is the diagnostics key)."""
@@ -78,6 +93,7 @@ class RejectReason(enum.StrEnum):
     LENGTH_MISMATCH = "length_mismatch"
     DUPLICATE_NAME = "duplicate_name"
     NON_FINITE = "non_finite"
+    OUT_OF_RANGE = "out_of_range"
     NON_FINITE_RESULT = "non_finite_result"
 
 
@@ -209,10 +225,16 @@ class JointStateAdapter:
     message is valid, else a ``Rejection``. ``velocity_source`` is ``"message"`` or
     ``"positions"`` for the last accepted message (``""`` before the first).
     The name-to-index match is cached: messages repeating the previous message's name
-    list cost one list comparison.
+    list cost one list comparison. ``max_abs_value`` (settable): the largest accepted
+    magnitude of a position or velocity (``out_of_range`` beyond).
     """
 
-    def __init__(self, joint_names: Sequence[str], config: EstimatorConfig | None = None):
+    def __init__(
+        self,
+        joint_names: Sequence[str],
+        config: EstimatorConfig | None = None,
+        max_abs_value: float = 1.0e6,
+    ):
         self.joint_names = tuple(joint_names)
         if len(set(self.joint_names)) != len(self.joint_names):
             raise ValueError(f"duplicate joint names in model: {self.joint_names}")
@@ -225,6 +247,21 @@ class JointStateAdapter:
         self._cached_index: np.ndarray | None = None
         self._cached_rejection: Rejection | None = None
         self.velocity_source = ""
+        self.max_abs_value = max_abs_value
+
+    @property
+    def max_abs_value(self) -> float:
+        """Largest accepted |position| and |velocity| (``out_of_range`` beyond)."""
+        return self._max_abs
+
+    @max_abs_value.setter
+    def max_abs_value(self, value: float) -> None:
+        if not (value > 0.0 and math.isfinite(value)):
+            raise ValueError(f"max_abs_value must be finite and > 0, got {value}")
+        self._max_abs = float(value)
+        # the hot path compares sums of squares; capped so that an infinite sum (a NaN/inf
+        # value, or squares beyond the float range) always takes the exact check
+        self._max_sq = min(self._max_abs * self._max_abs, sys.float_info.max)
 
     @property
     def qd(self) -> np.ndarray:
@@ -299,25 +336,46 @@ class JointStateAdapter:
         qd_in = self._qd_in
         if has_velocity:
             np.take(np.frombuffer(msg.velocity, dtype=np.float64), index, out=qd_in)
-        # sum is NaN/inf iff a term is NaN/inf (or the finite sum overflows: also refused)
-        total = float(q.sum()) + (float(qd_in.sum()) if has_velocity else 0.0)
-        if not math.isfinite(total):
-            bad = [
-                name
-                for name, a, b in zip(
-                    self.joint_names, q, qd_in if has_velocity else q, strict=True
-                )
-                if not (math.isfinite(a) and math.isfinite(b))
-            ]
-            which = ", ".join(repr(b) for b in bad) if bad else "(sum overflows)"
-            return Rejection(RejectReason.NON_FINITE, f"non-finite value for joint(s) {which}")
+        # one dot product per array: q.q <= max^2 implies every |q_i| <= max, and it is
+        # NaN/inf when a value is; only beyond that bound are the values looked at one by one
+        limit_sq = self._max_sq
+        if not (
+            float(np.dot(q, q)) <= limit_sq
+            and (not has_velocity or float(np.dot(qd_in, qd_in)) <= limit_sq)
+        ):
+            rejection = self._range_rejection(q, qd_in if has_velocity else None)
+            if rejection is not None:
+                return rejection
         estimator = self.estimator
         estimator.update(stamp_ns, q, qd_in if has_velocity else None)
-        if not math.isfinite(float(estimator.qd.sum()) + float(estimator.qdd.sum())):
+        if not math.isfinite(float(estimator.qd.sum()) + float(estimator.qdd.sum())) and not (
+            np.isfinite(estimator.qd).all() and np.isfinite(estimator.qdd).all()
+        ):  # the sum first (cheap); a finite sum overflow is not a non-finite estimate
             estimator.reset("non-finite estimate")
             return Rejection(
                 RejectReason.NON_FINITE, "estimated qd/qdd not finite (values too large)"
             )
         self.q[...] = q
         self.velocity_source = "message" if has_velocity else "positions"
+        return None
+
+    def _range_rejection(self, q: np.ndarray, qd: np.ndarray | None) -> Rejection | None:
+        """``non_finite`` / ``out_of_range`` for the joints concerned, or None (all fine)."""
+        arrays = [("position", q)] + ([("velocity", qd)] if qd is not None else [])
+        bad = [
+            name
+            for name, *values in zip(self.joint_names, *(a for _, a in arrays), strict=True)
+            if not all(math.isfinite(v) for v in values)
+        ]
+        if bad:
+            which = ", ".join(repr(b) for b in bad)
+            return Rejection(RejectReason.NON_FINITE, f"non-finite value for joint(s) {which}")
+        limit = self._max_abs
+        for kind, array in arrays:
+            for name, v in zip(self.joint_names, array, strict=True):
+                if abs(v) > limit:
+                    return Rejection(
+                        RejectReason.OUT_OF_RANGE,
+                        f"joint {name!r} {kind} {v:g} beyond max_abs_joint_value {limit:g}",
+                    )
         return None

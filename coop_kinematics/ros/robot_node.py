@@ -117,6 +117,15 @@ PARAMETERS = (
         maximum=3600.0,
     ),
     ParameterSpec(
+        "max_abs_joint_value",
+        1.0e6,
+        "Largest accepted |position| (rad or m) and |velocity| (rad/s or m/s) of a model "
+        "joint in joint_states; larger (finite) values are refused as out_of_range.",
+        read_only=False,
+        minimum=1.0e-6,
+        maximum=1.0e308,
+    ),
+    ParameterSpec(
         "kinematics_method",
         "fast",
         "Kinematics evaluator: 'fast' (generated closed forms, filled in place) or "
@@ -191,7 +200,9 @@ class RobotKinematicsNode(Node):
             )
         except ValueError as exc:
             raise ConfigurationError(f"estimator parameters: {exc}") from exc
-        self.adapter = JointStateAdapter(self.robot.joint_names, config)
+        self.adapter = JointStateAdapter(
+            self.robot.joint_names, config, values["max_abs_joint_value"]
+        )
         self.counter = DiagnosticsCounter()
         self._zero_stamp_warned = False
         self.zero_stamps = 0
@@ -283,6 +294,8 @@ class RobotKinematicsNode(Node):
             self.adapter.config = new
             self.adapter.reset("parameters changed")
             self.stamp_gaps.max_gap_ns = new.max_gap_s * 1e9
+        if "max_abs_joint_value" in changes:
+            self.adapter.max_abs_value = changes["max_abs_joint_value"]
         if "singularity_threshold" in changes:
             self.singularity_threshold = changes["singularity_threshold"]
         return None
@@ -345,12 +358,15 @@ class RobotKinematicsNode(Node):
             self._evaluator(adapter.q, qd, qdd, st)
         else:
             st = self.robot.kinematics(adapter.q, qd, qdd, method="reference")
-        # nothing non-finite is published: the sum of a NaN/inf-containing set is NaN/inf
+        # nothing non-finite is published. The sum of a set holding NaN/inf is NaN/inf (one
+        # cheap reduction); only a non-finite sum is looked at value by value, since the sum
+        # of finite values can overflow too
         if self._evaluator is not None:  # one flat buffer holds every computed field
-            total = float(self._buffers.buffer.sum())
+            buffer = self._buffers.buffer
+            finite = math.isfinite(float(buffer.sum())) or bool(np.isfinite(buffer).all())
         else:
-            total = self._sum_of_published(st)
-        if not math.isfinite(total):
+            finite = self._published_are_finite(st)
+        if not finite:
             adapter.reset("non-finite result")  # its qd/qdd must not seed the next estimate
             self._reject(
                 RejectReason.NON_FINITE_RESULT.value,
@@ -386,17 +402,19 @@ class RobotKinematicsNode(Node):
             self._pub_jacobian.publish(self._jacobian.write(st.jacobian))
         self.counter.accept()
 
-    def _sum_of_published(self, st) -> float:
-        total = 0.0
+    def _published_are_finite(self, st) -> bool:
+        arrays = []
         if self._pub_pose is not None:
-            total += float(st.pose.sum())
+            arrays.append(st.pose)
         if self._pub_twist is not None or self._pub_twist_local is not None:
-            total += float(st.twist.sum()) + float(st.twist_local.sum())
+            arrays += [st.twist, st.twist_local]
         if self._pub_accel is not None or self._pub_accel_local is not None:
-            total += float(st.accel.sum()) + float(st.accel_local.sum())
+            arrays += [st.accel, st.accel_local]
         if self._pub_jacobian is not None:
-            total += float(st.jacobian.sum())
-        return total
+            arrays.append(st.jacobian)
+        if math.isfinite(sum(float(a.sum()) for a in arrays)):
+            return True
+        return all(bool(np.isfinite(a).all()) for a in arrays)
 
     def _reject(self, reason: str, detail: str) -> None:
         self.counter.reject(reason, detail)
