@@ -30,6 +30,7 @@ from coop_kinematics.ros.convert import (
 )
 from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
 from coop_kinematics.ros.diagnostics import ERROR, WARN
+from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.testing import RosHarness, joint_state
 
 TOOL_BASE = [0.8, -0.3, 0.15, 0.2, -0.4, 0.9]
@@ -350,3 +351,36 @@ def test_a_refused_pair_restarts_both_robots_estimators(ros):
     want = coop.evaluate(q_t, qd_t, np.zeros(4), q_p, qd_p, np.zeros(2)).accel
     np.testing.assert_allclose(accel_to_array(accel), want, rtol=0, atol=1e-9)
     assert node.pairs_made == 3
+
+
+def test_integer_base_poses_are_taken_as_doubles_at_start_and_at_runtime(ros):
+    node, _, _ = _start(ros, tool_base_pose=[1, 0, 0, 0, 0, 0], part_base_pose=[0, 2, 0, 0, 0, 0])
+    assert node._base_values == {
+        "tool_base_pose": [1.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        "part_base_pose": [0.0, 2.0, 0.0, 0.0, 0.0, 0.0],
+    }
+    assert all(type(v) is float for v in node._base_values["tool_base_pose"])
+    np.testing.assert_array_equal(node.cooperation.part_base, base_pose_matrix([0, 2, 0, 0, 0, 0]))
+    (ok,) = node.set_parameters([Parameter("part_base_pose", value=[0, 0, 3, 0, 0, 0])])
+    assert ok.successful
+    np.testing.assert_array_equal(node.cooperation.part_base, base_pose_matrix([0, 0, 3, 0, 0, 0]))
+    (bad,) = node.set_parameters([Parameter("part_base_pose", value=["0"] * 6)])
+    assert not bad.successful
+    assert bad.reason == "parameter 'part_base_pose': expected double array"
+    (bad,) = node.set_parameters([Parameter("tool_base_pose", value=[0, 0, 0])])
+    assert not bad.successful and "expected 6 numbers" in bad.reason
+
+
+@pytest.mark.parametrize(
+    ("value", "message"),
+    [
+        (["0"] * 6, "parameter 'tool_base_pose': expected double array, got ['0', '0', '0', "
+                    "'0', '0', '0'] (string array)"),
+        ("0", "parameter 'tool_base_pose': expected double array, got '0' (string)"),
+        ([0, 0, 0, 0, 0], "parameter 'tool_base_pose': expected 6 numbers"),
+    ],
+)
+def test_base_poses_of_other_types_are_still_refused_at_start(ros, value, message):
+    with pytest.raises(ConfigurationError) as error:
+        _start(ros, tool_base_pose=value)
+    assert str(error.value).startswith(message), str(error.value)

@@ -16,6 +16,11 @@ What this module offers:
   with a reason (``SetParametersResult.reason``); valid ones are passed as a dict to
   ``apply(changes)``, which may refuse with an error string too.
 
+Integer arrays are accepted for double-array parameters: ``-p tool_base_pose:=[0,0,0,0,0,0]``
+means six 0.0 (double-array parameters are declared with dynamic typing and their type is
+checked here instead: an integer array is converted to floats, any other type refused as
+before). Scalars keep rclpy's strict typing (``-p max_skew:=1`` is refused: write 1.0).
+
 Defaults must not be empty lists (rclpy cannot infer their element type).
 """
 
@@ -87,6 +92,23 @@ def _parameter_type(default: Any) -> int:
     raise TypeError(f"unsupported parameter default {default!r}")
 
 
+# the parameter types accepted for a spec's type, besides the type itself
+_ACCEPTED_AS = {
+    ParameterType.PARAMETER_DOUBLE_ARRAY: (ParameterType.PARAMETER_INTEGER_ARRAY,),
+}
+
+
+def _type_accepted(spec_type: int, value_type: int) -> bool:
+    return value_type == spec_type or value_type in _ACCEPTED_AS.get(spec_type, ())
+
+
+def _as_spec_type(spec_type: int, value: Any) -> Any:
+    """``value`` (already of an accepted type) converted to the spec's type (ints -> floats)."""
+    if spec_type == ParameterType.PARAMETER_DOUBLE_ARRAY:
+        return [float(v) for v in value]
+    return value
+
+
 @dataclass(frozen=True)
 class ParameterSpec:
     """One declared parameter; see the module docstring."""
@@ -118,6 +140,8 @@ class ParameterSpec:
             description=self.description,
             additional_constraints="; ".join(constraints),
             read_only=self.read_only,
+            # double arrays also take integer arrays (converted): the type is checked here
+            dynamic_typing=ptype in _ACCEPTED_AS,
         )
         if self.minimum is not None or self.maximum is not None:
             if ptype in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
@@ -194,10 +218,18 @@ def declare_parameters(node, specs: Sequence[ParameterSpec]) -> dict[str, Any]:
             raise ConfigurationError(f"parameter '{spec.name}': {problem}") from exc
         except ParameterException as exc:
             raise ConfigurationError(f"parameter '{spec.name}': {exc}") from exc
+        if param.value is not None and not _type_accepted(spec.type, param.type_.value):
+            raise ConfigurationError(
+                f"parameter '{spec.name}': expected {_TYPE_NAMES[spec.type]}, "
+                f"got {_describe_value(param)}"
+            )
         value = param.value
         if isinstance(value, tuple) or hasattr(value, "tolist"):
             value = list(value)
-        problem = validate_parameter_value(spec, value)
+        problem = validate_parameter_value(spec, value)  # None: no value given
+        if problem is None:
+            value = _as_spec_type(spec.type, value)
+            problem = validate_parameter_value(spec, value)
         if problem is not None:
             raise ConfigurationError(f"parameter '{spec.name}': {problem}")
         values[spec.name] = value
@@ -218,7 +250,7 @@ def install_runtime_validation(
             spec = by_name.get(param.name)
             if spec is None:
                 continue
-            if param.type_.value != spec.type:
+            if not _type_accepted(spec.type, param.type_.value):
                 return SetParametersResult(
                     successful=False,
                     reason=f"parameter '{param.name}': expected {_TYPE_NAMES[spec.type]}",
@@ -226,6 +258,7 @@ def install_runtime_validation(
             value = param.value
             if isinstance(value, tuple) or hasattr(value, "tolist"):
                 value = list(value)
+            value = _as_spec_type(spec.type, value)
             problem = validate_parameter_value(spec, value)
             if problem is not None:
                 return SetParametersResult(
