@@ -134,19 +134,39 @@ def test_bad_configuration_is_one_line_and_exit_code_2(name, args, message):
     assert lines[0].startswith(message), lines[0]
 
 
-def test_malformed_ros_args_exit_2_with_our_line_last():
+@pytest.mark.parametrize("name", ["robot_kinematics", "cooperation"])
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (["-p", "robot"], "invalid argument after -p: 'robot' (expected name:=value)"),
+        (["--param", ":=3r"], "invalid argument after --param: ':=3r' (expected name:=value)"),
+        (["-r", "joint_states"], "invalid argument after -r: 'joint_states' (expected from:=to)"),
+        (["-r", "a:=", "-p", "x:=1"], "invalid argument after -r: 'a:=' (expected from:=to)"),
+        (["-p"], "missing argument after -p (expected name:=value)"),
+        (["-p", "--"], "missing argument after -p (expected name:=value)"),
+    ],
+)
+def test_malformed_ros_args_exit_2_with_one_line_before_rcl_sees_them(name, args, message):
     result = subprocess.run(
-        [script("robot_kinematics"), "--ros-args", "-p"],
+        [script(name), "--ros-args", *args], capture_output=True, text=True, timeout=60
+    )
+    assert result.returncode == 2
+    assert result.stderr.splitlines() == [f"{name}: error: {message}"]
+
+
+def test_arguments_rcl_refuses_are_one_line_of_ours_without_c_source_locations():
+    result = subprocess.run(
+        [script("robot_kinematics"), "--ros-args", "-p", "robot:=3r", "--log-level"],
         capture_output=True,
         text=True,
         timeout=60,
     )
     assert result.returncode == 2
     assert "Traceback" not in result.stderr
-    # rcl logs its own "[ERROR] ... Failed to parse global arguments" line first
     last = result.stderr.strip().splitlines()[-1]
     assert last.startswith("robot_kinematics: error: invalid arguments: ")
-    assert "Couldn't parse trailing -p flag" in last
+    assert "Couldn't parse trailing log level flag" in last
+    assert ", at /" not in last and ".c:" not in last
 
 
 def test_console_script_in_a_namespace_with_remapping_serves_another_process():

@@ -21,6 +21,12 @@ What this module offers:
   Ctrl-C / SIGTERM (at any moment, start-up included) / ``ExternalShutdownException``;
   2 with one line on stderr for a ``ConfigurationError``, a ``RobotFileError`` or
   invalid ``--ros-args``.
+- ``ros_args_problem(argv)``: the common mistakes in ``--ros-args`` (``-p`` / ``--param``
+  without ``name:=value``, ``-r`` / ``--remap`` without ``from:=to``, either flag last),
+  found before rcl sees them, so the one line printed is ours (rcl logs its own
+  ``[ERROR] ... Failed to parse global arguments`` line, which cannot be suppressed, for
+  whatever it refuses itself; our line then carries its message, cut before the C source
+  locations).
 """
 
 from __future__ import annotations
@@ -43,6 +49,7 @@ __all__ = [
     "DEFAULT_EXECUTOR",
     "EXECUTOR_CHOICES",
     "make_executor",
+    "ros_args_problem",
     "run_node_main",
     "spin_until_shutdown",
 ]
@@ -87,8 +94,43 @@ def _configuration_error_types() -> tuple[type[BaseException], ...]:
 
 
 def _first_line(exc: BaseException) -> str:
+    """The first line of the message; rcl's is cut before its C source locations."""
     text = str(exc).strip()
-    return text.splitlines()[0] if text else type(exc).__name__
+    line = text.splitlines()[0] if text else type(exc).__name__
+    cut = line.find(", at /")
+    return line[:cut] if cut > 0 else line
+
+
+_VALUE_FLAGS = {
+    "-p": "name:=value",
+    "--param": "name:=value",
+    "-r": "from:=to",
+    "--remap": "from:=to",
+}
+
+
+def ros_args_problem(argv: Sequence[str]) -> str | None:
+    """What is wrong with a ``-p``/``-r`` rule inside ``--ros-args`` in ``argv``, or None."""
+    in_ros_args = False
+    i = 0
+    while i < len(argv):
+        arg = argv[i]
+        if arg == "--ros-args":
+            in_ros_args = True
+        elif arg == "--":
+            in_ros_args = False
+        elif in_ros_args and arg in _VALUE_FLAGS:
+            expected = _VALUE_FLAGS[arg]
+            if i + 1 >= len(argv) or argv[i + 1] in ("--", "--ros-args"):
+                return f"missing argument after {arg} (expected {expected})"
+            i += 1
+            rule = argv[i]
+            left, sep, right = rule.partition(":=")
+            needs_right = expected == "from:=to"
+            if not sep or not left or left.startswith(":") or (needs_right and not right):
+                return f"invalid argument after {arg}: {rule!r} (expected {expected})"
+        i += 1
+    return None
 
 
 def parameter_help(parameters: Sequence[ParameterSpec]) -> str:
@@ -114,6 +156,10 @@ def _parse_command_line(
         formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     argv = list(sys.argv if args is None else args)
+    problem = ros_args_problem(argv)
+    if problem is not None:  # before rcl sees them: rcl would log a line of its own first
+        print(f"{prog}: error: {problem}", file=sys.stderr)
+        return 2
     try:
         own_args = remove_ros_args(argv)[1:]
     except Exception as exc:  # rcl refuses malformed --ros-args with RCLError
