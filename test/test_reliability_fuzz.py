@@ -71,31 +71,28 @@ def fuzz_seed() -> int:
     return int(os.environ.get("COOP_FUZZ_SEED", "20260613"))
 
 
-def _finite_sum(*arrays: np.ndarray) -> bool:
-    # The node refuses input when the sum of the values overflows (documented in
-    # joint_input.py; same summation order here), so the oracle applies the same criterion.
-    with np.errstate(over="ignore", invalid="ignore"):
-        return math.isfinite(sum(float(np.sum(a)) for a in arrays))
+def _all_finite(*arrays: np.ndarray) -> bool:
+    return all(bool(np.all(np.isfinite(a))) for a in arrays)
 
 
-def _result_verdict(*arrays: np.ndarray) -> str:
-    """"finite", "non_finite" (a NaN/inf value) or "huge" (finite values whose sum may
-    overflow in some summation order: the node's finite check sums its output buffer, so
-    whether it refuses then depends on that order; either outcome is accepted)."""
-    with np.errstate(over="ignore", invalid="ignore"):
-        if not all(np.all(np.isfinite(a)) for a in arrays):
-            return "non_finite"
-        if not math.isfinite(sum(float(np.sum(np.abs(a))) for a in arrays)):
-            return "huge"
-    return "finite"
+def _input_verdict(q: np.ndarray, qd: np.ndarray | None, max_abs: float) -> str | None:
+    """The documented input checks after name matching: a NaN/inf value of a model joint is
+    ``non_finite``; a finite one beyond ``max_abs_joint_value`` is ``out_of_range``."""
+    arrays = [q] if qd is None else [q, qd]
+    if not _all_finite(*arrays):
+        return "non_finite"
+    if any(float(np.max(np.abs(a))) > max_abs for a in arrays):
+        return "out_of_range"
+    return None
 
 
 class RobotOracle:
     """What robot_kinematics must do with each case: a rejection reason or the outputs."""
 
-    def __init__(self, robot, method: str) -> None:
+    def __init__(self, robot, method: str, max_abs: float) -> None:
         self.robot = robot
         self.method = method
+        self.max_abs = max_abs
         self.estimator = ReferenceEstimator(MAX_GAP_S)
 
     def expect(self, case: JointStateCase):
@@ -103,29 +100,32 @@ class RobotOracle:
         ``("either", "non_finite_result", KinematicState)`` for ``case``.
 
         After a non-finite result the node restarts its estimator (so that the refused
-        sample cannot seed the next qdd); the oracle does the same. An "either" case is
-        always followed by a ``time_jump`` case, which restarts it in both outcomes.
+        sample cannot seed the next qdd); the oracle does the same. "either": the published
+        fields are finite but another field the evaluator computes (jacobian_dot,
+        jacobian_local) is not; the node may check its whole output buffer. Such a case is
+        a ``huge`` one, always followed by a ``time_jump`` that restarts the estimator in
+        both outcomes.
         """
         if case.reason is not None:
             return "reject", case.reason, None
         q, qd_in = case.model_values(self.robot.joint_names)
-        if not _finite_sum(q, qd_in if qd_in is not None else np.zeros(0)):
-            return "reject", "non_finite", None
+        reason = _input_verdict(q, qd_in, self.max_abs)
+        if reason is not None:
+            return "reject", reason, None
         stamp = case.stamp_ns or ZERO_STAMP_ORACLE_NS
         with np.errstate(over="ignore", invalid="ignore"):
             qd, qdd, history = self.estimator.estimate(stamp, q, qd_in)
-        if not _finite_sum(qd, qdd):
+        if not _all_finite(qd, qdd):
             self.estimator.reset()
             return "reject", "non_finite", None
         self.estimator.commit(history, qd_in is not None)
         with np.errstate(over="ignore", invalid="ignore"):
             st = self.robot.kinematics(q, qd, qdd, method=self.method)
-            verdict = _result_verdict(st.pose, st.twist, st.twist_local, st.accel,
-                                      st.accel_local, st.jacobian)
-        if verdict == "non_finite":
+        if not _all_finite(st.pose, st.twist, st.twist_local, st.accel, st.accel_local,
+                           st.jacobian):
             self.estimator.reset()
             return "reject", "non_finite_result", None
-        if verdict == "huge":
+        if not _all_finite(st.jacobian_dot, st.jacobian_local):
             assert case.kind == "huge", case
             self.estimator.reset()
             return "either", "non_finite_result", st
@@ -162,23 +162,27 @@ def _sentinel(joint_names, stamp_ns: int, index: int) -> JointStateCase:
 
 
 @pytest.mark.parametrize(
-    ("robot_name", "method"),
-    [("3r", "fast"), ("3tr", "fast"), ("2r", "fast"), ("3tr", "reference")],
+    ("robot_name", "method", "max_abs"),
+    [("3r", "fast", 1e6), ("3tr", "fast", 1e6), ("2r", "fast", 1e308),
+     ("3tr", "reference", 1e308)],
 )
-def test_fuzz_robot_kinematics(robot_name, method, request):
+def test_fuzz_robot_kinematics(robot_name, method, max_abs, request):
     """Generated cases through DDS to robot_kinematics: outputs exact, bad input counted.
 
     The oracle evaluates the core with the node's ``kinematics_method`` (the generated
     closed forms by default): for absurd inputs (1e306 rad/s) one evaluator may overflow
     where the other does not (e.g. 0 * inf in the generic sweep), and the node must then
-    refuse exactly when its own evaluator's result is not finite.
+    refuse exactly when its own evaluator's result is not finite. With the default
+    ``max_abs_joint_value`` (1e6) the ``huge`` cases are refused as ``out_of_range``; two
+    runs raise it to 1e308 so that absurd values reach the kinematics and the finite-result
+    check.
     """
     robot = coop_kinematics.load_robot(robot_name)
     count = fuzz_case_count(request.config)
     cases = list(generate_cases(robot.joint_names, count, seed=fuzz_seed()))
     last_stamp = max(c.stamp_ns for c in cases)
     cases.append(_sentinel(robot.joint_names, last_stamp + 1_000_000, len(cases)))
-    namespace = f"/fuzz_{robot_name}_{method}"
+    namespace = f"/fuzz_{robot_name}_{method}_{'default' if max_abs == 1e6 else 'nolimit'}"
     node = NodeProcess("robot_kinematics", [
         "-r", f"__ns:={namespace}",
         "-p", f"robot:={robot_name}",
@@ -190,6 +194,7 @@ def test_fuzz_robot_kinematics(robot_name, method, request):
         "-p", "diagnostics_period:=0.2",
         "-p", "singularity_threshold:=0.0",
         "-p", f"kinematics_method:={method}",
+        "-p", f"max_abs_joint_value:={max_abs!r}",
     ])
     probe = Probe("fuzz_probe")
     try:
@@ -200,7 +205,7 @@ def test_fuzz_robot_kinematics(robot_name, method, request):
         assert probe.wait_matched([publisher], [f"{namespace}/{t}" for t in TOPICS], 30.0), (
             "robot_kinematics did not match the probe", node.output())
 
-        oracle = RobotOracle(robot, method)
+        oracle = RobotOracle(robot, method, max_abs)
         plan: list[tuple[str, str | None, JointStateCase, object]] = []
         pose_topic = f"{namespace}/pose"
         n_sure = 0
@@ -276,14 +281,15 @@ def test_fuzz_robot_kinematics(robot_name, method, request):
         assert int(values["accepted"]) == len(expected)
         assert int(values["rejected"]) == sum(reasons.values())
         for reason in ("missing_joint", "length_mismatch", "duplicate_name", "non_finite",
-                       "non_finite_result", "internal_error"):
+                       "out_of_range", "non_finite_result", "internal_error"):
             assert int(values[f"rejected.{reason}"]) == reasons.get(reason, 0), (
                 reason, values, dict(reasons))
         assert int(values["zero_stamps"]) == sum(c.kind == "zero_stamp" for c in cases)
         assert int(values["dropped"].split()[0]) == 0  # may be followed by an explanation
         kinds = Counter(c.kind for c in cases)
         assert len(kinds) == 28 or count < 56, kinds  # every kind tried (short runs: most)
-        print(f"FUZZ robot_kinematics {robot_name} {method}: {len(cases)} cases, "
+        print(f"FUZZ robot_kinematics {robot_name} {method} max_abs {max_abs:g}: "
+              f"{len(cases)} cases, "
               f"{len(expected)} published and checked, {sum(reasons.values())} refused "
               f"{dict(sorted(reasons.items()))}, {len(kinds)} kinds, failures 0")
     finally:
@@ -306,6 +312,7 @@ COOP_TOPICS = {
 }
 STEP_NS = 20_000_000  # 20 ms between steps: far more than 2 * max_skew, so no cross pairs
 MAX_SKEW_S = 0.005
+COOP_MAX_ABS = 1e308  # max_abs_joint_value: let absurd values reach the relative kinematics
 TOOL_BASE = [0.3, -0.2, 0.1, 0.0, 0.0, 0.4]
 PART_BASE = [1.1, 0.2, 0.0, 0.0, 0.0, -2.5]
 
@@ -334,12 +341,13 @@ class SideOracle:
         if case.reason is not None:
             return case.reason
         q, qd_in = case.model_values(self.robot.joint_names)
-        if not _finite_sum(q, qd_in if qd_in is not None else np.zeros(0)):
-            return "non_finite"
+        reason = _input_verdict(q, qd_in, COOP_MAX_ABS)
+        if reason is not None:
+            return reason
         with np.errstate(over="ignore", invalid="ignore"):
             qd, qdd, history = self.estimator.estimate(stamp_ns or ZERO_STAMP_ORACLE_NS, q,
                                                        qd_in)
-        if not _finite_sum(qd, qdd):
+        if not _all_finite(qd, qdd):
             self.estimator.reset()
             return "non_finite"
         self.estimator.commit(history, qd_in is not None)
@@ -389,9 +397,12 @@ def _cooperation_expectation(cooperation, tool_state, part_state):
     """("publish"|"either"|"none", candidate CooperationStates) for two accepted states.
 
     Evaluated with the generic and the generated evaluators of each robot. For sane inputs
-    both are finite and agree to 1e-12. For absurd ones (1e154 rad/s and beyond) one may
-    overflow where the other does not, or both stay finite but differ (cancellation at
-    1e300); then the node may refuse the pair or publish either finite result.
+    both are finite and agree to 1e-12. For absurd ones (1e154 rad/s and beyond, accepted
+    here because the test raises max_abs_joint_value) one may overflow where the other does
+    not, or both stay finite but differ (cancellation at 1e300); then the node may refuse
+    the pair or publish either finite result. A refused pair restarts both robots'
+    estimators in the node; the oracle need not follow, since the next step is a time jump
+    (or an unaligned stamp) that restarts them anyway.
     """
     finite = []
     verdicts = []
@@ -400,11 +411,11 @@ def _cooperation_expectation(cooperation, tool_state, part_state):
             st_t = cooperation.tool_robot.kinematics(*tool_state, method=method)
             st_s = cooperation.part_robot.kinematics(*part_state, method=method)
             st = cooperation.combine(st_t, st_s)
-            verdict = _result_verdict(st.pose, st.twist, st.twist_part, st.accel, st.jacobian)
+            verdict = _all_finite(st.pose, st.twist, st.twist_part, st.accel, st.jacobian)
         verdicts.append(verdict)
-        if verdict != "non_finite":
+        if verdict:
             finite.append(st)
-    if verdicts == ["finite", "finite"]:
+    if verdicts == [True, True]:
         return "publish", finite
     if not finite:
         return "none", []
@@ -469,6 +480,7 @@ def test_fuzz_cooperation(request):
         "-p", "diagnostics_period:=0.2",
         "-p", f"tool_base_pose:={TOOL_BASE}",
         "-p", f"part_base_pose:={PART_BASE}",
+        "-p", f"max_abs_joint_value:={COOP_MAX_ABS!r}",
     ])
     probe = Probe("fuzz_coop_probe")
     try:
@@ -525,6 +537,8 @@ def test_fuzz_cooperation(request):
                 action, st = _cooperation_expectation(cooperation, tool_state, part_state)
                 if action == "none":
                     n_none += 1
+                    for side in sides.values():  # the node restarts both estimators
+                        side.estimator.reset()
                 else:
                     plan.append((action, max(stamp_sim, partner[0]), st))
                     n_sure += action == "publish"
@@ -592,7 +606,7 @@ def test_fuzz_cooperation(request):
             assert int(values[f"{role}.rejected"]) == sum(reasons[role].values()), (
                 role, values, dict(reasons[role]))
             for reason in ("missing_joint", "length_mismatch", "duplicate_name", "non_finite",
-                           "internal_error"):
+                           "out_of_range", "internal_error"):
                 assert int(values[f"{role}.rejected.{reason}"]) == reasons[role].get(reason, 0), (
                     role, reason, values, dict(reasons[role]))
             assert int(values[f"{role}.lost"]) == 0
