@@ -162,11 +162,11 @@ def _sentinel(joint_names, stamp_ns: int, index: int) -> JointStateCase:
 
 
 @pytest.mark.parametrize(
-    ("robot_name", "method", "max_abs"),
-    [("3r", "fast", 1e6), ("3tr", "fast", 1e6), ("2r", "fast", 1e308),
-     ("3tr", "reference", 1e308)],
+    ("robot_name", "method", "max_abs", "executor"),
+    [("3r", "fast", 1e6, "events"), ("3tr", "fast", 1e6, "single_threaded"),
+     ("2r", "fast", 1e308, "events"), ("3tr", "reference", 1e308, "single_threaded")],
 )
-def test_fuzz_robot_kinematics(robot_name, method, max_abs, request):
+def test_fuzz_robot_kinematics(robot_name, method, max_abs, executor, request):
     """Generated cases through DDS to robot_kinematics: outputs exact, bad input counted.
 
     The oracle evaluates the core with the node's ``kinematics_method`` (the generated
@@ -175,14 +175,17 @@ def test_fuzz_robot_kinematics(robot_name, method, max_abs, request):
     refuse exactly when its own evaluator's result is not finite. With the default
     ``max_abs_joint_value`` (1e6) the ``huge`` cases are refused as ``out_of_range``; two
     runs raise it to 1e308 so that absurd values reach the kinematics and the finite-result
-    check.
+    check. Nothing is lost (reliable QoS, deep queues, paced): with the single-threaded
+    executor the node counts losses exactly (sequence numbers) and must report 0; with the
+    EventsExecutor it estimates them from stamp gaps, which the fuzz's deliberately
+    irregular stamps (1-3 ms steps, jumps) make meaningless, so it is not checked there.
     """
     robot = coop_kinematics.load_robot(robot_name)
     count = fuzz_case_count(request.config)
     cases = list(generate_cases(robot.joint_names, count, seed=fuzz_seed()))
     last_stamp = max(c.stamp_ns for c in cases)
     cases.append(_sentinel(robot.joint_names, last_stamp + 1_000_000, len(cases)))
-    namespace = f"/fuzz_{robot_name}_{method}_{'default' if max_abs == 1e6 else 'nolimit'}"
+    namespace = f"/fuzz_{robot_name}_{method}_{executor}"
     node = NodeProcess("robot_kinematics", [
         "-r", f"__ns:={namespace}",
         "-p", f"robot:={robot_name}",
@@ -195,6 +198,7 @@ def test_fuzz_robot_kinematics(robot_name, method, max_abs, request):
         "-p", "singularity_threshold:=0.0",
         "-p", f"kinematics_method:={method}",
         "-p", f"max_abs_joint_value:={max_abs!r}",
+        "-p", f"executor:={executor}",
     ])
     probe = Probe("fuzz_probe")
     try:
@@ -285,10 +289,12 @@ def test_fuzz_robot_kinematics(robot_name, method, max_abs, request):
             assert int(values[f"rejected.{reason}"]) == reasons.get(reason, 0), (
                 reason, values, dict(reasons))
         assert int(values["zero_stamps"]) == sum(c.kind == "zero_stamp" for c in cases)
-        assert int(values["dropped"].split()[0]) == 0  # may be followed by an explanation
+        if executor == "single_threaded":
+            assert values["dropped_counting"] == "publisher sequence numbers", values
+            assert int(values["dropped"]) == 0
         kinds = Counter(c.kind for c in cases)
         assert len(kinds) == 28 or count < 56, kinds  # every kind tried (short runs: most)
-        print(f"FUZZ robot_kinematics {robot_name} {method} max_abs {max_abs:g}: "
+        print(f"FUZZ robot_kinematics {robot_name} {method} {executor} max_abs {max_abs:g}: "
               f"{len(cases)} cases, "
               f"{len(expected)} published and checked, {sum(reasons.values())} refused "
               f"{dict(sorted(reasons.items()))}, {len(kinds)} kinds, failures 0")
@@ -609,7 +615,8 @@ def test_fuzz_cooperation(request):
                            "out_of_range", "internal_error"):
                 assert int(values[f"{role}.rejected.{reason}"]) == reasons[role].get(reason, 0), (
                     role, reason, values, dict(reasons[role]))
-            assert int(values[f"{role}.lost"]) == 0
+            if values[f"{role}.loss_counting"] == "publisher sequence numbers":
+                assert int(values[f"{role}.lost"]) == 0
         print(f"FUZZ cooperation: {n} steps ({2 * n} JointState), {len(expected)} pairs "
               f"published and checked, {n_none + n_either_refused} refused as non-finite, "
               f"refused inputs tool {dict(sorted(reasons['tool'].items()))} part "
