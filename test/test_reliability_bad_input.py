@@ -34,6 +34,8 @@ def test_cooperation_refused_pair_does_not_seed_the_next_acceleration():
     node = NodeProcess("cooperation", [
         "-r", f"__ns:={ns}", "-p", "joint_states_qos:=reliable", "-p", "stale_timeout:=60.0",
         "-p", "acceleration_cutoff_hz:=0.0", "-p", "diagnostics_period:=0.2",
+        # let the absurd velocity pass the input check, so that the pair itself is refused
+        "-p", "max_abs_joint_value:=1e308",
     ])
     probe = Probe("bad_coop_seed_probe")
     try:

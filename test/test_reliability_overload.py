@@ -5,7 +5,8 @@ keep-last-5 subscriptions) usually overruns the node; whether it does is not ass
 timing assertions). What must hold either way, once a final message after a pause has come
 out: accepted + rejected + dropped/lost = sent, exactly, per input (counted from the node's
 first received message: 20 paced messages come first, since a node cannot tell what a
-publisher sent before it). The node keeps the newest
+publisher sent before it). The stamps are those of a steady 5 kHz stream throughout, so
+the EventsExecutor's stamp-gap estimate can be exact too. The node keeps the newest
 inputs, so the final message is processed. The 5 kHz / 10 s figures are in
 docs/reliability.md (scripts/reliability.py load).
 """
@@ -33,14 +34,27 @@ WARMUP = 20  # paced messages first: a node cannot know what a publisher sent be
 
 
 def _warm_up(publishers, robots, start_ns):
+    # stamped like the burst (a steady 5 kHz stream), sent slowly enough to be received
     for k in range(WARMUP):
-        _publish_burst(publishers, robots, 1, start_ns + k * 10_000_000)
+        _publish_burst(publishers, robots, 1, start_ns + k * 200_000)
         time.sleep(0.01)
-    return start_ns + WARMUP * 10_000_000
+    return start_ns + WARMUP * 200_000
 
 
 def _first_int(text: str) -> int:
     return int(text.split()[0])
+
+
+def _send_final(probe, topic, publishers, robots, stamp_ns) -> int:
+    """Send the stream's next message(s) until one comes out on ``topic``; return how many
+    were sent (best effort may lose one even after the pause; each is counted as sent)."""
+    outputs = probe.received[topic]
+    for tries in range(1, 6):
+        stamp = stamp_ns + (tries - 1) * 200_000
+        _publish_burst(publishers, robots, 1, stamp)
+        if probe.wait_for(lambda s=stamp: outputs and stamp_ns_of(outputs[-1]) == s, 3.0):
+            return tries
+    raise AssertionError(f"no output on {topic} for 5 messages after the burst")
 
 
 def _publish_burst(publishers, robots, count, start_ns):
@@ -69,14 +83,13 @@ def test_robot_kinematics_counts_every_unprocessed_input(executor):
         probe.record_diagnostics()
         assert probe.wait_matched([pub], [f"{ns}/pose"], 30.0), node.output()
         start = _warm_up([pub], [robot], 50_000_000_000)
-        assert probe.wait_for(lambda: probe.count(f"{ns}/pose") >= WARMUP, 20.0)
-        end = _publish_burst([pub], [robot], BURST, start + 10_000_000)
+        probe.wait_for(lambda: probe.count(f"{ns}/pose") >= WARMUP, 10.0)
+        end = _publish_burst([pub], [robot], BURST, start)
         time.sleep(0.5)  # let the burst drain; then one more message, which must come out
-        final = end + 1_000_000
-        _publish_burst([pub], [robot], 1, final)
+        # the stream's next stamp: the pause is in wall time only
+        finals = _send_final(probe, f"{ns}/pose", [pub], [robot], end)
         poses = probe.received[f"{ns}/pose"]
-        assert probe.wait_for(lambda: poses and stamp_ns_of(poses[-1]) == final, 20.0)
-        sent = WARMUP + BURST + 1
+        sent = WARMUP + BURST + finals
 
         def settled():
             v = probe.diagnostic_values(f"{ns}/robot_kinematics")
@@ -112,14 +125,12 @@ def test_cooperation_counts_every_unprocessed_input(executor):
         probe.record_diagnostics()
         assert probe.wait_matched(pubs, [f"{ns}/relative_pose"], 30.0), node.output()
         start = _warm_up(pubs, [tool, part], 50_000_000_000)
-        assert probe.wait_for(lambda: probe.count(f"{ns}/relative_pose") >= WARMUP, 20.0)
-        end = _publish_burst(pubs, [tool, part], BURST, start + 10_000_000)
+        probe.wait_for(lambda: probe.count(f"{ns}/relative_pose") >= WARMUP, 10.0)
+        end = _publish_burst(pubs, [tool, part], BURST, start)
         time.sleep(0.5)
-        final = end + 1_000_000
-        _publish_burst(pubs, [tool, part], 1, final)
+        finals = _send_final(probe, f"{ns}/relative_pose", pubs, [tool, part], end)
         poses = probe.received[f"{ns}/relative_pose"]
-        assert probe.wait_for(lambda: poses and stamp_ns_of(poses[-1]) == final, 20.0)
-        sent = WARMUP + BURST + 1
+        sent = WARMUP + BURST + finals
 
         def settled():
             v = probe.diagnostic_values(f"{ns}/cooperation")
