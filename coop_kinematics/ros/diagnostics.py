@@ -235,7 +235,12 @@ class StampGapCounter:
     a message without a stamp) and while ``single_publisher`` is False (stamps of two
     publishers interleave). Limits: a stream that lowers its rate without a pause or a
     stamp reset reads as losing messages until it restarts; an irregularly stamped stream
-    (steps spread over more than about +-50 % of their mean) counts nothing.
+    (steps spread over more than about +-50 % of their mean) counts nothing; and under
+    heavy overload (the callback taking fewer than about half of the messages, so that
+    regular steps become rare and ``avg`` settles on a multiple of the true period) the
+    count is a lower bound, often far below the truth (in the 5 kHz load runs of
+    docs/ros-interface-robot.md it was a few hundred for about 10,000 lost: still enough
+    for the node to report the overload).
     """
 
     __slots__ = ("_avg", "_dev", "_excess", "_last_ns", "_n", "max_gap_ns", "single_publisher")
