@@ -5,6 +5,7 @@ Usage (from the repository root, after `make setup`)::
 
     .venv/bin/python scripts/reliability.py load [--node robot|cooperation|all]
         [--rate 5000] [--seconds 10] [--bursts 3] [--executor events|single_threaded]
+        [--stamps nominal|wall]
     .venv/bin/python scripts/reliability.py recovery [--trials 5]
     .venv/bin/python scripts/reliability.py mix [--cases 10000] [--seed 20260613]
 
@@ -72,19 +73,26 @@ def _diag(probe: Probe, ns: str, status_name: str) -> dict:
     return probe.diagnostic_values(f"{ns}/{status_name}") or {}
 
 
-def _burst(probe, pubs, msgs, rate_hz, seconds):
-    """Publish round-robin over ``pubs`` at ``rate_hz`` per publisher; return (sent, s)."""
+def _burst(probe, pubs, msgs, rate_hz, seconds, stamps="nominal"):
+    """Publish round-robin over ``pubs`` at ``rate_hz`` per publisher for ``seconds``.
+
+    stamps: ``"nominal"`` = start + k / rate (a driver stamping by its sample clock: a
+    steady stream, whatever the publishing jitter), ``"wall"`` = the wall clock at publish
+    (this script's loop jitter shows in the stamps). Returns (sent, seconds, last stamp).
+    """
     period = 1.0 / rate_hz
     start = time.monotonic()
     next_t = start
     sent = 0
     k = 0
     base_ns = time.time_ns()
+    period_ns = round(1e9 / rate_hz)
     while True:
         now = time.monotonic()
         if now - start >= seconds:
             break
-        stamp = base_ns + int((now - start) * 1e9)
+        stamp = (base_ns + k * period_ns if stamps == "nominal"
+                 else base_ns + int((now - start) * 1e9))
         for (pub, names), msg in zip(pubs, msgs, strict=True):
             q, qd = trajectory(len(names), stamp * 1e-9 - 1.7e9)
             set_stamp_ns(msg, stamp)
@@ -101,14 +109,15 @@ def _burst(probe, pubs, msgs, rate_hz, seconds):
 
 
 def measure_load(which: str, rate_hz: float, seconds: float, bursts: int,
-                 executor: str) -> dict:
+                 executor: str, stamps: str = "nominal") -> dict:
     script, extra, inputs, out_topic, status_name = NODES[which]
     ns = f"/load_{which}_{executor}"
     node = NodeProcess(script, ["-r", f"__ns:={ns}", "-p", f"executor:={executor}",
                                 "-p", "diagnostics_period:=0.5", *extra])
     probe = Probe(f"load_probe_{which}")
     result = {"node": script, "executor": executor, "rate_hz_requested": rate_hz,
-              "seconds": seconds, "qos": "default (sensor_data, keep last 5)", "bursts": []}
+              "seconds": seconds, "qos": "default (sensor_data, keep last 5)",
+              "stamps": stamps, "bursts": []}
     try:
         pubs, msgs = [], []
         for topic, robot_name in inputs.items():
@@ -130,7 +139,7 @@ def measure_load(which: str, rate_hz: float, seconds: float, bursts: int,
             cpu_before = node.cpu_seconds()
             rss_before = node.rss_kib()
             rss_peak = rss_before
-            sent, elapsed, last_stamp = _burst(probe, pubs, msgs, rate_hz, seconds)
+            sent, elapsed, last_stamp = _burst(probe, pubs, msgs, rate_hz, seconds, stamps)
             rss_peak = max(rss_peak, node.rss_kib())
             # the newest input of the burst must come out (keep-last drops the oldest)
             outs = probe.received[f"{ns}/{out_topic}"]
@@ -166,7 +175,7 @@ def measure_load(which: str, rate_hz: float, seconds: float, bursts: int,
                 "post_burst_latency_ms": [round(x, 2) if x is not None else None
                                           for x in latencies],
                 "diagnostics": {k: v for k, v in diag.items() if any(
-                    w in k for w in ("accepted", "rejected", "dropped", "lost", "rate",
+                    w in k for w in ("accepted", "rejected", "dropped", "lost", "loss", "rate",
                                      "pairs_made", "unpaired"))
                     and "rejected." not in k},
                 "alive": node.alive(),
@@ -301,6 +310,8 @@ def main(argv: list[str] | None = None) -> int:
     load.add_argument("--seconds", type=float, default=10.0)
     load.add_argument("--bursts", type=int, default=3)
     load.add_argument("--executor", choices=("events", "single_threaded"), default="events")
+    load.add_argument("--stamps", choices=("nominal", "wall"), default="nominal",
+                      help="burst stamps: k / rate (steady, default) or the wall clock")
     rec = sub.add_parser("recovery")
     rec.add_argument("--trials", type=int, default=5)
     mix = sub.add_parser("mix")
@@ -312,8 +323,8 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     if args.command == "load":
         which = ("robot", "cooperation") if args.node == "all" else (args.node,)
-        results = [measure_load(w, args.rate, args.seconds, args.bursts, args.executor)
-                   for w in which]
+        results = [measure_load(w, args.rate, args.seconds, args.bursts, args.executor,
+                                args.stamps) for w in which]
         print(json.dumps(results, indent=1))
         ok = all(r["exit_code"] == 0 and not r["traceback_in_log"] and
                  all(b["alive"] for b in r["bursts"]) for r in results)

@@ -150,3 +150,44 @@ def test_cooperation_counts_every_unprocessed_input(executor):
         probe.close()
         code = node.stop()
     assert code == 0 and "Traceback" not in node.output()
+
+
+@pytest.mark.parametrize("executor", ["events", "single_threaded"])
+def test_robot_kinematics_counts_losses_of_a_stream_that_starts_in_overload(executor):
+    """No paced start: the burst is the stream (a node (re)started while its driver already
+    publishes at 5 kHz). Counted from the first message the node processed (its stamp says
+    which one), accepted + dropped must still equal the messages sent from there on."""
+    ns = f"/overload_start_{executor}"
+    robot = coop_kinematics.load_robot("3tr")
+    node = NodeProcess("robot_kinematics", ["-r", f"__ns:={ns}", "-p", "robot:=3tr",
+                                            "-p", f"executor:={executor}",
+                                            "-p", "diagnostics_period:=0.2"])
+    probe = Probe(f"overload_start_probe_{executor}")
+    try:
+        pub = probe.node.create_publisher(JointState, f"{ns}/joint_states", best_effort_qos(10))
+        probe.record(f"{ns}/pose", PoseStamped)
+        probe.record_diagnostics()
+        assert probe.wait_matched([pub], [f"{ns}/pose"], 30.0), node.output()
+        start = 50_000_000_000
+        end = _publish_burst([pub], [robot], BURST, start)
+        time.sleep(0.5)
+        finals = _send_final(probe, f"{ns}/pose", [pub], [robot], end)
+        poses = probe.received[f"{ns}/pose"]
+        first_index = (stamp_ns_of(poses[0]) - start) // 200_000
+        sent = BURST + finals - first_index
+
+        def settled():
+            v = probe.diagnostic_values(f"{ns}/robot_kinematics")
+            return v is not None and int(v["accepted"]) == len(poses)
+
+        assert probe.wait_for(settled, 10.0)
+        values = probe.diagnostic_values(f"{ns}/robot_kinematics")
+        accepted, dropped = int(values["accepted"]), int(values["dropped"])
+        assert accepted + dropped == sent, (
+            f"from the first processed message (#{first_index}) {sent} were sent, accepted "
+            f"{accepted}, dropped {dropped} ({values['dropped_counting']}): "
+            f"{sent - accepted - dropped} lost without a trace (notes/bugs-G.md G1b)")
+    finally:
+        probe.close()
+        code = node.stop()
+    assert code == 0 and "Traceback" not in node.output()
