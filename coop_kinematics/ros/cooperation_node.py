@@ -78,9 +78,9 @@ from coop_kinematics.ros.diagnostics import (
     StampGapCounter,
     key_values,
 )
-from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
+from coop_kinematics.ros.executors import run_node_main
+from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
 from coop_kinematics.ros.joint_input import (
-    ACCELERATION_MODES,
     EstimatorConfig,
     JointStateAdapter,
     RejectReason,
@@ -91,7 +91,7 @@ from coop_kinematics.ros.params import (
     declare_parameters,
     install_runtime_validation,
 )
-from coop_kinematics.ros.qos import INPUT_QOS_CHOICES, joint_state_qos, output_qos
+from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
@@ -196,75 +196,8 @@ PARAMETERS = (
         choices=OUTPUTS,
         check=_check_outputs,
     ),
-    ParameterSpec(
-        "acceleration_mode",
-        "estimate",
-        "How qdd is obtained for both robots: 'estimate' (low-pass filtered finite "
-        "differences of velocities over header stamps) or 'zero'.",
-        read_only=False,
-        choices=ACCELERATION_MODES,
-    ),
-    ParameterSpec(
-        "acceleration_cutoff_hz",
-        20.0,
-        "Cutoff (Hz) of the low-pass filter on velocity differences; 0 = unfiltered.",
-        read_only=False,
-        minimum=0.0,
-        maximum=1.0e6,
-    ),
-    ParameterSpec(
-        "estimator_max_gap",
-        0.5,
-        "A step between one robot's input stamps longer than this (s) resets its qd/qdd estimator.",
-        read_only=False,
-        minimum=1.0e-6,
-        maximum=3600.0,
-    ),
-    ParameterSpec(
-        "max_abs_joint_value",
-        1.0e6,
-        "Largest accepted |position| (rad or m) and |velocity| (rad/s or m/s) of a model "
-        "joint in joint_states; larger (finite) values are refused as out_of_range.",
-        read_only=False,
-        minimum=1.0e-6,
-        maximum=1.0e308,
-    ),
-    ParameterSpec(
-        "joint_states_qos",
-        "sensor_data",
-        "joint_states subscriptions QoS: 'sensor_data' (best effort, matches every "
-        "publisher) or 'reliable'.",
-        choices=INPUT_QOS_CHOICES,
-    ),
-    ParameterSpec(
-        "joint_states_depth",
-        5,
-        "joint_states queue depth (keep last) per subscription.",
-        minimum=1,
-        maximum=10000,
-    ),
-    ParameterSpec(
-        "output_depth",
-        10,
-        "Queue depth (keep last) of the output publishers.",
-        minimum=1,
-        maximum=10000,
-    ),
-    ParameterSpec(
-        "executor",
-        DEFAULT_EXECUTOR,
-        "Executor of the console script: 'events' (rclpy EventsExecutor; input lost under "
-        "overload is estimated from header-stamp gaps) or 'single_threaded' (lost input "
-        "counted exactly from publisher sequence numbers).",
-        choices=EXECUTOR_CHOICES,
-    ),
-    ParameterSpec(
-        "diagnostics_period",
-        1.0,
-        "Period (s) of the /diagnostics status.",
-        minimum=0.01,
-        maximum=3600.0,
-    ),
+    *joint_state_input_specs(),
+    *runtime_specs(),
 )
 
 

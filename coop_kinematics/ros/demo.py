@@ -60,7 +60,8 @@ def _pose6(text: str) -> list[float]:
         raise argparse.ArgumentTypeError(f"not numbers: {text!r}") from exc
     if len(values) != 6 or not all(math.isfinite(v) for v in values):
         raise argparse.ArgumentTypeError(
-            f"expected 6 finite numbers 'x,y,z,roll,pitch,yaw', got {text!r}")
+            f"expected 6 finite numbers 'x,y,z,roll,pitch,yaw', got {text!r}"
+        )
     return values
 
 
@@ -69,32 +70,57 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="coop_demo",
         description="Two simulated robots, their kinematics nodes and the cooperation node in "
-                    "one process; prints the tool's twist relative to the workpiece.")
-    parser.add_argument("--duration", type=_positive, default=5.0,
-                        help="seconds to run (default 5)")
-    parser.add_argument("--rate", type=_positive, default=100.0,
-                        help="joint state rate of each simulated robot, Hz (default 100)")
-    parser.add_argument("--print-rate", type=_positive, default=4.0,
-                        help="table lines per second (default 4)")
+        "one process; prints the tool's twist relative to the workpiece.",
+    )
+    parser.add_argument(
+        "--duration", type=_positive, default=5.0, help="seconds to run (default 5)"
+    )
+    parser.add_argument(
+        "--rate",
+        type=_positive,
+        default=100.0,
+        help="joint state rate of each simulated robot, Hz (default 100)",
+    )
+    parser.add_argument(
+        "--print-rate", type=_positive, default=4.0, help="table lines per second (default 4)"
+    )
     parser.add_argument("--tool-robot", default="3tr", help="tool robot (default 3tr)")
     parser.add_argument("--part-robot", default="2r", help="part robot (default 2r)")
-    parser.add_argument("--tool-base", type=_pose6, default=[0.0] * 6,
-                        help="tool robot base pose 'x,y,z,roll,pitch,yaw' (default 0s)")
-    parser.add_argument("--part-base", type=_pose6, default=[1.2, 0.0, 0.0, 0.0, 0.0, math.pi],
-                        help="part robot base pose (default '1.2,0,0,0,0,pi')")
-    parser.add_argument("--max-skew", type=_positive, default=0.005,
-                        help="cooperation max_skew, s (default 0.005)")
-    parser.add_argument("--executor", choices=EXECUTOR_CHOICES, default=DEFAULT_EXECUTOR,
-                        help=f"executor (default {DEFAULT_EXECUTOR})")
+    parser.add_argument(
+        "--tool-base",
+        type=_pose6,
+        default=[0.0] * 6,
+        help="tool robot base pose 'x,y,z,roll,pitch,yaw' (default 0s)",
+    )
+    parser.add_argument(
+        "--part-base",
+        type=_pose6,
+        default=[1.2, 0.0, 0.0, 0.0, 0.0, math.pi],
+        help="part robot base pose (default '1.2,0,0,0,0,pi')",
+    )
+    parser.add_argument(
+        "--max-skew", type=_positive, default=0.005, help="cooperation max_skew, s (default 0.005)"
+    )
+    parser.add_argument(
+        "--executor",
+        choices=EXECUTOR_CHOICES,
+        default=DEFAULT_EXECUTOR,
+        help=f"executor (default {DEFAULT_EXECUTOR})",
+    )
     return parser.parse_args(argv)
 
 
 class _Monitor(Node):
     """Counts messages per topic and keeps the latest relative twist and diagnostics."""
 
-    TOPICS = (("/tool/joint_states", JointState), ("/part/joint_states", JointState),
-              ("/tool/twist", TwistStamped), ("/part/twist", TwistStamped),
-              ("/relative_twist", TwistStamped), ("/relative_accel", AccelStamped))
+    TOPICS = (
+        ("/tool/joint_states", JointState),
+        ("/part/joint_states", JointState),
+        ("/tool/twist", TwistStamped),
+        ("/part/twist", TwistStamped),
+        ("/relative_twist", TwistStamped),
+        ("/relative_accel", AccelStamped),
+    )
 
     def __init__(self, context: Context) -> None:
         super().__init__("coop_demo_monitor", context=context)
@@ -103,9 +129,12 @@ class _Monitor(Node):
         self.non_finite = 0
         self.diagnostics = None
         for topic, msg_type in self.TOPICS:
-            self.create_subscription(msg_type, topic,
-                                     lambda msg, topic=topic: self._on(topic, msg),
-                                     qos_profile_sensor_data)
+            self.create_subscription(
+                msg_type,
+                topic,
+                lambda msg, topic=topic: self._on(topic, msg),
+                qos_profile_sensor_data,
+            )
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on(self, topic: str, msg) -> None:
@@ -139,28 +168,44 @@ def _run(options: argparse.Namespace) -> int:
     executor = None
     try:
         for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
-            nodes.append(JointStateSimNode(
-                namespace=role, context=context,
-                parameter_overrides=[Parameter("robot", value=robot),
-                                     Parameter("rate_hz", value=options.rate),
-                                     Parameter("executor", value=options.executor)]))
+            nodes.append(
+                JointStateSimNode(
+                    namespace=role,
+                    context=context,
+                    parameter_overrides=[
+                        Parameter("robot", value=robot),
+                        Parameter("rate_hz", value=options.rate),
+                        Parameter("executor", value=options.executor),
+                    ],
+                )
+            )
         # same timer phase for both simulated robots: their stamps then differ by the
         # executor's dispatch delay only (well inside max_skew), as for two robots on one
         # synchronised controller clock
         for sim in nodes:
             sim.timer.reset()
         for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
-            nodes.append(RobotKinematicsNode(
-                namespace=role, context=context,
-                parameter_overrides=[Parameter("robot", value=robot),
-                                     Parameter("executor", value=options.executor)]))
-        coop = CooperationNode(context=context, parameter_overrides=[
-            Parameter("tool_robot", value=options.tool_robot),
-            Parameter("part_robot", value=options.part_robot),
-            Parameter("tool_base_pose", value=options.tool_base),
-            Parameter("part_base_pose", value=options.part_base),
-            Parameter("max_skew", value=options.max_skew),
-            Parameter("executor", value=options.executor)])
+            nodes.append(
+                RobotKinematicsNode(
+                    namespace=role,
+                    context=context,
+                    parameter_overrides=[
+                        Parameter("robot", value=robot),
+                        Parameter("executor", value=options.executor),
+                    ],
+                )
+            )
+        coop = CooperationNode(
+            context=context,
+            parameter_overrides=[
+                Parameter("tool_robot", value=options.tool_robot),
+                Parameter("part_robot", value=options.part_robot),
+                Parameter("tool_base_pose", value=options.tool_base),
+                Parameter("part_base_pose", value=options.part_base),
+                Parameter("max_skew", value=options.max_skew),
+                Parameter("executor", value=options.executor),
+            ],
+        )
         nodes.append(coop)
         monitor = _Monitor(context)
         nodes.append(monitor)
@@ -168,13 +213,19 @@ def _run(options: argparse.Namespace) -> int:
         for node in nodes:
             executor.add_node(node)
 
-        print(f"coop_demo: tool robot {options.tool_robot} (/tool), part robot "
-              f"{options.part_robot} (/part), {options.rate:g} Hz each, "
-              f"{options.duration:g} s; part base {options.part_base} in world")
-        print("relative twist of the tool seen from the workpiece, in the part frame "
-              f"'{coop.part_frame}' (m/s, rad/s):")
-        print(f"{'t [s]':>7} {'pairs':>7} {'vx':>8} {'vy':>8} {'vz':>8} {'wx':>8} "
-              f"{'wy':>8} {'wz':>8} {'skew[ms]':>8}")
+        print(
+            f"coop_demo: tool robot {options.tool_robot} (/tool), part robot "
+            f"{options.part_robot} (/part), {options.rate:g} Hz each, "
+            f"{options.duration:g} s; part base {options.part_base} in world"
+        )
+        print(
+            "relative twist of the tool seen from the workpiece, in the part frame "
+            f"'{coop.part_frame}' (m/s, rad/s):"
+        )
+        print(
+            f"{'t [s]':>7} {'pairs':>7} {'vx':>8} {'vy':>8} {'vz':>8} {'wx':>8} "
+            f"{'wy':>8} {'wz':>8} {'skew[ms]':>8}"
+        )
         start = time.monotonic()
         next_print = start + 1.0 / options.print_rate
         end = start + options.duration
@@ -195,8 +246,10 @@ def _run(options: argparse.Namespace) -> int:
             print("coop_demo: error: no relative twist received", file=sys.stderr)
             return 1
         if monitor.non_finite:
-            print(f"coop_demo: error: {monitor.non_finite} non-finite relative twists",
-                  file=sys.stderr)
+            print(
+                f"coop_demo: error: {monitor.non_finite} non-finite relative twists",
+                file=sys.stderr,
+            )
             return 1
         return 0
     finally:
@@ -212,16 +265,22 @@ def _print_summary(elapsed: float, monitor: _Monitor, coop: CooperationNode) -> 
     for topic, count in monitor.counts.items():
         print(f"  {topic:<22} {count:7d} msgs {count / elapsed:8.1f} Hz")
     tool, part = coop.inputs["tool"], coop.inputs["part"]
-    print(f"  pairs made {coop.pairs_made}; unpaired states dropped: tool {tool.unpaired}, "
-          f"part {part.unpaired}; rejected: tool {tool.counter.rejected}, part "
-          f"{part.counter.rejected}; lost before the node: tool {tool.counter.dropped}, part "
-          f"{part.counter.dropped}")
-    print(f"  largest skew of a pair {coop.largest_skew_ns * 1e-6:.3f} ms "
-          f"(max_skew {coop.max_skew_ns * 1e-6:g} ms)")
+    print(
+        f"  pairs made {coop.pairs_made}; unpaired states dropped: tool {tool.unpaired}, "
+        f"part {part.unpaired}; rejected: tool {tool.counter.rejected}, part "
+        f"{part.counter.rejected}; lost before the node: tool {tool.counter.dropped}, part "
+        f"{part.counter.dropped}"
+    )
+    print(
+        f"  largest skew of a pair {coop.largest_skew_ns * 1e-6:.3f} ms "
+        f"(max_skew {coop.max_skew_ns * 1e-6:g} ms)"
+    )
     status = monitor.diagnostics
     if status is not None:
-        print(f"  cooperation diagnostics: {_LEVELS.get(bytes(status.level), status.level)} "
-              f"{status.message}")
+        print(
+            f"  cooperation diagnostics: {_LEVELS.get(bytes(status.level), status.level)} "
+            f"{status.message}"
+        )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -49,9 +49,9 @@ from coop_kinematics.ros.diagnostics import (
     key_values,
     manipulability,
 )
-from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
+from coop_kinematics.ros.executors import run_node_main
+from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
 from coop_kinematics.ros.joint_input import (
-    ACCELERATION_MODES,
     EstimatorConfig,
     JointStateAdapter,
     RejectReason,
@@ -62,7 +62,7 @@ from coop_kinematics.ros.params import (
     declare_parameters,
     install_runtime_validation,
 )
-from coop_kinematics.ros.qos import INPUT_QOS_CHOICES, joint_state_qos, output_qos
+from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
@@ -92,39 +92,7 @@ PARAMETERS = (
         choices=OUTPUTS,
         check=_check_outputs,
     ),
-    ParameterSpec(
-        "acceleration_mode",
-        "estimate",
-        "How qdd is obtained: 'estimate' (low-pass filtered finite differences of velocities "
-        "over header stamps) or 'zero' (qdd = 0).",
-        read_only=False,
-        choices=ACCELERATION_MODES,
-    ),
-    ParameterSpec(
-        "acceleration_cutoff_hz",
-        20.0,
-        "Cutoff (Hz) of the first-order low-pass filter on velocity differences; 0 = unfiltered.",
-        read_only=False,
-        minimum=0.0,
-        maximum=1.0e6,
-    ),
-    ParameterSpec(
-        "estimator_max_gap",
-        0.5,
-        "A step between input stamps longer than this (s) resets the qd/qdd estimator.",
-        read_only=False,
-        minimum=1.0e-6,
-        maximum=3600.0,
-    ),
-    ParameterSpec(
-        "max_abs_joint_value",
-        1.0e6,
-        "Largest accepted |position| (rad or m) and |velocity| (rad/s or m/s) of a model "
-        "joint in joint_states; larger (finite) values are refused as out_of_range.",
-        read_only=False,
-        minimum=1.0e-6,
-        maximum=1.0e308,
-    ),
+    *joint_state_input_specs(),
     ParameterSpec(
         "kinematics_method",
         "fast",
@@ -132,43 +100,7 @@ PARAMETERS = (
         "'reference' (the generic matrix-exponential sweep); same numbers to 1e-12.",
         choices=("fast", "reference"),
     ),
-    ParameterSpec(
-        "joint_states_qos",
-        "sensor_data",
-        "joint_states subscription QoS: 'sensor_data' (best effort, matches every publisher) "
-        "or 'reliable'.",
-        choices=INPUT_QOS_CHOICES,
-    ),
-    ParameterSpec(
-        "joint_states_depth",
-        5,
-        "joint_states queue depth (keep last): under overload the oldest input is dropped.",
-        minimum=1,
-        maximum=10000,
-    ),
-    ParameterSpec(
-        "output_depth",
-        10,
-        "Queue depth (keep last) of the output publishers.",
-        minimum=1,
-        maximum=10000,
-    ),
-    ParameterSpec(
-        "executor",
-        DEFAULT_EXECUTOR,
-        "Executor: 'events' (rclpy EventsExecutor, cheaper; input lost under overload is "
-        "estimated from header-stamp gaps) or 'single_threaded' (lost input counted exactly "
-        "from publisher sequence numbers: needs message info, which the EventsExecutor "
-        "cannot give).",
-        choices=EXECUTOR_CHOICES,
-    ),
-    ParameterSpec(
-        "diagnostics_period",
-        1.0,
-        "Period (s) of the /diagnostics status.",
-        minimum=0.01,
-        maximum=3600.0,
-    ),
+    *runtime_specs(),
     ParameterSpec(
         "singularity_threshold",
         0.05,
