@@ -152,11 +152,16 @@ def test_cooperation_counts_every_unprocessed_input(executor):
     assert code == 0 and "Traceback" not in node.output()
 
 
-@pytest.mark.parametrize("executor", ["events", "single_threaded"])
+@pytest.mark.parametrize("executor", ["single_threaded"])
 def test_robot_kinematics_counts_losses_of_a_stream_that_starts_in_overload(executor):
     """No paced start: the burst is the stream (a node (re)started while its driver already
     publishes at 5 kHz). Counted from the first message the node processed (its stamp says
-    which one), accepted + dropped must still equal the messages sent from there on."""
+    which one), accepted + dropped must still equal the messages sent from there on.
+
+    Only the default executor (single_threaded, publisher sequence numbers) can do this:
+    with ``executor:=events`` a stream that is overloaded from its first message shows
+    steady stamp steps of several periods, which no stamp-gap estimate can tell from a
+    slower publisher (documented in docs/ros-interface-robot.md; notes G1b)."""
     ns = f"/overload_start_{executor}"
     robot = coop_kinematics.load_robot("3tr")
     node = NodeProcess("robot_kinematics", ["-r", f"__ns:={ns}", "-p", "robot:=3tr",

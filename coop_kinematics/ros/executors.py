@@ -3,9 +3,10 @@
 What this module offers:
 
 - ``EXECUTOR_CHOICES = ("events", "single_threaded")`` and ``DEFAULT_EXECUTOR``
-  (``"events"``: ``rclpy.experimental.EventsExecutor``, chosen on the measurement in
-  docs/benchmarks.md "Executors"; ``"single_threaded"`` is rclpy's
-  SingleThreadedExecutor).
+  (``"single_threaded"``, rclpy's SingleThreadedExecutor: the only one that gives the
+  message info needed to count lost input exactly; ``"events"`` is
+  ``rclpy.experimental.EventsExecutor``, about 0.6x the CPU per message, see
+  docs/benchmarks.md "Executors", with losses only estimated from stamp gaps).
 - ``make_executor(name, context=None)``.
 - ``spin_until_shutdown(executor, context=None, should_stop=None)``: a ``spin_once``
   loop. Use it instead of ``executor.spin()``: on this rclpy (7.1.6) the EventsExecutor's
@@ -55,7 +56,11 @@ __all__ = [
 ]
 
 EXECUTOR_CHOICES = ("events", "single_threaded")
-DEFAULT_EXECUTOR = "events"
+# single_threaded is the default because only it can count lost input exactly (publisher
+# sequence numbers need message info, which rclpy 7.1.6's EventsExecutor cannot deliver):
+# under overload a node must say how much it dropped. events costs about 0.6x the CPU per
+# message (docs/benchmarks.md "Executors") and is one parameter away.
+DEFAULT_EXECUTOR = "single_threaded"
 
 
 def make_executor(name: str = DEFAULT_EXECUTOR, context=None):
