@@ -98,14 +98,16 @@ class PinocchioEvaluation:
         )
 
 
-def ur5() -> Robot:
-    base, tip, _ = example_robot_chain("ur5")
-    return robot_from_urdf_file(example_robot_urdf("ur5"), base, tip)
+def example_arm(name: str) -> Robot:
+    """A real arm from its URDF in example-robot-data ("ur5": 6 joints, "panda": 7)."""
+    base, tip, _ = example_robot_chain(name)
+    return robot_from_urdf_file(example_robot_urdf(name), base, tip)
 
 
 def kernel_robots() -> list[Robot]:
-    """The seed robots and a 6-joint arm from its URDF (UR5, example-robot-data)."""
-    return [load_robot("3r"), load_robot("3tr"), load_robot("2r"), ur5()]
+    """The seed robots and real 6- and 7-joint arms from their URDFs (UR5, Panda)."""
+    seed_robots = [load_robot(name) for name in ("3r", "3tr", "2r")]
+    return [*seed_robots, example_arm("ur5"), example_arm("panda")]
 
 
 def _state(n: int, seed: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

@@ -283,14 +283,20 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
     driver.create_subscription(TwistStamped, "/relative_twist", on_twist, output_qos(1000))
     driver.create_subscription(DiagnosticArray, "/diagnostics",
                                lambda m: _diagnostic_values(m, diagnostics), output_qos(100))
+    # the fastest configuration: the EventsExecutor (the nodes' default, single_threaded,
+    # costs ~1.7x the CPU per message for its exact loss accounting); accepted-of-published
+    # below comes from the publishers' own counts, exact with either executor
+    fast = ["-p", "executor:=events"]
     consumers = {
-        "robot_kinematics tool (3tr)": _console("coop_kinematics.ros.robot_node",
-                                                ["-r", "__ns:=/tool_robot", "-p", "robot:=3tr"]),
-        "robot_kinematics part (2r)": _console("coop_kinematics.ros.robot_node",
-                                               ["-r", "__ns:=/part_robot", "-p", "robot:=2r"]),
+        "robot_kinematics tool (3tr)": _console(
+            "coop_kinematics.ros.robot_node", ["-r", "__ns:=/tool_robot", "-p", "robot:=3tr", *fast]
+        ),
+        "robot_kinematics part (2r)": _console(
+            "coop_kinematics.ros.robot_node", ["-r", "__ns:=/part_robot", "-p", "robot:=2r", *fast]
+        ),
         "cooperation": _console("coop_kinematics.ros.cooperation_node",
                                 ["-r", "tool/joint_states:=/tool_robot/joint_states",
-                                 "-r", "part/joint_states:=/part_robot/joint_states"]),
+                                 "-r", "part/joint_states:=/part_robot/joint_states", *fast]),
     }
     total = warmup + duration + 2.0
     publisher_script = str(REPO / "bench" / "joint_publisher.py")
