@@ -6,6 +6,7 @@ node's own Python work plus its ``publish`` calls (no subscribers matched). A di
 for the node benchmark in bench/run.py, not part of its table.
 
     .venv/bin/python bench/profile_nodes.py robot [--profile]
+    .venv/bin/python bench/profile_nodes.py relay     # the bare relay of the node benchmark
     .venv/bin/python bench/profile_nodes.py cooperation [--prepare-fast] [--profile]
 """
 
@@ -20,6 +21,7 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/relay_node.py
 
 from coop_kinematics.testing.isolation import isolate_ros_environment
 
@@ -45,7 +47,7 @@ def _fill(msg: JointState, k: int, n: int) -> None:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("node", choices=("robot", "cooperation"))
+    parser.add_argument("node", choices=("robot", "relay", "cooperation"))
     parser.add_argument("--prepare-fast", action="store_true",
                         help="cooperation: prepare both robots' fast evaluators first")
     parser.add_argument("--profile", action="store_true", help="print a cProfile summary")
@@ -63,6 +65,19 @@ def main() -> int:
             for k in range(count):
                 _fill(msg, k, n)
                 node._process(msg)
+    elif args.node == "relay":
+        from relay_node import RelayNode
+
+        from coop_kinematics import load_robot
+
+        robot = load_robot("3r")  # the robot node's default robot: same messages
+        node = RelayNode(robot.n_joints)
+        msg = _message(robot.joint_names)
+
+        def run(count: int) -> None:
+            for k in range(count):
+                _fill(msg, k, robot.n_joints)
+                node._on_joint_state(msg)
     else:
         from coop_kinematics.ros.cooperation_node import CooperationNode
 
@@ -82,7 +97,7 @@ def main() -> int:
     start = time.process_time()
     run(args.messages)
     per = (time.process_time() - start) / args.messages * 1e6
-    unit = "JointState" if args.node == "robot" else "pair (two JointStates)"
+    unit = "pair (two JointStates)" if args.node == "cooperation" else "JointState"
     print(f"{args.node}: {per:.1f} µs CPU per {unit}")
     if args.profile:
         profiler = cProfile.Profile()
