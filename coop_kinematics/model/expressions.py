@@ -18,9 +18,9 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:  # sympy is imported lazily: numeric users never pay for it
     import sympy
@@ -223,47 +223,43 @@ def _collect_names(node: Node, out: set[str]) -> None:
         _collect_names(node.right, out)
 
 
-def _evaluate(node: Node, values: Mapping[str, float]) -> float:
-    if isinstance(node, Number):
-        return node.value
-    if isinstance(node, Name):
-        return math.pi if node.name == "pi" else float(values[node.name])
+def _fold(node: Node, leaf: Callable[[Number | Name], Any]) -> Any:
+    """Evaluate the tree with ``leaf`` for numbers and names; + - * / and unary minus as in
+    Python (so the same walk gives floats or sympy expressions)."""
+    if isinstance(node, (Number, Name)):
+        return leaf(node)
     if isinstance(node, Negate):
-        return -_evaluate(node.operand, values)
-    a = _evaluate(node.left, values)
-    b = _evaluate(node.right, values)
+        return -_fold(node.operand, leaf)
+    a = _fold(node.left, leaf)
+    b = _fold(node.right, leaf)
     if node.op == "+":
         return a + b
     if node.op == "-":
         return a - b
     if node.op == "*":
         return a * b
-    if b == 0.0:
+    if b == 0:  # a float 0.0 or sympy's exact 0
         raise ExpressionError("division by zero")
     return a / b
+
+
+def _evaluate(node: Node, values: Mapping[str, float]) -> float:
+    def leaf(x: Number | Name) -> float:
+        if isinstance(x, Number):
+            return x.value
+        return math.pi if x.name == "pi" else float(values[x.name])
+
+    return _fold(node, leaf)
 
 
 def _to_sympy(node: Node, symbols: Mapping[str, sympy.Symbol]) -> sympy.Expr:
     import sympy
 
-    if isinstance(node, Number):
-        if not node.exact:
-            return (
-                sympy.Integer(int(node.value))
-                if node.value.is_integer()
-                else sympy.Float(node.value)
-            )
-        return sympy.Rational(node.text)
-    if isinstance(node, Name):
-        return sympy.pi if node.name == "pi" else symbols[node.name]
-    if isinstance(node, Negate):
-        return -_to_sympy(node.operand, symbols)
-    a = _to_sympy(node.left, symbols)
-    b = _to_sympy(node.right, symbols)
-    if node.op == "+":
-        return a + b
-    if node.op == "-":
-        return a - b
-    if node.op == "*":
-        return a * b
-    return a / b
+    def leaf(x: Number | Name) -> sympy.Expr:
+        if isinstance(x, Name):
+            return sympy.pi if x.name == "pi" else symbols[x.name]
+        if x.exact:
+            return sympy.Rational(x.text)
+        return sympy.Integer(int(x.value)) if x.value.is_integer() else sympy.Float(x.value)
+
+    return _fold(node, leaf)
