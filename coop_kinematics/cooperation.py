@@ -41,6 +41,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from coop_kinematics.kinematics.screw import skew
+
 __all__ = ["Cooperation", "CooperationState", "SymbolicCooperation"]
 
 FloatArray = NDArray[np.float64]
@@ -116,23 +118,6 @@ def _cross_list(x: list[float], y: list[float]) -> list[float]:
     x0, x1, x2 = x
     y0, y1, y2 = y
     return [x1 * y2 - x2 * y1, x2 * y0 - x0 * y2, x0 * y1 - x1 * y0]
-
-
-def _cross_batch(x: FloatArray, y: FloatArray) -> FloatArray:
-    """Row-wise cross product of (..., 3) arrays."""
-    return np.cross(x, y)
-
-
-def _skew_batch(x: FloatArray) -> FloatArray:
-    """(N, 3) -> (N, 3, 3) skew matrices."""
-    s = np.zeros(x.shape[:-1] + (3, 3))
-    s[..., 0, 1] = -x[..., 2]
-    s[..., 0, 2] = x[..., 1]
-    s[..., 1, 0] = x[..., 2]
-    s[..., 1, 2] = -x[..., 0]
-    s[..., 2, 0] = -x[..., 1]
-    s[..., 2, 1] = x[..., 0]
-    return s
 
 
 def _as_pose(value: ArrayLike | None, name: str) -> FloatArray:
@@ -493,11 +478,11 @@ class Cooperation:
         d = p_t - pose_s[:, :3, 3]
         dv = w[:, 0, :3, n].copy()
         # -P(d) S adds {d x} S_ang to the linear rows of the part's columns
-        w[:, :, :3, nt:] += _skew_batch(d)[:, None] @ s_ang
+        w[:, :, :3, nt:] += skew(d)[:, None] @ s_ang
         # -Pdot S adds {dv x} S_ang on the derivative half
-        w[:, 1, :3, nt:] += _skew_batch(dv) @ s_ang[:, 0]
+        w[:, 1, :3, nt:] += skew(dv) @ s_ang[:, 0]
         # d/dt (R_S^T X) = R_S^T (Xdot - {w_S x} X), per 3-row block
-        sk_ws = _skew_batch(tw_s[:, 3:])[:, None]
+        sk_ws = skew(tw_s[:, 3:])[:, None]
         w[:, 1].reshape(nb, 2, 3, k)[...] -= sk_ws @ w[:, 0].reshape(nb, 2, 3, k)
         np.matmul(rot_s_t[:, None], w.reshape(nb, 4, 3, k), out=res.reshape(nb, 4, 3, k))
         np.matmul(rot_s_t, rot_t, out=pose[:, :3, :3])
@@ -505,7 +490,7 @@ class Cooperation:
         pose[:, :3, 3] = vecs[:, 0]
         # the part seen from the tool, in {T} (eqs. 54-62): R_T^T [w_T x d - dv; -dw]
         world = np.empty((nb, 3, 2))
-        world[:, :, 0] = _cross_batch(tw_t[:, 3:], d) - dv
+        world[:, :, 0] = np.cross(tw_t[:, 3:], d) - dv
         np.subtract(tw_s[:, 3:], tw_t[:, 3:], out=world[:, :, 1])
         vecs[:, 2:] = np.swapaxes(np.swapaxes(rot_t, 1, 2) @ world, 1, 2)
 

@@ -117,9 +117,11 @@ def _to_local(rot_t: np.ndarray, vec6: np.ndarray) -> np.ndarray:
     return out
 
 
-def _as_batch(
+def joint_state_matrix(
     robot: Robot, values: ArrayLike | None, what: str, n_states: int | None
 ) -> np.ndarray:
+    """``values`` as an (N, n) float array of joint values (a 1-D input is one row; None =
+    zeros), or a ValueError naming the robot's joints; ``n_states`` = required N or None."""
     n = robot.n_joints
     if values is None:
         if n_states is None:
@@ -156,10 +158,10 @@ def frame_kinematics_batch(
         :class:`KinematicStateBatch` with pose (N, 4, 4), jacobian (N, 6, n), ... .
     """
     index = robot.frame_index(frame)
-    q_arr = _as_batch(robot, q, "q", None)
+    q_arr = joint_state_matrix(robot, q, "q", None)
     n_states = q_arr.shape[0]
-    qd_arr = _as_batch(robot, qd, "qd", n_states)
-    qdd_arr = _as_batch(robot, qdd, "qdd", n_states)
+    qd_arr = joint_state_matrix(robot, qd, "qd", n_states)
+    qdd_arr = joint_state_matrix(robot, qdd, "qdd", n_states)
     return _frame_state(robot, _sweep(robot, q_arr, qd_arr), index, qd_arr, qdd_arr)
 
 
@@ -191,9 +193,9 @@ def frame_kinematics(
         True
     """
     index = robot.frame_index(frame)
-    q_arr = _as_batch(robot, q, "q", 1)
-    qd_arr = _as_batch(robot, qd, "qd", 1)
-    qdd_arr = _as_batch(robot, qdd, "qdd", 1)
+    q_arr = joint_state_matrix(robot, q, "q", 1)
+    qd_arr = joint_state_matrix(robot, qd, "qd", 1)
+    qdd_arr = joint_state_matrix(robot, qdd, "qdd", 1)
     return _frame_state(robot, _sweep(robot, q_arr, qd_arr), index, qd_arr, qdd_arr)[0]
 
 
@@ -205,9 +207,9 @@ def all_frame_kinematics(
     Element i-1 is frame {i}; its ``twist_local`` is the paper's velocity "expressed
     in the mobile frame {i}", ``R_i0^T`` times the base-frame vector.
     """
-    q_arr = _as_batch(robot, q, "q", 1)
-    qd_arr = _as_batch(robot, qd, "qd", 1)
-    qdd_arr = _as_batch(robot, qdd, "qdd", 1)
+    q_arr = joint_state_matrix(robot, q, "q", 1)
+    qd_arr = joint_state_matrix(robot, qd, "qd", 1)
+    qdd_arr = joint_state_matrix(robot, qdd, "qdd", 1)
     sweep = _sweep(robot, q_arr, qd_arr)
     return tuple(
         _frame_state(robot, sweep, f, qd_arr, qdd_arr)[0] for f in range(1, robot.n_joints + 2)

@@ -50,6 +50,7 @@ from typing import Any
 
 import numpy as np
 
+from coop_kinematics.kinematics.chain import joint_state_matrix
 from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
 from coop_kinematics.model.robot import Robot
 
@@ -677,21 +678,7 @@ class FastEvaluator:
         return arr
 
     def _matrix(self, values: Any, what: str, n_states: int | None) -> np.ndarray:
-        n = self.n_joints
-        if values is None:
-            if n_states is None:
-                raise ValueError(f"{what} is required")
-            return np.zeros((n_states, n))
-        arr = np.asarray(values, dtype=float)
-        if arr.ndim == 1:
-            arr = arr[None, :]
-        if arr.ndim != 2 or arr.shape[1] != n or (n_states is not None
-                                                   and arr.shape[0] != n_states):
-            raise ValueError(
-                f"{what} for robot {self.robot.name!r} must have shape (N, {n}) "
-                f"(joints {', '.join(self.robot.joint_names)}); got {np.shape(values)}"
-            )
-        return np.ascontiguousarray(arr)
+        return np.ascontiguousarray(joint_state_matrix(self.robot, values, what, n_states))
 
 
 def fast_evaluator(robot: Robot, frame: int | str | None = None,
