@@ -20,12 +20,13 @@ None of the fillers validates its input: callers pass finite arrays of the right
 from __future__ import annotations
 
 import array
-import math
 
 import numpy as np
 from builtin_interfaces.msg import Time
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from std_msgs.msg import Float64MultiArray, Header, MultiArrayDimension
+
+from coop_kinematics.ros.kernels import quaternion_from_rotation
 
 __all__ = [
     "MatrixMessage",
@@ -71,35 +72,7 @@ def rotation_to_quaternion(rotation: np.ndarray) -> tuple[float, float, float, f
     for every rotation (no division by a small number).
     """
     (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = rotation[:3, :3].tolist()
-    trace = r00 + r11 + r22
-    if trace >= r00 and trace >= r11 and trace >= r22:
-        s = 2.0 * math.sqrt(max(1.0 + trace, 0.0))
-        w = 0.25 * s
-        x = (r21 - r12) / s
-        y = (r02 - r20) / s
-        z = (r10 - r01) / s
-    elif r00 >= r11 and r00 >= r22:
-        s = 2.0 * math.sqrt(max(1.0 + r00 - r11 - r22, 0.0))
-        w = (r21 - r12) / s
-        x = 0.25 * s
-        y = (r01 + r10) / s
-        z = (r02 + r20) / s
-    elif r11 >= r22:
-        s = 2.0 * math.sqrt(max(1.0 + r11 - r00 - r22, 0.0))
-        w = (r02 - r20) / s
-        x = (r01 + r10) / s
-        y = 0.25 * s
-        z = (r12 + r21) / s
-    else:
-        s = 2.0 * math.sqrt(max(1.0 + r22 - r00 - r11, 0.0))
-        w = (r10 - r01) / s
-        x = (r02 + r20) / s
-        y = (r12 + r21) / s
-        z = 0.25 * s
-    norm = math.sqrt(x * x + y * y + z * z + w * w)
-    if w < 0.0:
-        norm = -norm
-    return x / norm, y / norm, z / norm, w / norm
+    return quaternion_from_rotation(r00, r01, r02, r10, r11, r12, r20, r21, r22)
 
 
 def quaternion_to_rotation(x: float, y: float, z: float, w: float) -> np.ndarray:

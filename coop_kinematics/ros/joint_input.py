@@ -64,6 +64,20 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from coop_kinematics.ros import kernels
+from coop_kinematics.ros.kernels import (
+    NO_RESET,
+    RESET_BACKWARDS_STAMP,
+    RESET_GAP,
+    RESET_REPEATED_STAMP,
+    RESET_VELOCITY_SOURCE,
+    STATE_GAP_NS,
+    STATE_HAD_VELOCITY,
+    STATE_SAMPLES,
+    estimate_step,
+    take_in_range,
+)
+
 __all__ = [
     "ACCELERATION_MODES",
     "DerivativeEstimator",
@@ -75,12 +89,12 @@ __all__ = [
 
 ACCELERATION_MODES = ("estimate", "zero")
 
-# The range check squares the values (one dot product); beyond 1.3e154 the square overflows
-# to inf, which is what the check wants (the value is then looked at exactly), not a problem
-# to report on stderr.
+# The range check squares the values; beyond 1.3e154 the square overflows to inf, which is
+# what the check wants (the value is then looked at exactly), not a problem to report on
+# stderr (numpy warns where the kernels run without numba).
 warnings.filterwarnings(
     "ignore",
-    message="overflow encountered in dot",
+    message="overflow encountered",
     category=RuntimeWarning,
     module=r"coop_kinematics\.ros\.joint_input",
 )
@@ -95,6 +109,7 @@ class RejectReason(enum.StrEnum):
     NON_FINITE = "non_finite"
     OUT_OF_RANGE = "out_of_range"
     NON_FINITE_RESULT = "non_finite_result"
+    MALFORMED = "malformed"  # serialized bytes that are not a JointState
 
 
 @dataclass(frozen=True)
@@ -143,78 +158,74 @@ class DerivativeEstimator:
         self.qd = np.zeros(n_joints)
         self.qdd = np.zeros(n_joints)
         self._q_hist = np.zeros((3, n_joints))  # rows: newest, previous, the one before
-        self._t_hist = [0, 0, 0]  # ns, same order
+        self._state = np.zeros(6, dtype=np.int64)
+        self._state[STATE_HAD_VELOCITY] = -1
         self._qd_prev = np.zeros(n_joints)
-        self._raw = np.zeros(n_joints)
-        self.samples_since_reset = 0
+        self._no_velocity = np.zeros(n_joints)
         self.reset_count = 0
         self.last_reset_cause = ""
-        self._had_velocity: bool | None = None
+
+    @property
+    def config(self) -> EstimatorConfig:
+        """The settings in use."""
+        return self._config
+
+    @config.setter
+    def config(self, value: EstimatorConfig) -> None:
+        self._config = value
+        self._zero_acceleration = value.acceleration_mode == "zero"
+        self._max_gap_ns = value.max_gap_s * 1e9
+
+    @property
+    def samples_since_reset(self) -> int:
+        """Samples taken since the last reset (1 = the reset sample itself)."""
+        return int(self._state[STATE_SAMPLES])
 
     def reset(self, cause: str = "") -> None:
         """Forget the history; the next sample is treated as the first one."""
-        self.samples_since_reset = 0
-        self._had_velocity = None
+        self._state[STATE_SAMPLES] = 0
+        self._state[STATE_HAD_VELOCITY] = -1
         if cause:
             self.reset_count += 1
             self.last_reset_cause = cause
 
-    def update(self, stamp_ns: int, q: np.ndarray, qd: np.ndarray | None) -> None:
-        """Take one valid sample: positions ``q``, velocities ``qd`` or None (estimate)."""
+    def update(self, stamp_ns: int, q: np.ndarray, qd: np.ndarray | None) -> bool:
+        """Take one valid sample: positions ``q``, velocities ``qd`` or None (estimate).
+
+        Returns False when the estimated qd or qdd is not finite (values too large).
+        """
         has_velocity = qd is not None
-        if self.samples_since_reset > 0:
-            dt_ns = stamp_ns - self._t_hist[0]
-            if dt_ns <= 0:
-                self.reset("repeated stamp" if dt_ns == 0 else "backwards stamp")
-            elif dt_ns * 1e-9 > self.config.max_gap_s:
-                self.reset(f"gap of {dt_ns * 1e-9:.3f} s")
-            elif has_velocity != self._had_velocity:
-                self.reset("velocity source changed")
-        self._had_velocity = has_velocity
-        k = self.samples_since_reset
-        # shift the position history (only needed when estimating qd from positions)
-        hist = self._q_hist
-        t = self._t_hist
-        if not has_velocity:
-            hist[2] = hist[1]
-            hist[1] = hist[0]
-            hist[0] = q
-        t[2] = t[1]
-        t[1] = t[0]
-        t[0] = stamp_ns
-        # velocities
-        if has_velocity:
-            self.qd[...] = qd
-        elif k == 0:
-            self.qd.fill(0.0)
-        elif k == 1:
-            np.subtract(hist[0], hist[1], out=self.qd)
-            self.qd *= 1e9 / (t[0] - t[1])
+        reset, finite = estimate_step(
+            stamp_ns, np.asarray(q, dtype=np.float64),
+            np.asarray(qd, dtype=np.float64) if has_velocity else self._no_velocity,
+            has_velocity,
+            self._zero_acceleration, self._config.cutoff_hz, self._max_gap_ns,
+            self._state, self._q_hist, self.qd, self.qdd, self._qd_prev,
+        )
+        if reset != NO_RESET:
+            self._count_reset(reset)
+        return finite
+
+    def _count_reset(self, code: int) -> None:
+        if code == RESET_GAP:
+            cause = f"gap of {self._state[STATE_GAP_NS] * 1e-9:.3f} s"
         else:
-            h2 = (t[0] - t[1]) * 1e-9
-            h1 = (t[1] - t[2]) * 1e-9
-            c0 = (2.0 * h2 + h1) / (h2 * (h1 + h2))
-            c1 = -(h1 + h2) / (h1 * h2)
-            c2 = h2 / (h1 * (h1 + h2))
-            np.multiply(hist[0], c0, out=self.qd)
-            self.qd += c1 * hist[1]
-            self.qd += c2 * hist[2]
-        # accelerations
-        if self.config.acceleration_mode == "zero" or k == 0:
-            self.qdd.fill(0.0)
-        else:
-            dt = (t[0] - t[1]) * 1e-9
-            np.subtract(self.qd, self._qd_prev, out=self._raw)
-            self._raw /= dt
-            if k == 1 or self.config.cutoff_hz == 0.0:
-                self.qdd[...] = self._raw
-            else:
-                alpha = 1.0 - math.exp(-2.0 * math.pi * self.config.cutoff_hz * dt)
-                self._raw -= self.qdd
-                self._raw *= alpha
-                self.qdd += self._raw
-        self._qd_prev[...] = self.qd
-        self.samples_since_reset = k + 1
+            cause = {RESET_REPEATED_STAMP: "repeated stamp",
+                     RESET_BACKWARDS_STAMP: "backwards stamp",
+                     RESET_VELOCITY_SOURCE: "velocity source changed"}[code]
+        self.reset_count += 1
+        self.last_reset_cause = cause
+
+
+def _all_finite(values: np.ndarray) -> bool:
+    return bool(np.isfinite(values).all())
+
+
+def _as_float_array(values) -> np.ndarray:
+    """A float64 array viewing ``values`` (numpy array or array.array('d'), no copy)."""
+    if isinstance(values, np.ndarray):
+        return values
+    return np.frombuffer(values, dtype=np.float64) if len(values) else np.zeros(0)
 
 
 class JointStateAdapter:
@@ -239,6 +250,7 @@ class JointStateAdapter:
         if len(set(self.joint_names)) != len(self.joint_names):
             raise ValueError(f"duplicate joint names in model: {self.joint_names}")
         self.n = len(self.joint_names)
+        kernels.prepare()
         self.estimator = DerivativeEstimator(self.n, config)
         self.q = np.zeros(self.n)
         self._q_in = np.zeros(self.n)
@@ -331,26 +343,22 @@ class JointStateAdapter:
             return rejection
         index = self._cached_index
         q = self._q_in
-        np.take(np.frombuffer(msg.position, dtype=np.float64), index, out=q)
-        has_velocity = len(msg.velocity) != 0
         qd_in = self._qd_in
-        if has_velocity:
-            np.take(np.frombuffer(msg.velocity, dtype=np.float64), index, out=qd_in)
-        # one dot product per array: q.q <= max^2 implies every |q_i| <= max, and it is
-        # NaN/inf when a value is; only beyond that bound are the values looked at one by one
+        has_velocity = len(msg.velocity) != 0
+        # one pass per array: sum of squares <= max^2 implies every |value| <= max, and it
+        # fails for NaN/inf; only then are the values looked at one by one
         limit_sq = self._max_sq
-        if not (
-            float(np.dot(q, q)) <= limit_sq
-            and (not has_velocity or float(np.dot(qd_in, qd_in)) <= limit_sq)
-        ):
+        in_range = take_in_range(_as_float_array(msg.position), index, limit_sq, q)
+        if has_velocity:
+            in_range &= take_in_range(_as_float_array(msg.velocity), index, limit_sq, qd_in)
+        if not in_range:
             rejection = self._range_rejection(q, qd_in if has_velocity else None)
             if rejection is not None:
                 return rejection
         estimator = self.estimator
-        estimator.update(stamp_ns, q, qd_in if has_velocity else None)
-        if not math.isfinite(float(estimator.qd.sum()) + float(estimator.qdd.sum())) and not (
-            np.isfinite(estimator.qd).all() and np.isfinite(estimator.qdd).all()
-        ):  # the sum first (cheap); a finite sum overflow is not a non-finite estimate
+        finite = estimator.update(stamp_ns, q, qd_in if has_velocity else None)
+        # a finite-sum overflow is not a non-finite estimate: then look value by value
+        if not (finite or (_all_finite(estimator.qd) and _all_finite(estimator.qdd))):
             estimator.reset("non-finite estimate")
             return Rejection(
                 RejectReason.NON_FINITE, "estimated qd/qdd not finite (values too large)"

@@ -2,7 +2,9 @@
 
 One process per robot; all topic names are relative (``-r __ns:=/tool_robot``).
 
-- Subscribes ``joint_states`` (sensor_msgs/JointState; QoS ``joint_states_qos``).
+- Subscribes ``joint_states`` (sensor_msgs/JointState; QoS ``joint_states_qos``), taken
+  serialized and read in place (``coop_kinematics.ros.wire``); outputs are published as
+  serialized bytes rewritten in place, the same CDR as the message objects would give.
 - Publishes, stamped with the input stamp (a zero stamp is replaced by the node clock,
   with a warning once), only the topics listed in ``outputs``:
   ``pose`` (PoseStamped, base frame), ``twist`` / ``twist_local`` (TwistStamped, base /
@@ -28,14 +30,10 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
-from coop_kinematics.ros.convert import (
-    MatrixMessage,
-    fill_accel,
-    fill_pose,
-    fill_twist,
-)
+from coop_kinematics.kinematics.codegen import field_layout, output_size
+from coop_kinematics.ros import kernels
 from coop_kinematics.ros.diagnostics import (
     ERROR,
     LOSS_COUNTING_SEQUENCE,
@@ -64,6 +62,12 @@ from coop_kinematics.ros.params import (
 )
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
+from coop_kinematics.ros.wire import (
+    JointStateReader,
+    JointStateView,
+    MalformedMessageError,
+    SerializedOutputs,
+)
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -113,6 +117,18 @@ PARAMETERS = (
 )
 
 
+def _jacobian_prototype(n_joints: int) -> Float64MultiArray:
+    """A 6 x n row-major Float64MultiArray with layout dims ``rows`` and ``cols``."""
+    msg = Float64MultiArray()
+    msg.layout.dim = [
+        MultiArrayDimension(label="rows", size=6, stride=6 * n_joints),
+        MultiArrayDimension(label="cols", size=n_joints, stride=n_joints),
+    ]
+    msg.layout.data_offset = 0
+    msg.data = [0.0] * (6 * n_joints)
+    return msg
+
+
 class RobotKinematicsNode(Node):
     """The robot_kinematics node (see the module docstring)."""
 
@@ -148,37 +164,48 @@ class RobotKinematicsNode(Node):
             self._evaluator = self.robot.fast_evaluator()
             self._buffers = self._evaluator.new_buffers()
 
-        depth = values["output_depth"]
-        qos = output_qos(depth)
-        self._pose_msg = PoseStamped()
-        self._pose_msg.header.frame_id = self.base_frame
-        self._twist_msg = TwistStamped()
-        self._twist_msg.header.frame_id = self.base_frame
-        self._twist_local_msg = TwistStamped()
-        self._twist_local_msg.header.frame_id = self.tip_frame
-        self._accel_msg = AccelStamped()
-        self._accel_msg.header.frame_id = self.base_frame
-        self._accel_local_msg = AccelStamped()
-        self._accel_local_msg.header.frame_id = self.tip_frame
-        self._jacobian = MatrixMessage(6, self.robot.n_joints)
-        types = {
-            "pose": PoseStamped,
-            "twist": TwistStamped,
-            "twist_local": TwistStamped,
-            "accel": AccelStamped,
-            "accel_local": AccelStamped,
-            "jacobian": Float64MultiArray,
+        # outputs: serialized once, their stamps and numbers rewritten for every input
+        qos = output_qos(values["output_depth"])
+        n = self.robot.n_joints
+        prototypes = {
+            "pose": (PoseStamped, self.base_frame, 7),
+            "twist": (TwistStamped, self.base_frame, 6),
+            "twist_local": (TwistStamped, self.tip_frame, 6),
+            "accel": (AccelStamped, self.base_frame, 6),
+            "accel_local": (AccelStamped, self.tip_frame, 6),
+            "jacobian": (Float64MultiArray, None, 6 * n),
         }
         self.output_publishers = {
-            name: self.create_publisher(types[name], name, qos) for name in self.outputs
+            name: self.create_publisher(prototypes[name][0], name, qos) for name in self.outputs
         }
-        pubs = self.output_publishers
-        self._pub_pose = pubs.get("pose")
-        self._pub_twist = pubs.get("twist")
-        self._pub_twist_local = pubs.get("twist_local")
-        self._pub_accel = pubs.get("accel")
-        self._pub_accel_local = pubs.get("accel_local")
-        self._pub_jacobian = pubs.get("jacobian")
+        parts = []
+        for name in self.outputs:
+            msg_type, frame_id, n_values = prototypes[name]
+            prototype = _jacobian_prototype(n) if frame_id is None else msg_type()
+            if frame_id is not None:
+                prototype.header.frame_id = frame_id
+            parts.append((self.output_publishers[name], prototype, n_values))
+        self._wire = SerializedOutputs(parts)
+        # where each published number comes from in the evaluator's flat buffer
+        offsets = {name: offset for name, _, offset in field_layout(n)}
+        source, target = [], []
+        self._rotation_at = offsets["pose"]
+        self._quaternion_at = -1
+        for index, name in enumerate(self.outputs):
+            first = self._wire.value_start(index)
+            if name == "pose":  # position (column 3 of the 4x4), then the quaternion
+                source += [offsets["pose"] + 3, offsets["pose"] + 7, offsets["pose"] + 11]
+                target += [first, first + 1, first + 2]
+                self._quaternion_at = first + 3
+            else:  # the 6-vectors and the row-major 6 x n Jacobian, in the buffer's order
+                count = prototypes[name][2]
+                source += range(offsets[name], offsets[name] + count)
+                target += range(first, first + count)
+        self._source_index = np.array(source, dtype=np.intp)
+        self._target_index = np.array(target, dtype=np.intp)
+        self._reference_flat = np.zeros(output_size(n))
+        self._reader = JointStateReader()
+        kernels.prepare()
 
         # Input lost before the callback (keep-last queue overwritten under overload, best
         # effort or upstream losses): exactly from gaps in the publisher's sequence numbers
@@ -196,6 +223,7 @@ class RobotKinematicsNode(Node):
             "joint_states",
             self._on_joint_state if by_sequence else self._on_joint_state_no_info,
             joint_state_qos(values["joint_states_qos"], values["joint_states_depth"]),
+            raw=True,
         )
         self.diagnostics = DiagnosticsPublisher(
             self,
@@ -234,13 +262,13 @@ class RobotKinematicsNode(Node):
 
     # -- hot path ------------------------------------------------------------------------
 
-    def _on_joint_state_no_info(self, msg: JointState) -> None:
+    def _on_joint_state_no_info(self, data: bytes) -> None:
         try:
-            self._process(msg)
+            self._process(data)
         except Exception as exc:  # the node never dies on input: count and report it
             self._internal_error(exc)
 
-    def _on_joint_state(self, msg: JointState, info: dict) -> None:
+    def _on_joint_state(self, data: bytes, info: dict) -> None:
         # Input lost before this callback (the keep-last queue overwrote it under overload,
         # or best effort lost it) shows as a gap in the publisher's sequence numbers. The
         # info has no publisher id, so gaps are only counted while there is one publisher.
@@ -248,7 +276,7 @@ class RobotKinematicsNode(Node):
         if lost:
             self.counter.drop(lost)
         try:
-            self._process(msg)
+            self._process(data)
         except Exception as exc:  # the node never dies on input: count and report it
             self._internal_error(exc)
 
@@ -259,15 +287,25 @@ class RobotKinematicsNode(Node):
             throttle_duration_sec=1.0,
         )
 
-    def _process(self, msg: JointState) -> None:
-        stamp = msg.header.stamp
-        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+    def _process(self, data: bytes) -> None:
+        """One serialized JointState: validate, estimate, evaluate, publish (or reject)."""
+        try:
+            msg = self._reader.read(data)
+        except MalformedMessageError as exc:
+            self._reject(RejectReason.MALFORMED.value, str(exc))
+            return
+        self.process_joint_state(msg)
+
+    def process_joint_state(self, msg: JointStateView) -> None:
+        """The hot path after parsing (``msg`` from :class:`JointStateReader`)."""
+        sec, nanosec = msg.stamp_sec, msg.stamp_nanosec
+        stamp_ns = sec * 1_000_000_000 + nanosec
         gaps = self._stamp_gaps
         if stamp_ns == 0:
             if gaps is not None:
                 gaps.reset()  # no stamp: the stream's steps are unknown around it
-            stamp = self.get_clock().now().to_msg()
-            stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+            stamp_ns = self.get_clock().now().nanoseconds
+            sec, nanosec = divmod(stamp_ns, 1_000_000_000)
             self.zero_stamps += 1
             if not self._zero_stamp_warned:
                 self._zero_stamp_warned = True
@@ -286,67 +324,28 @@ class RobotKinematicsNode(Node):
         qd = adapter.qd if self._need_qd else self._zeros
         qdd = adapter.qdd if self._need_qdd else self._zeros
         if self._evaluator is not None:
-            st = self._buffers
-            self._evaluator(adapter.q, qd, qdd, st)
+            self._evaluator(adapter.q, qd, qdd, self._buffers)
+            flat = self._buffers.buffer
         else:
             st = self.robot.kinematics(adapter.q, qd, qdd, method="reference")
-        # nothing non-finite is published. The sum of a set holding NaN/inf is NaN/inf (one
-        # cheap reduction); only a non-finite sum is looked at value by value, since the sum
-        # of finite values can overflow too
-        if self._evaluator is not None:  # one flat buffer holds every computed field
-            buffer = self._buffers.buffer
-            finite = math.isfinite(float(buffer.sum())) or bool(np.isfinite(buffer).all())
-        else:
-            finite = self._published_are_finite(st)
-        if not finite:
+            flat = self._reference_flat
+            for name, shape, offset in field_layout(self.robot.n_joints):
+                flat[offset : offset + math.prod(shape)] = getattr(st, name).ravel()
+        # nothing non-finite is published: the kernel writes the outputs only when every
+        # computed value is finite
+        wire = self._wire
+        if not kernels.pack_outputs(
+            flat, self._source_index, wire.doubles, self._target_index, self._rotation_at,
+            self._quaternion_at, wire.words, wire.stamp_words, sec, nanosec,
+        ):
             adapter.reset("non-finite result")  # its qd/qdd must not seed the next estimate
             self._reject(
                 RejectReason.NON_FINITE_RESULT.value,
                 "kinematics of this joint state is not finite (values too large)",
             )
             return
-        if self._pub_pose is not None:
-            m = self._pose_msg
-            m.header.stamp = stamp
-            fill_pose(m, st.pose)
-            self._pub_pose.publish(m)
-        if self._pub_twist is not None:
-            m = self._twist_msg
-            m.header.stamp = stamp
-            fill_twist(m, st.twist)
-            self._pub_twist.publish(m)
-        if self._pub_twist_local is not None:
-            m = self._twist_local_msg
-            m.header.stamp = stamp
-            fill_twist(m, st.twist_local)
-            self._pub_twist_local.publish(m)
-        if self._pub_accel is not None:
-            m = self._accel_msg
-            m.header.stamp = stamp
-            fill_accel(m, st.accel)
-            self._pub_accel.publish(m)
-        if self._pub_accel_local is not None:
-            m = self._accel_local_msg
-            m.header.stamp = stamp
-            fill_accel(m, st.accel_local)
-            self._pub_accel_local.publish(m)
-        if self._pub_jacobian is not None:
-            self._pub_jacobian.publish(self._jacobian.write(st.jacobian))
+        wire.publish()
         self.counter.accept()
-
-    def _published_are_finite(self, st) -> bool:
-        arrays = []
-        if self._pub_pose is not None:
-            arrays.append(st.pose)
-        if self._pub_twist is not None or self._pub_twist_local is not None:
-            arrays += [st.twist, st.twist_local]
-        if self._pub_accel is not None or self._pub_accel_local is not None:
-            arrays += [st.accel, st.accel_local]
-        if self._pub_jacobian is not None:
-            arrays.append(st.jacobian)
-        if math.isfinite(sum(float(a.sum()) for a in arrays)):
-            return True
-        return all(bool(np.isfinite(a).all()) for a in arrays)
 
     def _reject(self, reason: str, detail: str) -> None:
         self.counter.reject(reason, detail)

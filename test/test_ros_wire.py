@@ -1,0 +1,233 @@
+"""Serialized messages on the hot path (coop_kinematics.ros.wire): the same CDR as rclpy's.
+
+What subscribers receive from the nodes must decode to exactly the equivalent message
+objects, from as many bytes as rclpy would serialize, and a JointState read from its bytes
+must have exactly the fields rclpy would deserialize: any name lengths (string alignment),
+any frame_id, empty or present velocity and effort, big-endian CDR (through rclpy), and
+bytes that are not a JointState refused with MalformedMessageError, never another exception.
+"""
+
+from __future__ import annotations
+
+import struct
+
+import numpy as np
+import pytest
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
+from rclpy.serialization import deserialize_message, serialize_message
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+
+from coop_kinematics import load_robot
+from coop_kinematics.ros.kernels import pack_outputs, quaternion_from_rotation
+from coop_kinematics.ros.wire import JointStateReader, MalformedMessageError, SerializedOutputs
+from coop_kinematics.testing import RosHarness, joint_state
+
+
+class _Sink:
+    def __init__(self) -> None:
+        self.sent: list[bytes] = []
+
+    def publish(self, data: bytes) -> None:
+        assert isinstance(data, bytes)
+        self.sent.append(data)
+
+
+def _jacobian_message(values: np.ndarray) -> Float64MultiArray:
+    msg = Float64MultiArray()
+    rows, cols = values.shape
+    msg.layout.dim = [MultiArrayDimension(label="rows", size=rows, stride=rows * cols),
+                      MultiArrayDimension(label="cols", size=cols, stride=cols)]
+    msg.data = values.ravel().tolist()
+    return msg
+
+
+@pytest.mark.parametrize("frame_id", ["", "b", "base", "tool0_tip", "a_much_longer_frame_name"])
+def test_serialized_outputs_are_the_bytes_rclpy_makes(frame_id):
+    rng = np.random.default_rng(len(frame_id))
+    sinks = [_Sink() for _ in range(4)]
+    pose, twist, accel = PoseStamped(), TwistStamped(), AccelStamped()
+    for msg in (pose, twist, accel):
+        msg.header.frame_id = frame_id
+    jacobian = _jacobian_message(np.zeros((6, 5)))
+    outputs = SerializedOutputs([(sinks[0], pose, 7), (sinks[1], twist, 6), (sinks[2], accel, 6),
+                                 (sinks[3], jacobian, 30)])
+    values = [rng.normal(size=k) for k in (7, 6, 6, 30)]
+    for index, v in enumerate(values):
+        outputs.values(index)[:] = v
+    outputs.set_stamp(1_765_000_000, 123_456_789)
+    outputs.publish()
+
+    expected_pose = PoseStamped()
+    expected_pose.header.frame_id = frame_id
+    expected_pose.header.stamp.sec, expected_pose.header.stamp.nanosec = 1_765_000_000, 123_456_789
+    p, o = expected_pose.pose.position, expected_pose.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = values[0].tolist()
+    expected_twist = TwistStamped(header=expected_pose.header)
+    t = expected_twist.twist
+    t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z = values[1].tolist()
+    expected_accel = AccelStamped(header=expected_pose.header)
+    a = expected_accel.accel
+    a.linear.x, a.linear.y, a.linear.z, a.angular.x, a.angular.y, a.angular.z = values[2].tolist()
+    expected_jacobian = _jacobian_message(values[3].reshape(6, 5))
+    for sink, expected in zip(sinks, (expected_pose, expected_twist, expected_accel,
+                                      expected_jacobian), strict=True):
+        # CDR padding bytes are whatever the serializer's buffer held (rclpy's too): the
+        # message must decode to exactly the expected fields, from as many bytes
+        (sent,) = sink.sent
+        assert len(sent) == len(serialize_message(expected))
+        assert deserialize_message(sent, type(expected)) == expected
+
+
+def test_pack_outputs_writes_the_evaluator_buffer_and_refuses_non_finite():
+    robot = load_robot("3tr")
+    state = robot.kinematics([0.3, -0.4, 0.5, 0.2], [0.1, 0.2, -0.3, 0.4], [0.5, 0.1, 0.0, -0.2])
+    flat = np.concatenate([state.pose.ravel(), state.twist])
+    sink = _Sink()
+    pose_msg, twist_msg = PoseStamped(), TwistStamped()
+    outputs = SerializedOutputs([(sink, pose_msg, 7), (sink, twist_msg, 6)])
+    p0, t0 = outputs.value_start(0), outputs.value_start(1)
+    source = np.array([3, 7, 11, *range(16, 22)], dtype=np.intp)
+    target = np.array([p0, p0 + 1, p0 + 2, *range(t0, t0 + 6)], dtype=np.intp)
+    assert pack_outputs(flat, source, outputs.doubles, target, 0, p0 + 3, outputs.words,
+                        outputs.stamp_words, -5, 999_999_999)
+    outputs.publish()
+    pose_back = deserialize_message(sink.sent[0], PoseStamped)
+    twist_back = deserialize_message(sink.sent[1], TwistStamped)
+    assert (pose_back.header.stamp.sec, pose_back.header.stamp.nanosec) == (-5, 999_999_999)
+    assert (twist_back.header.stamp.sec, twist_back.header.stamp.nanosec) == (-5, 999_999_999)
+    position = pose_back.pose.position
+    assert [position.x, position.y, position.z] == state.pose[:3, 3].tolist()
+    o = pose_back.pose.orientation
+    assert (o.x, o.y, o.z, o.w) == quaternion_from_rotation(*state.pose[:3, :3].ravel())
+    t = twist_back.twist
+    assert [t.linear.x, t.linear.y, t.linear.z, t.angular.x, t.angular.y, t.angular.z] == (
+        state.twist.tolist())
+    before = outputs.doubles.copy()
+    for bad in (np.nan, np.inf, -np.inf):
+        broken = flat.copy()
+        broken[20] = bad
+        assert not pack_outputs(broken, source, outputs.doubles, target, 0, p0 + 3,
+                                outputs.words, outputs.stamp_words, 1, 2)
+    huge = np.full_like(flat, 1e308)  # finite values whose sum overflows are published
+    assert pack_outputs(huge, source, outputs.doubles, target, 0, -1, outputs.words,
+                        outputs.stamp_words, 1, 2)
+    assert not np.array_equal(outputs.doubles, before)
+
+
+def _joint_state(names, position, velocity=(), effort=(), frame_id="", stamp=(7, 8)):
+    msg = JointState(name=list(names), position=list(position), velocity=list(velocity),
+                     effort=list(effort))
+    msg.header.frame_id = frame_id
+    msg.header.stamp.sec, msg.header.stamp.nanosec = stamp
+    return msg
+
+
+def _assert_same(view, msg):
+    assert (view.stamp_sec, view.stamp_nanosec) == (msg.header.stamp.sec, msg.header.stamp.nanosec)
+    assert view.name == list(msg.name)
+    for field in ("position", "velocity", "effort"):
+        assert getattr(view, field).dtype == np.float64
+        assert getattr(view, field).tolist() == list(getattr(msg, field)), field
+
+
+@pytest.mark.parametrize("frame_id", ["", "w", "world", "odd_len"])
+def test_joint_state_reader_reads_what_rclpy_deserializes(frame_id):
+    reader = JointStateReader()
+    rng = np.random.default_rng(3)
+    for n in range(0, 8):
+        names = [f"j{'x' * k}{k}" for k in range(n)]  # every string length mod 4
+        q = rng.normal(size=n).tolist()
+        for velocity, effort in (((), ()), (rng.normal(size=n).tolist(), ()),
+                                 (rng.normal(size=n).tolist(), rng.normal(size=n).tolist()),
+                                 ((), rng.normal(size=n).tolist())):
+            msg = _joint_state(names, q, velocity, effort, frame_id, stamp=(-3, n))
+            data = serialize_message(msg)
+            _assert_same(reader.read(data), msg)
+            _assert_same(reader.read(data), msg)  # the cached name list path
+
+
+def test_joint_state_reader_follows_a_name_list_that_changes():
+    reader = JointStateReader()
+    first = _joint_state(["a", "b"], [1.0, 2.0])
+    second = _joint_state(["a", "c"], [3.0, 4.0])
+    longer = _joint_state(["a", "b", "c"], [1.0, 2.0, 3.0])
+    for msg in (first, second, first, longer, first):
+        _assert_same(reader.read(serialize_message(msg)), msg)
+
+
+def _big_endian_joint_state(names, position, velocity, stamp, frame_id=b"be"):
+    body = struct.pack(">iI", *stamp) + struct.pack(">I", len(frame_id) + 1) + frame_id + b"\0"
+
+    def pad(body, n):
+        return body + bytes(-len(body) % n)
+
+    body = pad(body, 4) + struct.pack(">I", len(names))
+    for name in names:
+        encoded = name.encode()
+        body = pad(body, 4) + struct.pack(">I", len(encoded) + 1) + encoded + b"\0"
+    for values in (position, velocity, ()):
+        body = pad(body, 4) + struct.pack(">I", len(values))
+        if values:
+            body = pad(body, 8) + struct.pack(f">{len(values)}d", *values)
+    return b"\x00\x00\x00\x00" + body  # CDR_BE encapsulation
+
+
+def test_joint_state_reader_takes_big_endian_cdr_through_rclpy():
+    data = _big_endian_joint_state(["q1", "joint_2"], [0.5, -1.25], [2.0, 3.5], (11, 12))
+    expected = _joint_state(["q1", "joint_2"], [0.5, -1.25], [2.0, 3.5], stamp=(11, 12))
+    _assert_same(JointStateReader().read(data), expected)
+
+
+def test_joint_state_reader_refuses_every_truncation_and_garbage():
+    data = serialize_message(_joint_state(["shoulder", "elbow", "w"], [0.1, 0.2, 0.3],
+                                          [1.0, 2.0, 3.0], frame_id="base"))
+    reader = JointStateReader()
+    full = reader.read(data)
+    refused = 0
+    for length in range(len(data)):  # cut anywhere: refused, or only trailing padding cut
+        try:
+            view = reader.read(data[:length])
+        except MalformedMessageError:
+            refused += 1
+        else:
+            assert length >= len(data) - 7, length
+            assert view.name == full.name and view.position.tolist() == full.position.tolist()
+            assert view.velocity.tolist() == full.velocity.tolist() and view.effort.size == 0
+    assert refused >= len(data) - 7
+    rng = np.random.default_rng(0)
+    refused = 0
+    for _ in range(300):
+        size = rng.integers(0, 80)
+        garbage = data[:4] + rng.integers(0, 256, size=size, dtype=np.uint8).tobytes()
+        try:
+            reader.read(garbage)
+        except MalformedMessageError:
+            refused += 1
+    assert refused > 250  # random bytes almost never form a JointState
+    huge_count = bytearray(data)
+    # after the encapsulation (4), stamp (8), frame_id "base" (4 + 5, padded to 4): the name count
+    assert huge_count[24:28] == struct.pack("<I", 3)
+    huge_count[24:28] = struct.pack("<I", 2**31)
+    with pytest.raises(MalformedMessageError):
+        reader.read(bytes(huge_count))
+
+
+def test_robot_node_refuses_serialized_garbage_with_a_count_and_goes_on():
+    from coop_kinematics.ros.robot_node import RobotKinematicsNode
+
+    with RosHarness() as ros:
+        node = ros.start_node(RobotKinematicsNode, namespace="/wire_garbage",
+                              parameters={"robot": "2r", "outputs": ["twist"]})
+        out = ros.collect("/wire_garbage/twist", TwistStamped)
+        pub = ros.publisher("/wire_garbage/joint_states")
+        ros.wait_for_matching(pub, out)
+        pub.publish(b"\x00\x01\x00\x00" + b"\xff" * 13)  # a name count beyond the end
+        ros.wait_until(lambda: node.counter.rejected == 1, what="the garbage refused")
+        assert node.counter.rejected_by_reason == {"malformed": 1}
+        assert node.counter.last_detail.startswith("not a serialized JointState")
+        pub.publish(joint_state(load_robot("2r").joint_names, [0.1, 0.2], [0.0, 0.0],
+                                stamp_ns=5_000_000_000))
+        out.wait_for(1)
+        assert node.counter.accepted == 1
+        assert out.messages[0].header.stamp.sec == 5
