@@ -11,16 +11,19 @@ zero-configuration frame is a known number, so products with 0 and 1 disappear
 - ``evaluate_python(q, qd, qdd)`` -- floats in (lists), a tuple of every output out;
 - ``evaluate_python_into(q, qd, qdd, out)`` -- the same, packed into a float64 buffer;
 - ``evaluate_into(q, qd, qdd, out)`` -- numpy arrays in, fills the flat ``out``;
-- ``evaluate_batch_into(Q, QD, QDD, OUT)`` -- a loop over N rows (numba), or the same
-  assignments over numpy columns (``evaluate_numpy_batch``).
+- ``evaluate_batch_into(Q, QD, QDD, OUT)`` -- a loop over N rows (numba, blocks of
+  ``BATCH_BLOCK`` states: see :func:`_numba_batch`), or the same assignments over numpy
+  columns (``evaluate_numpy_batch``).
 
 Under numba (optional, ``pip install numba``) the ``_into`` functions are compiled with
 ``cache=True`` from a module file written to a per-user cache directory and named by
 a hash of the generated source (the source is a function of the model's numbers only).
 Without numba, or with ``COOP_KINEMATICS_NO_NUMBA=1``, the same source runs as plain
 Python / numpy: the same operations in the same order (numba may fuse a multiply and an
-add, ``fastmath={'contract'}``), so the two agree to a few units in the last place, and both
-agree with the reference to 1e-12 (test/test_fast_path.py).
+add, ``fastmath={'contract'}``; its batch loop takes sin/cos from the vectorised
+:func:`~coop_kinematics.kinematics.numba_support.sincos_into`, within a few units in the last
+place of the C library's), so the two agree to a few units in the last place, and both
+agree with the reference to 1e-12 (test/test_fast_path.py, test/test_fast_batch.py).
 
 Security: the generated text contains only this module's own identifiers (``q[0]``,
 ``t17``, ``out[5]``) and numbers written with ``repr(float)``; nothing from a robot
@@ -35,9 +38,11 @@ accel_local (6 each). Frames and conventions as in
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import importlib.util
 import os
+import platform
 import re
 import sys
 import tempfile
@@ -54,9 +59,13 @@ from coop_kinematics.kinematics.chain import joint_state_matrix
 from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
 from coop_kinematics.model.robot import Robot
 
-CODEGEN_VERSION = "1"
+CODEGEN_VERSION = "2"
 NO_NUMBA_ENV = "COOP_KINEMATICS_NO_NUMBA"
 CACHE_DIR_ENV = "COOP_KINEMATICS_CACHE_DIR"
+#: States per block of the compiled batch loop (its work arrays stay in the L1/L2 cache).
+BATCH_BLOCK = 64
+#: The compiled batch loop asks for the output row this many states ahead of writing it.
+PREFETCH_AHEAD = 6
 
 Value = float | str  # a traced scalar: a known number or the name of a generated variable
 
@@ -388,6 +397,20 @@ def _weighted_sum(tr: _Tracer, values: Sequence[Value], weights: Sequence[str]) 
 # ----------------------------------------------------------------------------- source
 
 
+@functools.cache
+def _support_fingerprint() -> str:
+    """Hash of numba_support's source and the machine type, written into numba modules.
+
+    Compiled code of the helpers is cached inside each generated module's cache, so a
+    change to them (or another architecture sharing the cache directory) must change the
+    generated text, hence its name.
+    """
+    spec = importlib.util.find_spec("coop_kinematics.kinematics.numba_support")
+    assert spec is not None and spec.origin is not None
+    text = Path(spec.origin).read_bytes() + platform.machine().encode()
+    return hashlib.sha256(text).hexdigest()[:16]
+
+
 _LINE = re.compile(
     r"(?:t\d+ = (?:-?[A-Za-z_]\w*|(?:\(?-?[\d.e+-]+\)?|[A-Za-z_]\w*) [-+*] "
     r"(?:\(?-?[\d.e+-]+\)?|[A-Za-z_]\w*)|(?:sin|cos)\(q\d+\)))"
@@ -405,14 +428,23 @@ def _check_generated(lines: Sequence[str]) -> None:
                 raise RuntimeError(f"codegen produced an unexpected name {name!r}")
 
 
-def _prologue(traced: TracedKinematics, indent: str, row: str | None) -> list[str]:
-    """Reading the inputs: ``q0 = q[0]`` (or ``Q[k, 0]`` / ``Q[:, 0]`` for batches)."""
+def _prologue(traced: TracedKinematics, indent: str, row: str | None,
+              block_trig: bool = False) -> list[str]:
+    """Reading the inputs: ``q0 = q[0]`` (or ``Q[k, 0]`` / ``Q[:, 0]`` for batches).
+
+    ``block_trig``: sin/cos come from the block arrays ``sines``/``cosines`` (index
+    ``n r + i``) that the numba batch loop fills, instead of ``sin(q_i)``/``cos(q_i)``.
+    """
+    n = traced.n_joints
     out = []
-    for i in range(traced.n_joints):
+    for i in range(n):
         for name, arr in (("q", "q"), ("qd", "qd"), ("qdd", "qdd")):
             src = f"{arr}[{i}]" if row is None else f"{arr.upper()}[{row}, {i}]"
             out.append(f"{indent}{name}{i} = {src}")
-        if traced.revolute[i]:
+        if traced.revolute[i] and block_trig:
+            out.append(f"{indent}s{i} = sines[{n} * r + {i}]")
+            out.append(f"{indent}c{i} = cosines[{n} * r + {i}]")
+        elif traced.revolute[i]:
             out.append(f"{indent}s{i} = sin(q{i})")
             out.append(f"{indent}c{i} = cos(q{i})")
     return out
@@ -439,7 +471,17 @@ def generate_source(traced: TracedKinematics, use_numba: bool) -> str:
         "",
     ]
     if use_numba:
-        head += ["from numba import njit", ""]
+        head += [
+            "from numba import njit",
+            "",
+            "from coop_kinematics.kinematics.numba_support import (",
+            "    prefetch_row,",
+            "    sincos_into,",
+            ")",
+            "",
+            f"# numba_support {_support_fingerprint()}",
+            "",
+        ]
     src = list(head)
 
     # plain Python: lists of floats in, tuple out
@@ -477,15 +519,48 @@ def generate_source(traced: TracedKinematics, use_numba: bool) -> str:
     src += [f"    out[{j}] = {o}" for j, o in enumerate(outputs)]
     src.append("")
 
-    if decorator:
-        src.append(decorator)
-    src.append("def evaluate_batch_into(Q, QD, QDD, OUT):")
-    src.append("    for k in range(Q.shape[0]):")
-    src += _prologue(traced, "        ", "k")
-    src += _body(traced, "        ")
-    src += [f"        OUT[k, {j}] = {o}" for j, o in enumerate(outputs)]
-    src.append("")
+    if use_numba:
+        src += _numba_batch(traced, decorator, outputs)
+    else:
+        src.append("def evaluate_batch_into(Q, QD, QDD, OUT):")
+        src.append("    for k in range(Q.shape[0]):")
+        src += _prologue(traced, "        ", "k")
+        src += _body(traced, "        ")
+        src += [f"        OUT[k, {j}] = {o}" for j, o in enumerate(outputs)]
+        src.append("")
     return "\n".join(src) + "\n"
+
+
+def _numba_batch(traced: TracedKinematics, decorator: str, outputs: Sequence[str]
+                 ) -> list[str]:
+    """The compiled batch loop, ``BATCH_BLOCK`` states at a time.
+
+    Per block: sin/cos of all its angles in one vectorised pass
+    (:func:`~.numba_support.sincos_into`), then the straight-line code state by state,
+    each state's row of ``OUT`` asked for ``PREFETCH_AHEAD`` states before it is written
+    (:func:`~.numba_support.prefetch_row`).
+    """
+    n = traced.n_joints
+    src = [
+        decorator,
+        "def evaluate_batch_into(Q, QD, QDD, OUT):",
+        "    n_states = Q.shape[0]",
+        "    angles = Q.reshape(-1)",
+        f"    sines = np.empty({BATCH_BLOCK * n})",
+        f"    cosines = np.empty({BATCH_BLOCK * n})",
+        f"    for first in range(0, n_states, {BATCH_BLOCK}):",
+        f"        count = min({BATCH_BLOCK}, n_states - first)",
+        f"        sincos_into(angles[{n} * first:{n} * (first + count)], sines, cosines)",
+        "        for r in range(count):",
+        "            k = first + r",
+        f"            if k + {PREFETCH_AHEAD} < n_states:",
+        f"                prefetch_row(OUT, k + {PREFETCH_AHEAD})",
+    ]
+    src += _prologue(traced, "            ", "k", block_trig=True)
+    src += _body(traced, "            ")
+    src += [f"            OUT[k, {j}] = {o}" for j, o in enumerate(outputs)]
+    src.append("")
+    return src
 
 
 # ----------------------------------------------------------------------------- loading
@@ -643,28 +718,79 @@ class FastEvaluator:
         fields = [buffer[start:stop].reshape(shape) for start, stop, shape in self._layout]
         return KinematicState(self.frame, self.frame_name, *fields)
 
-    def batch(self, q: Any, qd: Any = None, qdd: Any = None,
-              chunk: int = 2048) -> KinematicStateBatch:
+    def batch(self, q: Any, qd: Any = None, qdd: Any = None, chunk: int = 2048,
+              out: KinematicStateBatch | np.ndarray | None = None) -> KinematicStateBatch:
         """N states at once: (N, n) inputs (None = zeros) -> :class:`KinematicStateBatch`.
 
-        numba: one compiled loop. Without numba: the generated assignments over numpy
-        columns, ``chunk`` rows at a time (so the temporaries stay in cache).
+        numba: one compiled loop (see :func:`_numba_batch`). Without numba: the generated
+        assignments over numpy columns, ``chunk`` rows at a time (so the temporaries stay
+        in cache).
+
+        ``out``: where to write, instead of a new (N, 40 + 18 n) array: a batch returned by
+        an earlier call of this evaluator with the same N (it is overwritten and returned),
+        or such a flat float64 array (row k = state k, :func:`field_layout`). Planners that
+        evaluate in a loop save the allocation and first touch of the memory. A wrong shape,
+        dtype, layout or frame, or memory shared with the inputs, raises ValueError.
         """
         q_arr = self._matrix(q, "q", None)
         n_states = q_arr.shape[0]
         qd_arr = self._matrix(qd, "qd", n_states)
         qdd_arr = self._matrix(qdd, "qdd", n_states)
-        out = np.empty((n_states, output_size(self.n_joints)))
+        if out is None:
+            rows = np.empty((n_states, output_size(self.n_joints)))
+        else:
+            rows = self._output_rows(out, n_states)
+            if any(np.may_share_memory(rows, arr) for arr in (q_arr, qd_arr, qdd_arr)):
+                raise ValueError("out shares memory with q, qd or qdd")
         if self.backend == "numba":
-            self.module.evaluate_batch_into(q_arr, qd_arr, qdd_arr, out)
+            self.module.evaluate_batch_into(q_arr, qd_arr, qdd_arr, rows)
         else:
             for start in range(0, n_states, chunk):
-                rows = slice(start, start + chunk)
-                self.module.evaluate_numpy_batch(q_arr[rows], qd_arr[rows], qdd_arr[rows],
-                                                 out[rows])
-        fields = [out[:, start:stop].reshape((n_states, *shape))
+                part = slice(start, start + chunk)
+                self.module.evaluate_numpy_batch(q_arr[part], qd_arr[part], qdd_arr[part],
+                                                 rows[part])
+        if isinstance(out, KinematicStateBatch):
+            return out
+        return self._batch_views(rows)
+
+    def _batch_views(self, rows: np.ndarray) -> KinematicStateBatch:
+        """The fields of a batch as views of the flat (N, 40 + 18 n) rows."""
+        n_states = rows.shape[0]
+        fields = [rows[:, start:stop].reshape((n_states, *shape))
                   for start, stop, shape in self._layout]
         return KinematicStateBatch(self.frame, self.frame_name, *fields)
+
+    def _output_rows(self, out: Any, n_states: int) -> np.ndarray:
+        """The flat (N, 40 + 18 n) array behind ``out`` (see :meth:`batch`), checked."""
+        shape = (n_states, output_size(self.n_joints))
+        if isinstance(out, KinematicStateBatch):
+            if (out.frame, out.frame_name) != (self.frame, self.frame_name):
+                raise ValueError(f"out holds frame {out.frame} ({out.frame_name!r}); this "
+                                 f"evaluator computes frame {self.frame} ({self.frame_name!r})")
+            if len(out) != n_states:
+                raise ValueError(f"out holds {len(out)} states; q has {n_states}")
+            rows = out.pose.base
+            if not (self._is_rows(rows, shape) and all(
+                    _same_view(getattr(out, name), getattr(self._batch_views(rows), name))
+                    for name in FIELDS)):
+                raise ValueError("out is not a batch returned by batch() of the generated "
+                                 "evaluator (its fields must be views of one writable "
+                                 f"C-contiguous float64 array of shape {shape})")
+            return rows
+        if not self._is_rows(out, shape):
+            got = (f"a {out.dtype} array of shape {out.shape}"
+                   + ("" if out.flags.c_contiguous else ", not C-contiguous")
+                   + ("" if out.flags.writeable else ", read-only")
+                   if isinstance(out, np.ndarray) else type(out).__name__)
+            raise ValueError("out must be a KinematicStateBatch from an earlier batch() or a "
+                             f"writable C-contiguous float64 array of shape {shape}; got {got}")
+        return out
+
+    @staticmethod
+    def _is_rows(rows: Any, shape: tuple[int, int]) -> bool:
+        return (isinstance(rows, np.ndarray) and rows.shape == shape
+                and rows.dtype == np.float64 and rows.flags.c_contiguous
+                and rows.flags.writeable)
 
     def _vector(self, values: Any, what: str) -> np.ndarray:
         if values is None:
@@ -679,6 +805,12 @@ class FastEvaluator:
 
     def _matrix(self, values: Any, what: str, n_states: int | None) -> np.ndarray:
         return np.ascontiguousarray(joint_state_matrix(self.robot, values, what, n_states))
+
+
+def _same_view(a: np.ndarray, b: np.ndarray) -> bool:
+    """True when two arrays are the same window on the same memory."""
+    return (a.shape == b.shape and a.strides == b.strides and a.dtype == b.dtype
+            and a.__array_interface__["data"][0] == b.__array_interface__["data"][0])
 
 
 def fast_evaluator(robot: Robot, frame: int | str | None = None,

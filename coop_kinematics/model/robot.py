@@ -273,12 +273,26 @@ class Robot:
         qdd: np.ndarray | None = None,
         frame: int | str | None = None,
         method: KinematicsMethod = "auto",
+        out: KinematicStateBatch | np.ndarray | None = None,
     ) -> KinematicStateBatch:
         """N states at once: the same fields as :meth:`kinematics` with a leading N axis
-        (``method`` as there)."""
+        (``method`` as there).
+
+        ``out``: write into the batch of an earlier call with the same N and frame (or its
+        flat (N, 40 + 18 n) float64 array) instead of new memory, and return it; see
+        :meth:`~coop_kinematics.kinematics.codegen.FastEvaluator.batch`. It needs the
+        generated evaluator: with ``out``, ``method="auto"`` means ``"fast"``, and
+        ``"reference"`` raises ValueError.
+        """
+        if out is not None:
+            if method == "reference":
+                raise ValueError("out= needs the generated evaluator (method 'auto' or "
+                                 "'fast'); the reference path always returns new arrays")
+            if method == "auto":
+                method = "fast"
         evaluator = self._evaluator_for(frame, method)
         if evaluator is not None:
-            return evaluator.batch(q, qd, qdd)
+            return evaluator.batch(q, qd, qdd, out=out)
         from coop_kinematics.kinematics.chain import frame_kinematics_batch
 
         return frame_kinematics_batch(self, q, qd, qdd, frame)
