@@ -306,16 +306,20 @@ def _bench_batch(robot: Robot, n_states: int, loop_states: int, repeats: int) ->
             reference(q[k], qd[k], qdd[k])
 
     plain = codegen.fast_evaluator(robot, use_numba=False)
+    reused = robot.kinematics_batch(q, qd, qdd)  # written again in place by out=
     times = compare_cpu({"batch": lambda: robot.kinematics_batch(q, qd, qdd),
                          "loop": pin_loop,
+                         "out": lambda: robot.kinematics_batch(q, qd, qdd, out=reused),
                          "np": lambda: plain.batch(q, qd, qdd)}, 1, repeats)
-    ours, loop = times["batch"] / n_states, times["loop"] / loop_states
-    numpy_fallback = times["np"] / n_states
+    loop = times["loop"] / loop_states
+    backend = robot.fast_evaluator().backend
     return [
-        Row("batch", f"{robot.name}: kinematics_batch, {n_states:,} states "
-            f"[{robot.fast_evaluator().backend}]", ours, loop, "µs/state", ">= 20x faster"),
-        Row("batch", f"{robot.name}: numpy generated code (no numba)", numpy_fallback, loop,
-            "µs/state"),
+        Row("batch", f"{robot.name}: kinematics_batch, {n_states:,} states, new arrays "
+            f"[{backend}]", times["batch"] / n_states, loop, "µs/state", ">= 20x faster"),
+        Row("batch", f"{robot.name}: the same into an earlier batch (out=) [{backend}]",
+            times["out"] / n_states, loop, "µs/state"),
+        Row("batch", f"{robot.name}: numpy generated code (no numba)", times["np"] / n_states,
+            loop, "µs/state"),
     ]
 
 
