@@ -24,6 +24,7 @@ from fractions import Fraction
 
 import numpy as np
 from llvmlite import ir
+from llvmlite.binding import llvm_version_info
 from numba import njit
 from numba.core import cgutils, types
 from numba.extending import intrinsic
@@ -91,6 +92,11 @@ def sincos_into(angles: np.ndarray, sines: np.ndarray, cosines: np.ndarray) -> N
             cosines[i] = math.cos(x)
 
 
+# ``llvm.prefetch.p0`` is the opaque-pointer name (LLVM >= 16); older LLVMs name it by the
+# pointee type, so there the hint is simply not emitted.
+_PREFETCH_BY_NAME = llvm_version_info[0] >= 16
+
+
 @intrinsic
 def _prefetch_for_write(typingctx, array, row, column):
     """Hint: ``array[row, column]``'s cache line will be written soon (no fault, no check)."""
@@ -99,6 +105,8 @@ def _prefetch_for_write(typingctx, array, row, column):
     signature = types.void(array, row, column)
 
     def codegen(context, builder, sig, args):
+        if not _PREFETCH_BY_NAME:
+            return context.get_dummy_value()  # a hint only: leave it out
         array_type = sig.args[0]
         arr = context.make_array(array_type)(context, builder, args[0])
         pointer = cgutils.get_item_pointer(context, builder, array_type, arr,
@@ -108,8 +116,9 @@ def _prefetch_for_write(typingctx, array, row, column):
         prefetch = cgutils.get_or_insert_function(
             builder.module, ir.FunctionType(ir.VoidType(), [byte_pointer, i32, i32, i32]),
             "llvm.prefetch.p0")
-        builder.call(prefetch, [builder.bitcast(pointer, byte_pointer), ir.Constant(i32, 1),
-                                ir.Constant(i32, 3), ir.Constant(i32, 1)])
+        write, keep_in_all_caches, data = (ir.Constant(i32, v) for v in (1, 3, 1))
+        builder.call(prefetch, [builder.bitcast(pointer, byte_pointer), write,
+                                keep_in_all_caches, data])
         return context.get_dummy_value()
 
     return signature, codegen
