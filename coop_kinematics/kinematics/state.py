@@ -74,7 +74,12 @@ class KinematicState:
 
 @dataclass(frozen=True, eq=False)
 class KinematicStateBatch:
-    """N evaluations of one frame: the fields of :class:`KinematicState` with a leading N axis."""
+    """N evaluations of one frame: the fields of :class:`KinematicState` with a leading N axis.
+
+    From the generated path (``robot.kinematics_batch``, ``FastEvaluator.batch``) the fields
+    are views of one (N, 40 + 18 n) array, so the batch can be handed back as ``out=`` to be
+    overwritten by the next N states.
+    """
 
     frame: int
     frame_name: str
