@@ -176,6 +176,8 @@ class Cooperation:
         self._kernels: tuple | None = None
         self._flat: tuple | None = None
         self._prepared = False
+        self._row_buffers: tuple | None = None
+        self._row_indices: dict[str, np.ndarray] = {}
 
     def prepare(self) -> None:
         """Build the fast paths now rather than at the first evaluation: each robot's
@@ -339,6 +341,48 @@ class Cooperation:
         out = np.empty((1, self._out_size))
         self._kernels[0](buf_t, buf_p, nt, npart, self._base_rot, self._base_pos, out)
         return self._first(self._state_from_rows(out))
+
+    # ---------------------------------------------------------------- flat rows (nodes)
+    def new_row(self) -> FloatArray:
+        """A buffer for :meth:`evaluate_into`: one flat row of all relative quantities."""
+        return np.zeros(self._out_size)
+
+    def row_index(self, field: str) -> np.ndarray:
+        """Where ``field`` of :class:`CooperationState` sits in a row, in the field's shape.
+
+        ``row[cooperation.row_index("twist")]`` is the relative twist (6,),
+        ``row[row_index("pose")]`` the 4x4 pose, and so on for every field.
+        """
+        if not self._row_indices:
+            positions = np.arange(self._out_size, dtype=np.float64)[None, :]
+            state = self._state_from_rows(positions)
+            self._row_indices = {f: getattr(state, f)[0].astype(np.intp) for f in _STATE_FIELDS}
+        return self._row_indices[field]
+
+    def evaluate_into(self, q_tool: FloatArray, qd_tool: FloatArray, qdd_tool: FloatArray,
+                      q_part: FloatArray, qd_part: FloatArray, qdd_part: FloatArray,
+                      row: FloatArray) -> None:
+        """:meth:`evaluate` written into ``row`` (from :meth:`new_row`; see :meth:`row_index`).
+
+        For callers that evaluate at a high rate (the cooperation node): the inputs are
+        float64 arrays of the robots' joint counts, not validated; nothing is allocated on
+        the compiled path.
+        """
+        if not self._prepared:
+            self.prepare()
+        if self._flat is None:
+            st = self.evaluate(q_tool, qd_tool, qdd_tool, q_part, qd_part, qdd_part)
+            for field in _STATE_FIELDS:
+                row[self.row_index(field)] = getattr(st, field)
+            return
+        (ev_t, size_t, _), (ev_p, size_p, _) = self._flat
+        if self._row_buffers is None:
+            self._row_buffers = (np.empty(size_t), np.empty(size_p))
+        buf_t, buf_p = self._row_buffers
+        ev_t(q_tool, qd_tool, qdd_tool, buf_t)
+        ev_p(q_part, qd_part, qdd_part, buf_p)
+        self._kernels[0](buf_t, buf_p, self.n_tool, self.n_part, self._base_rot,
+                         self._base_pos, row.reshape(1, -1))
 
     @property
     def _out_size(self) -> int:

@@ -65,7 +65,8 @@ from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.model.robot import rotation_from_rpy
-from coop_kinematics.ros.convert import MatrixMessage, fill_accel, fill_pose, fill_twist
+from coop_kinematics.ros import kernels
+from coop_kinematics.ros.convert import MatrixMessage
 from coop_kinematics.ros.diagnostics import (
     ERROR,
     LOSS_COUNTING_SEQUENCE,
@@ -93,6 +94,7 @@ from coop_kinematics.ros.params import (
 )
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
+from coop_kinematics.ros.wire import JointStateReader, MalformedMessageError, SerializedOutputs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
@@ -218,6 +220,7 @@ class _RobotInput:
     role: str
     robot: object
     adapter: JointStateAdapter
+    reader: JointStateReader = field(default_factory=JointStateReader)
     counter: DiagnosticsCounter = field(default_factory=DiagnosticsCounter)
     waiting: deque = field(default_factory=deque)
     unpaired: int = 0
@@ -279,38 +282,55 @@ class CooperationNode(Node):
         self._period_pairs = 0
         self._period_start = self._started
 
+        # outputs: serialized once, their stamps and numbers rewritten for every pair
         qos = output_qos(values["output_depth"])
-        self._pose_msg = PoseStamped()
-        self._pose_msg.header.frame_id = self.part_frame
-        self._twist_msg = TwistStamped()
-        self._twist_msg.header.frame_id = self.part_frame
-        self._velocity_msg = VelocityStamped()
-        self._velocity_msg.header.frame_id = self.part_frame
-        self._velocity_msg.body_frame_id = self.tool_frame
-        self._velocity_msg.reference_frame_id = self.part_frame
-        self._twist_part_msg = TwistStamped()
-        self._twist_part_msg.header.frame_id = self.tool_frame
-        self._accel_msg = AccelStamped()
-        self._accel_msg.header.frame_id = self.part_frame
-        self._jacobian = MatrixMessage(6, self.cooperation.n_joints)
-        types = {
-            "relative_pose": PoseStamped,
-            "relative_twist": TwistStamped,
-            "relative_velocity": VelocityStamped,
-            "relative_twist_part": TwistStamped,
-            "relative_accel": AccelStamped,
-            "relative_jacobian": Float64MultiArray,
+        n = self.cooperation.n_joints
+        velocity = VelocityStamped()
+        velocity.body_frame_id, velocity.reference_frame_id = self.tool_frame, self.part_frame
+        prototypes = {  # type, prototype, frame_id, CooperationState field, count
+            "relative_pose": (PoseStamped, PoseStamped(), self.part_frame, "pose", 7),
+            "relative_twist": (TwistStamped, TwistStamped(), self.part_frame, "twist", 6),
+            "relative_velocity": (VelocityStamped, velocity, self.part_frame, "twist", 6),
+            "relative_twist_part": (TwistStamped, TwistStamped(), self.tool_frame,
+                                    "twist_part", 6),
+            "relative_accel": (AccelStamped, AccelStamped(), self.part_frame, "accel", 6),
+            "relative_jacobian": (Float64MultiArray, MatrixMessage(6, n).msg, None,
+                                  "jacobian", 6 * n),
         }
         self.output_publishers = {
-            name: self.create_publisher(types[name], name, qos) for name in self.outputs
+            name: self.create_publisher(prototypes[name][0], name, qos) for name in self.outputs
         }
-        pubs = self.output_publishers
-        self._pub_pose = pubs.get("relative_pose")
-        self._pub_twist = pubs.get("relative_twist")
-        self._pub_velocity = pubs.get("relative_velocity")
-        self._pub_twist_part = pubs.get("relative_twist_part")
-        self._pub_accel = pubs.get("relative_accel")
-        self._pub_jacobian = pubs.get("relative_jacobian")
+        parts = []
+        for name in self.outputs:
+            _, prototype, frame_id, _, count = prototypes[name]
+            if frame_id is not None:
+                prototype.header.frame_id = frame_id
+            parts.append((self.output_publishers[name], prototype, count))
+        self._wire = SerializedOutputs(parts)
+        # where each published number comes from in the cooperation's flat row
+        coop = self.cooperation
+        pose_index = coop.row_index("pose")
+        if not np.array_equal(pose_index[:3, :3] - pose_index[0, 0], [[0, 1, 2], [4, 5, 6],
+                                                                       [8, 9, 10]]):
+            raise RuntimeError("the cooperation row does not hold the pose row-major")
+        self._rotation_at = int(pose_index[0, 0])
+        self._quaternion_at = -1
+        source, target = [], []
+        for index, name in enumerate(self.outputs):
+            first = self._wire.value_start(index)
+            field = prototypes[name][3]
+            if field == "pose":
+                source += pose_index[:3, 3].tolist()
+                target += [first, first + 1, first + 2]
+                self._quaternion_at = first + 3
+            else:
+                indices = coop.row_index(field).ravel().tolist()
+                source += indices
+                target += range(first, first + len(indices))
+        self._source_index = np.array(source, dtype=np.intp)
+        self._target_index = np.array(target, dtype=np.intp)
+        self._row = coop.new_row()
+        kernels.prepare()
 
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
         # Losses as in robot_kinematics: with the single-threaded executor from gaps in the
@@ -328,7 +348,7 @@ class CooperationNode(Node):
                 callback = functools.partial(self._on_joint_state, role)
                 entry.stamp_gaps_in_use = entry.stamp_gaps
             self.subscriptions_by_role[role] = self.create_subscription(
-                JointState, f"{role}/joint_states", callback, in_qos
+                JointState, f"{role}/joint_states", callback, in_qos, raw=True
             )
         self.diagnostics = DiagnosticsPublisher(
             self,
@@ -403,15 +423,16 @@ class CooperationNode(Node):
 
     # -- hot path ----------------------------------------------------------------------
 
-    def _on_joint_state_info(self, role: str, msg: JointState, info: dict) -> None:
+    def _on_joint_state_info(self, role: str, data: bytes, info: dict) -> None:
         lost = self.inputs[role].sequence_gaps.lost(info)
         if lost:
             self.inputs[role].counter.drop(lost)
-        self._on_joint_state(role, msg)
+        self._on_joint_state(role, data)
 
-    def _on_joint_state(self, role: str, msg: JointState) -> None:
+    def _on_joint_state(self, role: str, data: bytes) -> None:
+        """One serialized JointState of ``role`` (taken raw, read by JointStateReader)."""
         try:
-            self._process(role, msg)
+            self._process(role, data)
         except Exception as exc:  # the node never dies on input: count and report it
             self.internal_errors += 1
             self.inputs[role].counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
@@ -420,10 +441,14 @@ class CooperationNode(Node):
                 throttle_duration_sec=1.0,
             )
 
-    def _process(self, role: str, msg: JointState) -> None:
+    def _process(self, role: str, data: bytes) -> None:
         entry = self.inputs[role]
-        stamp = msg.header.stamp
-        stamp_ns = stamp.sec * 1_000_000_000 + stamp.nanosec
+        try:
+            msg = entry.reader.read(data)
+        except MalformedMessageError as exc:
+            self._reject_input(role, RejectReason.MALFORMED.value, str(exc))
+            return
+        stamp_ns = msg.stamp_sec * 1_000_000_000 + msg.stamp_nanosec
         gaps = entry.stamp_gaps_in_use
         if stamp_ns != 0:
             if gaps is not None:
@@ -443,11 +468,7 @@ class CooperationNode(Node):
                 )
         rejection = entry.adapter.update(msg, stamp_ns)
         if rejection is not None:
-            entry.counter.reject(rejection.reason.value, rejection.detail)
-            self.get_logger().warning(
-                f"{role}/joint_states rejected ({rejection.reason.value}): {rejection.detail}",
-                throttle_duration_sec=1.0,
-            )
+            self._reject_input(role, rejection.reason.value, rejection.detail)
             return
         entry.counter.accept()
         entry.last_arrival = time.monotonic()
@@ -512,21 +533,25 @@ class CooperationNode(Node):
                 adapter.qdd,
             )
 
+    def _reject_input(self, role: str, reason: str, detail: str) -> None:
+        self.inputs[role].counter.reject(reason, detail)
+        self.get_logger().warning(
+            f"{role}/joint_states rejected ({reason}): {detail}", throttle_duration_sec=1.0
+        )
+
     def _publish_pair(
         self, tool_stamp: int, q_t, qd_t, qdd_t, part_stamp: int, q_p, qd_p, qdd_p
     ) -> None:
-        st = self.cooperation.evaluate(q_t, qd_t, qdd_t, q_p, qd_p, qdd_p)
-        total = (
-            float(st.pose.sum())
-            + float(st.twist.sum())
-            + float(st.twist_part.sum())
-            + float(st.accel.sum())
-            + float(st.jacobian.sum())
-        )
-        # the sum first (cheap); a finite sum overflow is not a non-finite result
-        if not math.isfinite(total) and not all(
-            bool(np.isfinite(a).all())
-            for a in (st.pose, st.twist, st.twist_part, st.accel, st.jacobian)
+        row = self._row
+        self.cooperation.evaluate_into(q_t, qd_t, qdd_t, q_p, qd_p, qdd_p, row)
+        newer = max(tool_stamp, part_stamp)
+        sec, nanosec = divmod(newer, 1_000_000_000)
+        wire = self._wire
+        # nothing non-finite is published: the kernel writes the outputs only when every
+        # relative quantity is finite
+        if not kernels.pack_outputs(
+            row, self._source_index, wire.doubles, self._target_index, self._rotation_at,
+            self._quaternion_at, wire.words, wire.stamp_words, sec, nanosec,
         ):
             # the states of this pair must not seed the next qdd estimates (as in
             # robot_kinematics): both robots' estimators restart
@@ -545,38 +570,7 @@ class CooperationNode(Node):
         self.last_skew_ns = gap
         if gap > self.largest_skew_ns:
             self.largest_skew_ns = gap
-        newer = max(tool_stamp, part_stamp)
-        sec, nanosec = divmod(newer, 1_000_000_000)
-        if self._pub_pose is not None:
-            m = self._pose_msg
-            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
-            fill_pose(m, st.pose)
-            self._pub_pose.publish(m)
-        if self._pub_twist is not None:
-            m = self._twist_msg
-            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
-            fill_twist(m, st.twist)
-            self._pub_twist.publish(m)
-        if self._pub_velocity is not None:
-            m = self._velocity_msg
-            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
-            vx, vy, vz, wx, wy, wz = st.twist.tolist()
-            lin, ang = m.velocity.linear, m.velocity.angular
-            lin.x, lin.y, lin.z = vx, vy, vz
-            ang.x, ang.y, ang.z = wx, wy, wz
-            self._pub_velocity.publish(m)
-        if self._pub_twist_part is not None:
-            m = self._twist_part_msg
-            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
-            fill_twist(m, st.twist_part)
-            self._pub_twist_part.publish(m)
-        if self._pub_accel is not None:
-            m = self._accel_msg
-            m.header.stamp.sec, m.header.stamp.nanosec = sec, nanosec
-            fill_accel(m, st.accel)
-            self._pub_accel.publish(m)
-        if self._pub_jacobian is not None:
-            self._pub_jacobian.publish(self._jacobian.write(st.jacobian))
+        wire.publish()
 
     # -- staleness and diagnostics -----------------------------------------------------
 

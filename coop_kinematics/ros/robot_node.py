@@ -30,10 +30,11 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray, MultiArrayDimension
+from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics.kinematics.codegen import field_layout, output_size
 from coop_kinematics.ros import kernels
+from coop_kinematics.ros.convert import MatrixMessage
 from coop_kinematics.ros.diagnostics import (
     ERROR,
     LOSS_COUNTING_SEQUENCE,
@@ -117,18 +118,6 @@ PARAMETERS = (
 )
 
 
-def _jacobian_prototype(n_joints: int) -> Float64MultiArray:
-    """A 6 x n row-major Float64MultiArray with layout dims ``rows`` and ``cols``."""
-    msg = Float64MultiArray()
-    msg.layout.dim = [
-        MultiArrayDimension(label="rows", size=6, stride=6 * n_joints),
-        MultiArrayDimension(label="cols", size=n_joints, stride=n_joints),
-    ]
-    msg.layout.data_offset = 0
-    msg.data = [0.0] * (6 * n_joints)
-    return msg
-
-
 class RobotKinematicsNode(Node):
     """The robot_kinematics node (see the module docstring)."""
 
@@ -181,7 +170,7 @@ class RobotKinematicsNode(Node):
         parts = []
         for name in self.outputs:
             msg_type, frame_id, n_values = prototypes[name]
-            prototype = _jacobian_prototype(n) if frame_id is None else msg_type()
+            prototype = MatrixMessage(6, n).msg if frame_id is None else msg_type()
             if frame_id is not None:
                 prototype.header.frame_id = frame_id
             parts.append((self.output_publishers[name], prototype, n_values))

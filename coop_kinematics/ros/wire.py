@@ -9,11 +9,11 @@ of the equivalent message object (test/test_wire.py checks byte equality).
 What this module offers:
 
 - ``SerializedOutputs(parts)``: fixed-size messages (PoseStamped, TwistStamped,
-  AccelStamped, a Float64MultiArray of fixed shape) serialized once from prototypes into
-  one buffer, with numpy views of their numbers and stamps; ``publish()`` publishes each
-  as ``bytes``. Where a prototype's numbers sit in its CDR is found by serializing it with
-  sentinel values, not from a hand-written layout, so the offsets are whatever the
-  installed type support writes.
+  AccelStamped, VelocityStamped, a Float64MultiArray of fixed shape) serialized once from
+  prototypes into one buffer, with numpy views of their numbers and stamps; ``publish()``
+  publishes each as ``bytes``. Where a prototype's numbers sit in its CDR is found by
+  serializing it with sentinel values, not from a hand-written layout, so the offsets are
+  whatever the installed type support writes.
 - ``JointStateReader.read(data)``: a serialized ``sensor_msgs/JointState`` as a
   ``JointStateView`` (``stamp_sec``, ``stamp_nanosec``, ``name`` list, ``position`` /
   ``velocity`` / ``effort`` float64 arrays viewing ``data``, no copy). Little-endian CDR
@@ -58,8 +58,8 @@ def _set_values(msg: Any, values: np.ndarray) -> None:
     if hasattr(msg, "pose"):  # PoseStamped: position xyz, orientation xyzw
         p, o = msg.pose.position, msg.pose.orientation
         p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in values)
-    elif hasattr(msg, "twist") or hasattr(msg, "accel"):  # linear xyz, angular xyz
-        body = msg.twist if hasattr(msg, "twist") else msg.accel
+    elif any(hasattr(msg, f) for f in ("twist", "accel", "velocity")):  # linear, angular xyz
+        body = next(getattr(msg, f) for f in ("twist", "accel", "velocity") if hasattr(msg, f))
         body.linear.x, body.linear.y, body.linear.z = (float(v) for v in values[:3])
         body.angular.x, body.angular.y, body.angular.z = (float(v) for v in values[3:])
     elif hasattr(msg, "data"):  # Float64MultiArray
