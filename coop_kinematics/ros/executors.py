@@ -33,6 +33,7 @@ What this module offers:
 from __future__ import annotations
 
 import argparse
+import gc
 import signal
 import sys
 import textwrap
@@ -218,6 +219,11 @@ def run_node_main(
             name = node.get_parameter("executor").value
         executor = make_executor(name)
         executor.add_node(node)
+        # what exists now lives as long as the node (modules, numba, the model): frozen, it is
+        # left out of the cyclic collector's full passes, which otherwise take ~20 ms each in
+        # the middle of the message stream
+        gc.collect()
+        gc.freeze()
         spin_until_shutdown(executor, should_stop=stop.is_set)
     except config_errors as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
