@@ -3,11 +3,14 @@
 A short burst (as fast as this process can publish, best effort, to the nodes' default
 keep-last-5 subscriptions) usually overruns the node; whether it does is not asserted (no
 timing assertions). What must hold either way, once a final message after a pause has come
-out: accepted + rejected + dropped/lost = sent, exactly, per input (counted from the node's
-first received message: 20 paced messages come first, since a node cannot tell what a
-publisher sent before it). The stamps are those of a steady 5 kHz stream throughout, so
-the EventsExecutor's stamp-gap estimate can be exact too. The node keeps the newest
-inputs, so the final message is processed. The 5 kHz / 10 s figures are in
+out: accepted + rejected + dropped/lost = sent, exactly, per input. Counting starts once the
+node has shown that it receives (a node cannot tell what a publisher sent before its first
+received message, and a best-effort writer may match the node's reader before the reader has
+matched it): priming messages go until an output appears, then the stamps jump by more than
+``estimator_max_gap`` (loss estimates restart, nothing is counted across the jump) and the
+counted stream begins: 20 paced messages, then the burst. The counted stamps are those of a
+steady 5 kHz stream throughout, so the EventsExecutor's stamp-gap estimate can be exact too.
+The node keeps the newest inputs, so the final message is processed. The 5 kHz / 10 s figures are in
 docs/reliability.md (scripts/reliability.py load).
 """
 
@@ -31,6 +34,32 @@ import coop_kinematics
 
 BURST = 3000
 WARMUP = 20  # paced messages first: a node cannot know what a publisher sent before its first
+
+
+PAUSE_NS = 2_000_000_000  # a stamp jump longer than the nodes' estimator_max_gap (0.5 s)
+
+
+def _prime(probe, topic, publishers, robots, start_ns):
+    """Send slowly until an output on ``topic`` shows that the node receives every input;
+    return the first stamp of the counted stream (a pause in stamp time later)."""
+    for k in range(500):
+        _publish_burst(publishers, robots, 1, start_ns + k * 200_000)
+        if probe.wait_for(lambda: probe.count(topic) > 0, 0.02):
+            return start_ns + k * 200_000 + PAUSE_NS
+    raise AssertionError(f"no output on {topic} after 500 priming messages")
+
+
+def _settled(probe, status, key, topic):
+    """The node's diagnostics once their count ``key`` equals the outputs received on
+    ``topic`` (every input the node took is then in them)."""
+    time.sleep(0.3)  # late outputs of the last inputs
+
+    def done():
+        v = probe.diagnostic_values(status)
+        return v is not None and int(v[key]) == probe.count(topic)
+
+    assert probe.wait_for(done, 10.0), probe.diagnostic_values(status)
+    return probe.diagnostic_values(status)
 
 
 def _warm_up(publishers, robots, start_ns):
@@ -82,23 +111,20 @@ def test_robot_kinematics_counts_every_unprocessed_input(executor):
         probe.record(f"{ns}/pose", PoseStamped)
         probe.record_diagnostics()
         assert probe.wait_matched([pub], [f"{ns}/pose"], 30.0), node.output()
-        start = _warm_up([pub], [robot], 50_000_000_000)
+        status = f"{ns}/robot_kinematics"
+        start = _prime(probe, f"{ns}/pose", [pub], [robot], 50_000_000_000)
+        base = _settled(probe, status, "accepted", f"{ns}/pose")
+        start = _warm_up([pub], [robot], start)
         probe.wait_for(lambda: probe.count(f"{ns}/pose") >= WARMUP, 10.0)
         end = _publish_burst([pub], [robot], BURST, start)
         time.sleep(0.5)  # let the burst drain; then one more message, which must come out
         # the stream's next stamp: the pause is in wall time only
         finals = _send_final(probe, f"{ns}/pose", [pub], [robot], end)
-        poses = probe.received[f"{ns}/pose"]
         sent = WARMUP + BURST + finals
-
-        def settled():
-            v = probe.diagnostic_values(f"{ns}/robot_kinematics")
-            return v is not None and int(v["accepted"]) == len(poses)
-
-        assert probe.wait_for(settled, 10.0)
-        values = probe.diagnostic_values(f"{ns}/robot_kinematics")
-        accepted, rejected = int(values["accepted"]), int(values["rejected"])
-        dropped = _first_int(values["dropped"])
+        values = _settled(probe, status, "accepted", f"{ns}/pose")
+        accepted = int(values["accepted"]) - int(base["accepted"])
+        rejected = int(values["rejected"])
+        dropped = _first_int(values["dropped"]) - _first_int(base["dropped"])
         assert rejected == 0
         assert accepted + dropped == sent, (
             f"sent {sent}, accepted {accepted}, diagnostics 'dropped' = {values['dropped']!r}: "
@@ -124,23 +150,20 @@ def test_cooperation_counts_every_unprocessed_input(executor):
         probe.record(f"{ns}/relative_pose", PoseStamped)
         probe.record_diagnostics()
         assert probe.wait_matched(pubs, [f"{ns}/relative_pose"], 30.0), node.output()
-        start = _warm_up(pubs, [tool, part], 50_000_000_000)
-        probe.wait_for(lambda: probe.count(f"{ns}/relative_pose") >= WARMUP, 10.0)
+        status, topic = f"{ns}/cooperation", f"{ns}/relative_pose"
+        # a pair out: both subscriptions receive
+        start = _prime(probe, topic, pubs, [tool, part], 50_000_000_000)
+        base = _settled(probe, status, "pairs_made", topic)
+        start = _warm_up(pubs, [tool, part], start)
+        probe.wait_for(lambda: probe.count(topic) >= WARMUP, 10.0)
         end = _publish_burst(pubs, [tool, part], BURST, start)
         time.sleep(0.5)
-        finals = _send_final(probe, f"{ns}/relative_pose", pubs, [tool, part], end)
-        poses = probe.received[f"{ns}/relative_pose"]
+        finals = _send_final(probe, topic, pubs, [tool, part], end)
         sent = WARMUP + BURST + finals
-
-        def settled():
-            v = probe.diagnostic_values(f"{ns}/cooperation")
-            return v is not None and int(v["pairs_made"]) == len(poses)
-
-        assert probe.wait_for(settled, 10.0)
-        values = probe.diagnostic_values(f"{ns}/cooperation")
+        values = _settled(probe, status, "pairs_made", topic)
         for role in ("tool", "part"):
-            accepted = int(values[f"{role}.accepted"])
-            lost = _first_int(values[f"{role}.lost"])
+            accepted = int(values[f"{role}.accepted"]) - int(base[f"{role}.accepted"])
+            lost = _first_int(values[f"{role}.lost"]) - _first_int(base[f"{role}.lost"])
             assert int(values[f"{role}.rejected"]) == 0
             assert accepted + lost == sent, (
                 f"{role}: sent {sent}, accepted {accepted}, diagnostics '{role}.lost' = "
