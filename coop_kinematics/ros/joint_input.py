@@ -4,7 +4,7 @@ What this module offers:
 
 - ``RejectReason``: the reason codes (``str`` enum) under which a JointState is refused:
   ``missing_joint``, ``length_mismatch``, ``duplicate_name``, ``non_finite``,
-  ``out_of_range``, ``non_finite_result``.
+  ``out_of_range``, ``non_finite_result``, ``malformed``.
 - ``Rejection(reason, detail)``: what ``JointStateAdapter.update`` returns for a refused
   message; ``detail`` is one human-readable line (e.g. ``"joint 'q2' missing"``).
 - ``EstimatorConfig(acceleration_mode, cutoff_hz, max_gap_s)``: estimator settings.
@@ -27,6 +27,8 @@ model does not have are ignored):
 - ``out_of_range``: a position or velocity of one of the model's joints is finite but
   larger in magnitude than ``max_abs_value`` (rad, m, rad/s, m/s; default 1e6): sin(1e300)
   is a number, but not a joint angle.
+- ``malformed``: not produced here; for nodes that take JointState serialized, when the
+  bytes are not a JointState (coop_kinematics.ros.wire).
 - ``non_finite_result``: not produced here; for callers whose computation from a valid
   state overflows (huge values): nodes count it under this code.
 A rejected message changes nothing in the adapter (the estimator state is untouched).
