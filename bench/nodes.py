@@ -186,8 +186,12 @@ def bench_nodes(messages: int, repeats: int, robot_name: str = "3tr",
                                       "-p", "executor:=events"]),
         "relay": [sys.executable, str(REPO / "bench" / "relay_node.py"), "--joints", str(n),
                   "--executor", "events", "--ros-args", "-r", "__ns:=/bench_relay"],
+        "relay_serialized": [sys.executable, str(REPO / "bench" / "relay_node.py"), "--joints",
+                             str(n), "--executor", "events", "--serialized", "--ros-args", "-r",
+                             "__ns:=/bench_relay_serialized"],
     }
-    namespaces = {"robot_kinematics": "/bench_node", "relay": "/bench_relay"}
+    namespaces = {"robot_kinematics": "/bench_node", "relay": "/bench_relay",
+                  "relay_serialized": "/bench_relay_serialized"}
     driver = Driver()
     processes = {name: _start(cmd) for name, cmd in targets.items()}
     publishers, msgs = {}, {}
@@ -234,13 +238,18 @@ def bench_nodes(messages: int, repeats: int, robot_name: str = "3tr",
                     per_message[name].append(busy / got * 1e6)
         node = statistics.median(per_message["robot_kinematics"])
         relay = statistics.median(per_message["relay"])
+        relay_serialized = statistics.median(per_message["relay_serialized"])
         sent = messages * repeats
+        label = (f"robot_kinematics ({robot_name}, EventsExecutor): CPU per JointState, "
+                 f"6 outputs; {processed['robot_kinematics']}/{sent} processed")
+        common = f"same outputs with dummy contents; {rate_hz:.0f} Hz, {messages} msgs x {repeats}"
         return [
-            Row("nodes", f"robot_kinematics ({robot_name}, EventsExecutor): CPU per JointState, "
-                f"6 outputs; {processed['robot_kinematics']}/{sent} processed", node, relay,
-                "µs/msg", "<= 1.1x",
-                f"reference: bare relay, same outputs with dummy contents; {processed['relay']}/"
-                f"{sent} processed; {rate_hz:.0f} Hz, {messages} msgs x {repeats}"),
+            Row("nodes", label, node, relay, "µs/msg", "<= 1.1x",
+                f"reference: bare relay with rclpy message objects in and out (built once); "
+                f"{processed['relay']}/{sent} processed; {common}"),
+            Row("nodes", label, node, relay_serialized, "µs/msg", "<= 1.1x",
+                f"reference: bare relay serialized in and out, as the node does it; "
+                f"{processed['relay_serialized']}/{sent} processed; {common}"),
         ]
     finally:
         _stop(list(processes.values()))

@@ -2,15 +2,23 @@
 
 Subscribes ``joint_states`` with the robot node's input QoS and, for every message, publishes
 the same set of outputs as ``robot_kinematics`` (pose, twist, twist_local, accel,
-accel_local, jacobian 6 x n) with the input's stamp and fixed dummy contents, from message
-objects built once, on the same executor (``--executor``). No validation, no kinematics.
+accel_local, jacobian 6 x n) with the input's stamp and fixed dummy contents, on the same
+executor (``--executor``). No validation, no kinematics. Two ways:
 
-    python bench/relay_node.py --joints 4 --executor events --ros-args -r __ns:=/relay
+- default: the JointState as an rclpy message object, outputs from message objects built
+  once (what a node wired by hand with rclpy does at the least);
+- ``--serialized``: as robot_kinematics does it, the JointState taken serialized
+  (``raw=True``, only the stamp read from its bytes) and the outputs published as
+  serialized bytes built once (``coop_kinematics.ros.wire.SerializedOutputs``).
+
+    python bench/relay_node.py --joints 4 --executor events [--serialized] \
+        --ros-args -r __ns:=/relay
 """
 
 from __future__ import annotations
 
 import argparse
+import struct
 import sys
 
 import numpy as np
@@ -23,13 +31,19 @@ from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics.ros.convert import MatrixMessage
 from coop_kinematics.ros.executors import make_executor, spin_until_shutdown
+from coop_kinematics.ros.input_parameters import joint_state_input_specs
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
+from coop_kinematics.ros.wire import SerializedOutputs
+
+_STAMP = struct.Struct("<iI")  # header.stamp right after the 4-byte CDR encapsulation
+# the robot node's input QoS defaults, from its own parameter declarations
+INPUT = {spec.name: spec.default for spec in joint_state_input_specs()}
 
 
 class RelayNode(Node):
     """joint_states in; six dummy outputs out, stamped like robot_kinematics' outputs."""
 
-    def __init__(self, n_joints: int) -> None:
+    def __init__(self, n_joints: int, serialized: bool = False) -> None:
         super().__init__("relay")
         qos = output_qos(10)
         self._pose = PoseStamped()
@@ -45,8 +59,17 @@ class RelayNode(Node):
             (self.create_publisher(AccelStamped, "accel_local", qos), self._accel_local),
         ]
         self._pub_jacobian = self.create_publisher(Float64MultiArray, "jacobian", qos)
-        self.create_subscription(JointState, "joint_states", self._on_joint_state,
-                                 joint_state_qos("sensor_data", 5))
+        counts = (7, 6, 6, 6, 6)
+        self._wire = SerializedOutputs(
+            [(p, type(m)(), count) for (p, m), count in zip(self._outputs, counts, strict=True)]
+            + [(self._pub_jacobian, MatrixMessage(6, n_joints).msg, 6 * n_joints)]
+        )
+        self.create_subscription(
+            JointState, "joint_states",
+            self._on_serialized if serialized else self._on_joint_state,
+            joint_state_qos(INPUT["joint_states_qos"], INPUT["joint_states_depth"]),
+            raw=serialized,
+        )
 
     def _on_joint_state(self, msg: JointState) -> None:
         stamp = msg.header.stamp
@@ -55,16 +78,22 @@ class RelayNode(Node):
             publisher.publish(out)
         self._pub_jacobian.publish(self._jacobian)
 
+    def _on_serialized(self, data: bytes) -> None:
+        sec, nanosec = _STAMP.unpack_from(data, 4)
+        self._wire.set_stamp(sec, nanosec)
+        self._wire.publish()
+
 
 def main() -> int:
     args = rclpy.utilities.remove_ros_args(sys.argv)
     parser = argparse.ArgumentParser()
     parser.add_argument("--joints", type=int, required=True)
     parser.add_argument("--executor", default="events")
+    parser.add_argument("--serialized", action="store_true")
     options = parser.parse_args(args[1:])
     rclpy.init(args=sys.argv)
     try:
-        node = RelayNode(options.joints)
+        node = RelayNode(options.joints, options.serialized)
         executor = make_executor(options.executor)
         executor.add_node(node)
         spin_until_shutdown(executor)
