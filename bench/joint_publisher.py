@@ -13,6 +13,7 @@ line, so the benchmark knows exactly how many messages each node should have rec
 from __future__ import annotations
 
 import argparse
+import gc
 import json
 import sys
 import time
@@ -49,6 +50,8 @@ def main() -> int:
             return 1
         time.sleep(0.01)
     time.sleep(0.5)  # let the subscribers' side of discovery settle too
+    gc.collect()
+    gc.freeze()  # like the nodes: no full collection pauses in the middle of the stream
     clock = node.get_clock()
     period = 1.0 / options.rate
     count = int(options.duration * options.rate)

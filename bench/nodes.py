@@ -8,6 +8,7 @@ stays on a domain reserved by coop_kinematics.testing.isolation, localhost only.
 
 from __future__ import annotations
 
+import gc
 import json
 import math
 import os
@@ -296,6 +297,8 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
     # costs ~1.7x the CPU per message for its exact loss accounting); accepted-of-published
     # below comes from the publishers' own counts, exact with either executor
     fast = ["-p", "executor:=events"]
+    gc.collect()
+    gc.freeze()  # this process (pinocchio, numba loaded) too: no ~50 ms full collections
     consumers = {
         "robot_kinematics tool (3tr)": _console(
             "coop_kinematics.ros.robot_node", ["-r", "__ns:=/tool_robot", "-p", "robot:=3tr", *fast]
@@ -374,18 +377,25 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
                        if k.startswith(f"/{role}_robot/") and k.endswith(": kinematics")), {})
         accepted = int(values.get("accepted", 0))
         dropped, rejected = values.get("dropped", "?"), values.get("rejected", "?")
-        rows.append(Row("e2e", f"[{label}] {name}: JointStates accepted of published "
-                        f"(dropped {dropped}, rejected {rejected})", accepted,
+        rows.append(Row("e2e", f"[{label}] {name}: JointStates accepted, {accepted} of "
+                        f"{published[role]} published (not accepted: "
+                        f"{published[role] - accepted}; rejected {rejected}; the node's own "
+                        f"stamp-gap estimate of lost input: {dropped})", accepted,
                         published[role], "msgs", "no input lost"))
     coop = next((v for k, v in diagnostics.items() if k.endswith(": cooperation")), {})
     for role in ("tool", "part"):
-        rows.append(Row("e2e", f"[{label}] cooperation: {role} JointStates accepted of published "
-                        f"(lost {coop.get(f'{role}.lost', '?')}, unpaired "
+        accepted = int(coop.get(f"{role}.accepted", 0))
+        rows.append(Row("e2e", f"[{label}] cooperation: {role} JointStates accepted, {accepted} "
+                        f"of {published[role]} published (not accepted: "
+                        f"{published[role] - accepted}; the node's own stamp-gap estimate of "
+                        f"lost input: {coop.get(f'{role}.lost', '?')}; states left unpaired: "
                         f"{coop.get(f'{role}.unpaired_dropped', '?')})",
-                        int(coop.get(f"{role}.accepted", 0)), published[role], "msgs",
-                        "no input lost"))
-    rows.append(Row("e2e", f"[{label}] cooperation: pairs made, of the smaller published count",
-                    int(coop.get("pairs_made", 0)), min(published.values()), "msgs"))
+                        accepted, published[role], "msgs", "no input lost"))
+    pairs = int(coop.get("pairs_made", 0))
+    smaller = min(published.values())
+    rows.append(Row("e2e", f"[{label}] cooperation: pairs made, {pairs} of the smaller published "
+                    f"count {smaller} (a state from before the other stand-in's first or after "
+                    "its last has no partner)", pairs, smaller, "msgs"))
     load = os.getloadavg()[0]
     rows.append(Row("e2e", f"[{label}] machine load average (1 min) at the end", load, None,
                     "", "", "2 cores; other work shares the machine"))

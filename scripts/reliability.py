@@ -9,15 +9,16 @@ Usage (from the repository root, after `make setup`)::
     .venv/bin/python scripts/reliability.py recovery [--trials 5]
     .venv/bin/python scripts/reliability.py mix [--cases 10000] [--seed 20260613]
 
-``load``: starts the node as a console-script subprocess with its default QoS (sensor-data
-best effort, keep last 5), publishes JointState as fast as ``--rate`` allows for
-``--seconds`` (the cooperation node gets ``--rate`` on each of its two inputs), ``--bursts``
-times with a 3 s pause, and reports per burst: messages sent and the rate achieved, outputs
-received, the node's diagnostics (accepted, dropped, its dropped text), its RSS before and
-after each burst (VmRSS from /proc), CPU seconds, whether the newest input of the burst
-came out (keep-last drops the *oldest*), the latency of single messages sent after the
-burst (does it keep up again, or has it fallen behind?), and whether the process is still
-alive and exits 0 without a traceback.
+``load``: starts the node as a console-script subprocess with the default input QoS (sensor-
+data best effort) and a keep-last-5 queue (``joint_states_depth:=5``, the default when
+docs/reliability.md's figures were made; now 50), publishes JointState as fast as ``--rate``
+allows for ``--seconds`` (the cooperation node gets ``--rate`` on each of its two inputs),
+``--bursts`` times with a 3 s pause, and reports per burst: messages sent and the rate
+achieved, outputs received, the node's diagnostics (accepted, dropped, its dropped text),
+its RSS before and after each burst (VmRSS from /proc), CPU seconds, whether the newest
+input of the burst came out (keep-last drops the *oldest*), the latency of single messages
+sent after the burst (does it keep up again, or has it fallen behind?), and whether the
+process is still alive and exits 0 without a traceback.
 
 ``mix``: the kinds and expected rejection reasons of the fuzz cases for a count and seed.
 
@@ -113,10 +114,11 @@ def measure_load(which: str, rate_hz: float, seconds: float, bursts: int,
     script, extra, inputs, out_topic, status_name = NODES[which]
     ns = f"/load_{which}_{executor}"
     node = NodeProcess(script, ["-r", f"__ns:={ns}", "-p", f"executor:={executor}",
-                                "-p", "diagnostics_period:=0.5", *extra])
+                                "-p", "diagnostics_period:=0.5", "-p", "joint_states_depth:=5",
+                                *extra])
     probe = Probe(f"load_probe_{which}")
     result = {"node": script, "executor": executor, "rate_hz_requested": rate_hz,
-              "seconds": seconds, "qos": "default (sensor_data, keep last 5)",
+              "seconds": seconds, "qos": "sensor_data, keep last 5",
               "stamps": stamps, "bursts": []}
     try:
         pubs, msgs = [], []

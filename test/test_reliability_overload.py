@@ -1,7 +1,7 @@
 """Overload: every input a node did not process is counted in its diagnostics.
 
 A short burst (as fast as this process can publish, best effort, to the nodes' default
-keep-last-5 subscriptions) usually overruns the node; whether it does is not asserted (no
+keep-last-50 subscriptions) usually overruns the node; whether it does is not asserted (no
 timing assertions). What must hold either way, once a final message after a pause has come
 out: accepted + rejected + dropped/lost = sent, exactly, per input. Counting starts once the
 node has shown that it receives (a node cannot tell what a publisher sent before its first

@@ -65,9 +65,9 @@ def joint_state_input_specs() -> tuple[ParameterSpec, ...]:
         ),
         ParameterSpec(
             "joint_states_depth",
-            5,
-            "joint_states queue depth (keep last) per subscription: under overload the "
-            "oldest input is dropped.",
+            50,
+            "joint_states queue depth (keep last) per subscription: 50 rides out a 50 ms "
+            "stall at 1 kHz; under overload the oldest input is dropped.",
             minimum=1,
             maximum=10000,
         ),
