@@ -35,7 +35,7 @@ from sensor_msgs.msg import JointState
 
 __all__ = ["JointStateReader", "JointStateView", "MalformedMessageError", "SerializedOutputs"]
 
-_CDR_LITTLE_ENDIAN = (b"\x00\x01", b"\x00\x03")  # CDR_LE, PL_CDR_LE (XCDR1 encapsulations)
+_CDR_LITTLE_ENDIAN = (b"\x00\x01",)  # CDR_LE, the plain XCDR1 encapsulation ROS 2 writes
 _STAMP_SENTINEL = (0x5EC0_5EC0, 0x0BAD_F00D)  # sec, nanosec of the prototype while located
 _U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
@@ -175,7 +175,11 @@ class JointStateReader:
             msg = deserialize_message(data, JointState)
         except MalformedMessageError:
             raise
-        except Exception as exc:  # struct.error, UnicodeDecodeError, rclpy's errors
+        except struct.error as exc:
+            raise MalformedMessageError(
+                f"not a serialized JointState: its {len(data)} bytes end inside a field"
+            ) from exc
+        except Exception as exc:  # UnicodeDecodeError, rclpy's errors
             raise MalformedMessageError(f"not a serialized JointState ({exc})") from exc
         as_array = np.asarray
         return JointStateView(msg.header.stamp.sec, msg.header.stamp.nanosec, list(msg.name),
