@@ -1,12 +1,14 @@
 """CPU per input message of a node's hot path in-process, without DDS delivery (and a profile).
 
-Feeds JointState messages straight into ``RobotKinematicsNode._process`` or
-``CooperationNode._process`` (a tool and a part message per pair), so what is measured is the
-node's own Python work plus its ``publish`` calls (no subscribers matched). A diagnostic aid
+Feeds serialized JointState messages (what the nodes take from DDS) straight into
+``RobotKinematicsNode._process`` or ``CooperationNode._process`` (a tool and a part message
+per pair), so what is measured is the node's own Python work plus its ``publish`` calls (no
+subscribers matched). A diagnostic aid
 for the node benchmark in bench/run.py, not part of its table.
 
     .venv/bin/python bench/profile_nodes.py robot [--profile]
     .venv/bin/python bench/profile_nodes.py relay     # the bare relay of the node benchmark
+    .venv/bin/python bench/profile_nodes.py relay-serialized   # its serialized variant
     .venv/bin/python bench/profile_nodes.py cooperation [--prepare-fast] [--profile]
 """
 
@@ -28,6 +30,7 @@ from coop_kinematics.testing.isolation import isolate_ros_environment
 _RESERVATION = isolate_ros_environment()
 
 import rclpy  # noqa: E402
+from rclpy.serialization import serialize_message  # noqa: E402
 from sensor_msgs.msg import JointState  # noqa: E402
 
 
@@ -45,9 +48,20 @@ def _fill(msg: JointState, k: int, n: int) -> None:
     stamp.sec, stamp.nanosec = divmod(1_000_000_000 + k * 1_000_000, 1_000_000_000)
 
 
+def _serialized(names: tuple[str, ...], count: int) -> list[bytes]:
+    """``count`` serialized JointStates of a smooth motion (made before any timing: what a
+    node takes from DDS is bytes; serializing is the publisher's cost)."""
+    msg = _message(names)
+    out = []
+    for k in range(count):
+        _fill(msg, k, len(names))
+        out.append(serialize_message(msg))
+    return out
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("node", choices=("robot", "relay", "cooperation"))
+    parser.add_argument("node", choices=("robot", "relay", "relay-serialized", "cooperation"))
     parser.add_argument("--prepare-fast", action="store_true",
                         help="cooperation: prepare both robots' fast evaluators first")
     parser.add_argument("--profile", action="store_true", help="print a cProfile summary")
@@ -58,26 +72,29 @@ def main() -> int:
         from coop_kinematics.ros.robot_node import RobotKinematicsNode
 
         node = RobotKinematicsNode()
-        msg = _message(node.robot.joint_names)
-        n = node.robot.n_joints
+        inputs = _serialized(node.robot.joint_names, args.messages + 100)
 
-        def run(count: int) -> None:
-            for k in range(count):
-                _fill(msg, k, n)
-                node._process(msg)
-    elif args.node == "relay":
+        def run(count: int, first: int = 0) -> None:
+            for k in range(first, first + count):
+                node._process(inputs[k])
+    elif args.node in ("relay", "relay-serialized"):
         from relay_node import RelayNode
 
         from coop_kinematics import load_robot
 
         robot = load_robot("3r")  # the robot node's default robot: same messages
-        node = RelayNode(robot.n_joints)
+        serialized = args.node == "relay-serialized"
+        node = RelayNode(robot.n_joints, serialized=serialized)
         msg = _message(robot.joint_names)
+        inputs = _serialized(robot.joint_names, args.messages + 100)
 
-        def run(count: int) -> None:
-            for k in range(count):
-                _fill(msg, k, robot.n_joints)
-                node._on_joint_state(msg)
+        def run(count: int, first: int = 0) -> None:
+            for k in range(first, first + count):
+                if serialized:
+                    node._on_serialized(inputs[k])
+                else:
+                    _fill(msg, k, robot.n_joints)
+                    node._on_joint_state(msg)
     else:
         from coop_kinematics.ros.cooperation_node import CooperationNode
 
@@ -85,23 +102,22 @@ def main() -> int:
         if args.prepare_fast:
             node.tool_robot.fast_evaluator()
             node.part_robot.fast_evaluator()
-        inputs = [(_message(r.joint_names), r.n_joints, role)
+        inputs = [(_serialized(r.joint_names, args.messages + 100), role)
                   for r, role in ((node.tool_robot, "tool"), (node.part_robot, "part"))]
 
-        def run(count: int) -> None:
-            for k in range(count):
-                for msg, n, role in inputs:
-                    _fill(msg, k, n)
-                    node._process(role, msg)
+        def run(count: int, first: int = 0) -> None:
+            for k in range(first, first + count):
+                for data, role in inputs:
+                    node._process(role, data[k])
     run(100)
     start = time.process_time()
-    run(args.messages)
+    run(args.messages, 100)
     per = (time.process_time() - start) / args.messages * 1e6
     unit = "pair (two JointStates)" if args.node == "cooperation" else "JointState"
     print(f"{args.node}: {per:.1f} µs CPU per {unit}")
     if args.profile:
         profiler = cProfile.Profile()
-        profiler.runcall(run, args.messages)
+        profiler.runcall(run, args.messages, 100)
         pstats.Stats(profiler).sort_stats("tottime").print_stats(15)
     node.destroy_node()
     rclpy.try_shutdown()
