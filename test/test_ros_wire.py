@@ -231,3 +231,48 @@ def test_robot_node_refuses_serialized_garbage_with_a_count_and_goes_on():
         out.wait_for(1)
         assert node.counter.accepted == 1
         assert out.messages[0].header.stamp.sec == 5
+
+
+def test_nodes_without_numba_publish_the_core_numbers(monkeypatch):
+    """COOP_KINEMATICS_NO_NUMBA=1: the kernels run as plain Python, the output is the same."""
+    from reliability_ros import (
+        NodeProcess,
+        Probe,
+        accel_vector,
+        jacobian_matrix,
+        pose_matrix,
+        twist_vector,
+    )
+    from std_msgs.msg import Float64MultiArray as Matrix
+
+    monkeypatch.setenv("COOP_KINEMATICS_NO_NUMBA", "1")
+    robot = load_robot("3tr")
+    ns = "/wire_plain"
+    node = NodeProcess("robot_kinematics", ["-r", f"__ns:={ns}", "-p", "robot:=3tr",
+                                            "-p", "acceleration_mode:=zero"])
+    probe = Probe("wire_plain_probe")
+    try:
+        pub = probe.add_joint_state_publisher(f"{ns}/joint_states")
+        topics = {"pose": PoseStamped, "twist_local": TwistStamped, "accel": AccelStamped,
+                  "jacobian": Matrix}
+        for name, msg_type in topics.items():
+            probe.record(f"{ns}/{name}", msg_type)
+        assert probe.wait_matched([pub], [f"{ns}/{t}" for t in topics], 30.0), node.output()
+        q, qd = [0.3, -0.5, 0.7, 0.2], [0.4, 0.1, -0.3, 0.25]
+        for k in range(200):  # best effort: repeat until the node has matched and answered
+            pub.publish(joint_state(robot.joint_names, q, qd, stamp_ns=(k + 1) * 10_000_000))
+            if probe.wait_for(lambda: all(probe.count(f"{ns}/{t}") for t in topics), 0.05):
+                break
+        assert all(probe.count(f"{ns}/{t}") for t in topics), node.output()
+        expected = robot.kinematics(q, qd, np.zeros(4), method="reference")
+        received = {t: probe.received[f"{ns}/{t}"][0] for t in topics}
+        np.testing.assert_allclose(pose_matrix(received["pose"]), expected.pose, atol=1e-12)
+        np.testing.assert_allclose(twist_vector(received["twist_local"]), expected.twist_local,
+                                   atol=1e-12)
+        np.testing.assert_allclose(accel_vector(received["accel"]), expected.accel, atol=1e-12)
+        np.testing.assert_allclose(jacobian_matrix(received["jacobian"]), expected.jacobian,
+                                   atol=1e-12)
+    finally:
+        probe.close()
+        code = node.stop()
+    assert code == 0 and "Traceback" not in node.output()
