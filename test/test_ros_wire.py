@@ -276,3 +276,66 @@ def test_nodes_without_numba_publish_the_core_numbers(monkeypatch):
         probe.close()
         code = node.stop()
     assert code == 0 and "Traceback" not in node.output()
+
+
+def _general(adapter, reader, data, stamp_ns):
+    """What a node does with a message it cannot take by the compiled read."""
+    try:
+        msg = reader.read(data)
+    except MalformedMessageError:
+        return "malformed"
+    rejection = adapter.update(msg, stamp_ns)
+    adapter.learn_serialized_names(reader.names_bytes, msg.name)
+    return rejection
+
+
+def test_compiled_read_takes_exactly_what_the_general_path_takes():
+    """Two adapters fed the same messages, one only the general way (JointStateReader +
+    update), one as the nodes do (read_serialized first): identical q, qd, qdd and the same
+    rejection reason for every message, over name changes, permutations, extra joints,
+    lengths, NaN, out-of-range values, truncation and big-endian CDR."""
+    from coop_kinematics.ros.joint_input import EstimatorConfig, JointStateAdapter
+
+    names = ("a1", "a2", "a3")
+    config = EstimatorConfig(cutoff_hz=15.0)
+    general = JointStateAdapter(names, config, max_abs_value=100.0)
+    compiled = JointStateAdapter(names, config, max_abs_value=100.0)
+    reader_g, reader_c = JointStateReader(), JointStateReader()
+    rng = np.random.default_rng(11)
+    name_lists = [list(names), ["a3", "a1", "a2"], ["x", "a2", "a1", "a3"], ["a1", "a2"],
+                  ["a1", "a1", "a2", "a3"]]
+    fast_taken = 0
+    for k in range(600):
+        stamp_ns = 1_000_000_000 + k * 1_000_000
+        listed = name_lists[0] if rng.random() < 0.7 else name_lists[rng.integers(1, 5)]
+        q = rng.normal(size=len(listed))
+        qd = rng.normal(size=len(listed)) if rng.random() < 0.8 else np.zeros(0)
+        roll = rng.random()
+        if roll < 0.03:
+            q[rng.integers(len(q))] = np.nan
+        elif roll < 0.06:
+            q[rng.integers(len(q))] = 500.0  # beyond max_abs_value
+        elif roll < 0.08 and qd.size:
+            qd = qd[:-1]  # lengths differ
+        msg = _joint_state(listed, q.tolist(), qd.tolist(), stamp=divmod(stamp_ns, 10**9))
+        data = serialize_message(msg)
+        if roll > 0.97:
+            data = data[: rng.integers(4, len(data) - 8)]  # truncated
+        elif 0.95 < roll <= 0.97:
+            data = _big_endian_joint_state(listed, q.tolist(), qd.tolist(),
+                                           divmod(stamp_ns, 10**9))
+        expected = _general(general, reader_g, data, stamp_ns)
+        stamp = compiled.read_serialized(data)
+        if stamp is None:
+            got = _general(compiled, reader_c, data, stamp_ns)
+        else:
+            fast_taken += 1
+            assert stamp == divmod(stamp_ns, 10**9)
+            got = compiled.take(stamp_ns)
+        reason = getattr(expected, "reason", expected)
+        assert getattr(got, "reason", got) == reason, k
+        for field in ("q", "qd", "qdd"):
+            np.testing.assert_array_equal(getattr(compiled, field), getattr(general, field))
+        assert compiled.velocity_source == general.velocity_source
+        assert compiled.estimator.reset_count == general.estimator.reset_count
+    assert fast_taken > 200  # messages repeating the last name list: the compiled read took them

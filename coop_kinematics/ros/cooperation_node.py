@@ -443,12 +443,17 @@ class CooperationNode(Node):
 
     def _process(self, role: str, data: bytes) -> None:
         entry = self.inputs[role]
-        try:
-            msg = entry.reader.read(data)
-        except MalformedMessageError as exc:
-            self._reject_input(role, RejectReason.MALFORMED.value, str(exc))
-            return
-        stamp_ns = msg.stamp_sec * 1_000_000_000 + msg.stamp_nanosec
+        adapter = entry.adapter
+        msg = None
+        stamp = adapter.read_serialized(data)  # one compiled call for a known name list
+        if stamp is None:
+            try:
+                msg = entry.reader.read(data)
+            except MalformedMessageError as exc:
+                self._reject_input(role, RejectReason.MALFORMED.value, str(exc))
+                return
+            stamp = (msg.stamp_sec, msg.stamp_nanosec)
+        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
         gaps = entry.stamp_gaps_in_use
         if stamp_ns != 0:
             if gaps is not None:
@@ -466,7 +471,11 @@ class CooperationNode(Node):
                     f"{role}/joint_states with a zero stamp: paired by the node clock at "
                     "arrival instead"
                 )
-        rejection = entry.adapter.update(msg, stamp_ns)
+        if msg is None:
+            rejection = adapter.take(stamp_ns)
+        else:
+            rejection = adapter.update(msg, stamp_ns)
+            adapter.learn_serialized_names(entry.reader.names_bytes, msg.name)
         if rejection is not None:
             self._reject_input(role, rejection.reason.value, rejection.detail)
             return
@@ -478,7 +487,6 @@ class CooperationNode(Node):
             entry.stale = False
             self.get_logger().info(f"{role} robot '{entry.robot.name}' is back")
             self.diagnostics.publish_now()
-        adapter = entry.adapter
         other = self.inputs["part" if role == "tool" else "tool"]
         skew = self.max_skew_ns
         waiting = other.waiting

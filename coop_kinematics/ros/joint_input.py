@@ -69,6 +69,7 @@ import numpy as np
 from coop_kinematics.ros import kernels
 from coop_kinematics.ros.kernels import (
     NO_RESET,
+    READ_OK,
     RESET_BACKWARDS_STAMP,
     RESET_GAP,
     RESET_REPEATED_STAMP,
@@ -77,6 +78,7 @@ from coop_kinematics.ros.kernels import (
     STATE_HAD_VELOCITY,
     STATE_SAMPLES,
     estimate_step,
+    read_known_joint_state,
     take_in_range,
 )
 
@@ -260,6 +262,8 @@ class JointStateAdapter:
         self._cached_names: list[str] | None = None
         self._cached_index: np.ndarray | None = None
         self._cached_rejection: Rejection | None = None
+        self._serialized_names: np.ndarray | None = None  # see read_serialized
+        self._read_velocity = False
         self.velocity_source = ""
         self.max_abs_value = max_abs_value
 
@@ -357,8 +361,13 @@ class JointStateAdapter:
             rejection = self._range_rejection(q, qd_in if has_velocity else None)
             if rejection is not None:
                 return rejection
+        return self._take(stamp_ns, has_velocity)
+
+    def _take(self, stamp_ns: int, has_velocity: bool) -> Rejection | None:
+        """The estimator step on the gathered, checked ``_q_in`` (and ``_qd_in``)."""
+        q = self._q_in
         estimator = self.estimator
-        finite = estimator.update(stamp_ns, q, qd_in if has_velocity else None)
+        finite = estimator.update(stamp_ns, q, self._qd_in if has_velocity else None)
         # a finite-sum overflow is not a non-finite estimate: then look value by value
         if not (finite or (_all_finite(estimator.qd) and _all_finite(estimator.qdd))):
             estimator.reset("non-finite estimate")
@@ -368,6 +377,43 @@ class JointStateAdapter:
         self.q[...] = q
         self.velocity_source = "message" if has_velocity else "positions"
         return None
+
+    # -- serialized input: one compiled call for the common message ----------------------
+
+    def read_serialized(self, data: bytes) -> tuple[int, int] | None:
+        """Gather and check a serialized JointState with a name list seen (and valid) before.
+
+        Returns the header stamp ``(sec, nanosec)`` and keeps the values for :meth:`take`;
+        None when the message is anything else (first of its name list, other encoding,
+        invalid, out of range): then read it the general way (``JointStateReader`` and
+        :meth:`update`, then :meth:`learn_serialized_names`), which says what is wrong.
+        Changes nothing that :meth:`update` would not.
+        """
+        key = self._serialized_names
+        if key is None:
+            return None
+        status, sec, nanosec, has_velocity = read_known_joint_state(
+            np.frombuffer(data, dtype=np.uint8), key, self._cached_index, self._max_sq,
+            self._q_in, self._qd_in,
+        )
+        if status != READ_OK:
+            return None
+        self._read_velocity = has_velocity
+        return sec, nanosec
+
+    def take(self, stamp_ns: int) -> Rejection | None:
+        """Take what :meth:`read_serialized` read as the sample at ``stamp_ns`` (ns); as the
+        end of :meth:`update` (``non_finite`` if the estimate overflows)."""
+        return self._take(stamp_ns, self._read_velocity)
+
+    def learn_serialized_names(self, names_bytes: bytes, names: list[str]) -> None:
+        """After :meth:`update` of a message read from bytes: if its names were the ones
+        matched without a rejection, messages with these name bytes (``names_bytes``: the
+        CDR name sequence, ``JointStateReader.names_bytes``) take :meth:`read_serialized`."""
+        if names_bytes and self._cached_rejection is None and names == self._cached_names:
+            self._serialized_names = np.frombuffer(names_bytes, dtype=np.uint8)
+        else:
+            self._serialized_names = None
 
     def _range_rejection(self, q: np.ndarray, qd: np.ndarray | None) -> Rejection | None:
         """``non_finite`` / ``out_of_range`` for the joints concerned, or None (all fine)."""

@@ -10,6 +10,9 @@ What this module offers:
 
 - ``take_in_range(source, index, max_sq, out)``: gather a message's values into model order
   and check them in one pass (JointStateAdapter).
+- ``read_known_joint_state(data, names_key, index, max_sq, q_out, qd_out)``: the same
+  straight from a serialized JointState whose name list is byte for byte one seen before
+  (JointStateAdapter.read_serialized): every other case goes the general way.
 - ``estimate_step(...)``: one step of the qd/qdd estimator (DerivativeEstimator; its
   docstring in joint_input.py says what is estimated and when it resets).
 - ``quaternion_from_rotation(r00, ..., r22)``: Shepperd's method, ``w >= 0``.
@@ -29,6 +32,8 @@ from coop_kinematics.kinematics.codegen import numba_enabled
 
 __all__ = [
     "NO_RESET",
+    "READ_OK",
+    "READ_OTHER",
     "RESET_BACKWARDS_STAMP",
     "RESET_GAP",
     "RESET_REPEATED_STAMP",
@@ -40,6 +45,7 @@ __all__ = [
     "pack_outputs",
     "prepare",
     "quaternion_from_rotation",
+    "read_known_joint_state",
     "take_in_range",
 ]
 
@@ -82,6 +88,111 @@ def take_in_range(source, index, max_sq, out):  # pragma: no cover - numba or pl
         out[i] = value
         total += value * value
     return total <= max_sq
+
+
+READ_OK, READ_OTHER = 0, 1
+
+
+@_compiled
+def _u32(data, pos):  # pragma: no cover - numba or plain
+    """The little-endian uint32 at byte ``pos`` of a uint8 array."""
+    return (np.uint32(data[pos]) | np.uint32(data[pos + 1]) << np.uint32(8)
+            | np.uint32(data[pos + 2]) << np.uint32(16) | np.uint32(data[pos + 3]) << np.uint32(24))
+
+
+@_compiled
+def _same_names(data, pos, names_key):  # pragma: no cover - numba or plain
+    """True if the string sequence at ``pos`` of ``data`` is the one in ``names_key``.
+
+    Compared field by field, not byte for byte: the padding bytes between strings are
+    whatever the serializer's buffer held, and differ between messages of one publisher.
+    Both sequences start 4-aligned, so their padding sits at the same offsets.
+    """
+    key_size = names_key.shape[0]
+    if pos + key_size > data.shape[0] or _u32(data, pos) != _u32(names_key, 0):
+        return False
+    k = 4
+    for _ in range(_u32(names_key, 0)):
+        k += (4 - k % 4) % 4
+        length = np.int64(_u32(names_key, k))
+        for i in range(k, k + 4 + length):  # the length field, the characters, the NUL
+            if data[pos + i] != names_key[i]:
+                return False
+        k += 4 + length
+    return True
+
+
+@_compiled
+def _float64_sequence(data, pos):  # pragma: no cover - numba or plain
+    """(count, byte offset of the values, position after) of the float64 sequence whose
+    count is at the next 4-aligned ``pos``; count -1 if it runs past the end."""
+    size = data.shape[0]
+    pos += (4 - (pos - 4) % 4) % 4
+    if pos + 4 > size:
+        return -1, 0, pos
+    count = np.int64(_u32(data, pos))
+    pos += 4
+    if count:
+        pos += (8 - (pos - 4) % 8) % 8
+    if count > size or pos + 8 * count > size:
+        return -1, 0, pos
+    return count, pos, pos + 8 * count
+
+
+@_compiled
+def read_known_joint_state(data, names_key, index, max_sq, q_out,
+                           qd_out):  # pragma: no cover - numba or plain
+    """A serialized JointState whose name sequence is ``names_key``, into model order.
+
+    ``data``: the message's bytes as a uint8 array (CDR, little endian: encapsulation
+    ``00 01``); ``names_key``: the CDR bytes of a name sequence (count, then the strings)
+    for which ``index`` (model joint -> message position) is known and valid, compared
+    string by string (padding bytes may differ). Fills
+    ``q_out`` and ``qd_out`` (qd only if the message has velocities) and returns
+    ``(READ_OK, sec, nanosec, has_velocity)`` when the message is exactly that well formed
+    JointState with every model value finite and ``sum(values**2) <= max_sq``; anything
+    else (other encoding or names, other lengths, a value out of range, too few bytes)
+    returns ``READ_OTHER`` and the caller reads the message the general way, which says
+    what is wrong. Offsets count alignment from the end of the 4-byte encapsulation.
+    """
+    size = data.shape[0]
+    if size < 16 or data[0] != 0 or data[1] != 1:
+        return READ_OTHER, 0, 0, False
+    sec_bits = _u32(data, 4)
+    sec = np.int64(sec_bits) - (np.int64(1) << 32 if sec_bits >= np.uint32(1 << 31) else 0)
+    nanosec = _u32(data, 8)
+    pos = 16 + np.int64(_u32(data, 12))
+    pos += (4 - (pos - 4) % 4) % 4
+    if not _same_names(data, pos, names_key):
+        return READ_OTHER, 0, 0, False
+    pos += names_key.shape[0]
+    n_names = np.int64(_u32(names_key, 0))
+    n_pos, at_pos, pos = _float64_sequence(data, pos)
+    n_vel, at_vel, pos = _float64_sequence(data, pos)
+    n_eff, _, pos = _float64_sequence(data, pos)
+    if n_pos < 0 or n_vel < 0 or n_eff < 0:
+        return READ_OTHER, 0, 0, False
+    has_velocity = n_vel != 0
+    if n_pos != n_names or (has_velocity and n_vel != n_names):
+        return READ_OTHER, 0, 0, False
+    total = 0.0
+    positions = data[at_pos : at_pos + 8 * n_names].view(np.float64)
+    for i in range(index.shape[0]):
+        value = positions[index[i]]
+        q_out[i] = value
+        total += value * value
+    if has_velocity:
+        velocities = data[at_vel : at_vel + 8 * n_names].view(np.float64)
+        total_qd = 0.0
+        for i in range(index.shape[0]):
+            value = velocities[index[i]]
+            qd_out[i] = value
+            total_qd += value * value
+        if not total_qd <= max_sq:
+            return READ_OTHER, 0, 0, False
+    if not total <= max_sq:
+        return READ_OTHER, 0, 0, False
+    return READ_OK, sec, np.int64(nanosec), has_velocity
 
 
 @_compiled
@@ -241,4 +352,7 @@ def prepare() -> None:
                       np.zeros((3, 1)), np.zeros(1), np.zeros(1), np.zeros(1))
     pack_outputs(np.zeros(16), index, np.zeros(4), index, 0, 0, np.zeros(2, dtype=np.uint32),
                  index, 1, 1)
+    message = np.frombuffer(bytes(16), dtype=np.uint8)
+    read_known_joint_state(message, np.zeros(4, dtype=np.uint8), index, 1.0, np.zeros(1),
+                           np.zeros(1))
     quaternion_from_rotation(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)

@@ -63,12 +63,7 @@ from coop_kinematics.ros.params import (
 )
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
-from coop_kinematics.ros.wire import (
-    JointStateReader,
-    JointStateView,
-    MalformedMessageError,
-    SerializedOutputs,
-)
+from coop_kinematics.ros.wire import JointStateReader, MalformedMessageError, SerializedOutputs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -277,17 +272,23 @@ class RobotKinematicsNode(Node):
         )
 
     def _process(self, data: bytes) -> None:
-        """One serialized JointState: validate, estimate, evaluate, publish (or reject)."""
-        try:
-            msg = self._reader.read(data)
-        except MalformedMessageError as exc:
-            self._reject(RejectReason.MALFORMED.value, str(exc))
-            return
-        self.process_joint_state(msg)
+        """One serialized JointState: validate, estimate, evaluate, publish (or reject).
 
-    def process_joint_state(self, msg: JointStateView) -> None:
-        """The hot path after parsing (``msg`` from :class:`JointStateReader`)."""
-        sec, nanosec = msg.stamp_sec, msg.stamp_nanosec
+        A message with the name list of the last accepted one is read by one compiled
+        call (``adapter.read_serialized``); any other goes through ``JointStateReader`` and
+        ``adapter.update``, which give the same numbers and say what is wrong.
+        """
+        adapter = self.adapter
+        msg = None
+        stamp = adapter.read_serialized(data)
+        if stamp is None:
+            try:
+                msg = self._reader.read(data)
+            except MalformedMessageError as exc:
+                self._reject(RejectReason.MALFORMED.value, str(exc))
+                return
+            stamp = (msg.stamp_sec, msg.stamp_nanosec)
+        sec, nanosec = stamp
         stamp_ns = sec * 1_000_000_000 + nanosec
         gaps = self._stamp_gaps
         if stamp_ns == 0:
@@ -305,8 +306,11 @@ class RobotKinematicsNode(Node):
             lost = gaps.observe(stamp_ns)  # every message received counts, rejected or not
             if lost:
                 self.counter.drop(lost)
-        adapter = self.adapter
-        rejection = adapter.update(msg, stamp_ns)
+        if msg is None:
+            rejection = adapter.take(stamp_ns)
+        else:
+            rejection = adapter.update(msg, stamp_ns)
+            adapter.learn_serialized_names(self._reader.names_bytes, msg.name)
         if rejection is not None:
             self._reject(rejection.reason.value, rejection.detail)
             return

@@ -166,12 +166,16 @@ class JointStateReader:
     def __init__(self) -> None:
         self._names_bytes = b""
         self._names: list[str] = []
+        self.names_bytes = b""  # the CDR name sequence of the last message read (b"" if none)
 
     def read(self, data: bytes) -> JointStateView:
         """The JointState in ``data``; raises :class:`MalformedMessageError` if it is none."""
+        self.names_bytes = b""
         try:
             if data[:2] in _CDR_LITTLE_ENDIAN:
-                return self._read_little_endian(data)
+                view = self._read_little_endian(data)
+                self.names_bytes = self._names_bytes
+                return view
             msg = deserialize_message(data, JointState)
         except MalformedMessageError:
             raise
