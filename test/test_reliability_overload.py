@@ -49,16 +49,22 @@ def _prime(probe, topic, publishers, robots, start_ns):
     raise AssertionError(f"no output on {topic} after 500 priming messages")
 
 
-def _settled(probe, status, key, topic):
-    """The node's diagnostics once their count ``key`` equals the outputs received on
-    ``topic`` (every input the node took is then in them)."""
-    time.sleep(0.3)  # late outputs of the last inputs
+def _steady(probe, status, key):
+    """The node's diagnostics once ``key`` has stopped changing: every input it took is in
+    them. (Not "once they match the outputs received": the first outputs may go out before
+    the probe's subscription is matched, and in a burst the probe falls behind the node's
+    keep-last writers.)"""
+    seen = {"value": None, "since": time.monotonic()}
 
-    def done():
+    def still():
         v = probe.diagnostic_values(status)
-        return v is not None and int(v[key]) == probe.count(topic)
+        if v is None:
+            return False
+        if v[key] != seen["value"]:
+            seen["value"], seen["since"] = v[key], time.monotonic()
+        return time.monotonic() - seen["since"] > 0.7  # 3 diagnostics periods unchanged
 
-    assert probe.wait_for(done, 10.0), probe.diagnostic_values(status)
+    assert probe.wait_for(still, 10.0), probe.diagnostic_values(status)
     return probe.diagnostic_values(status)
 
 
@@ -113,7 +119,7 @@ def test_robot_kinematics_counts_every_unprocessed_input(executor):
         assert probe.wait_matched([pub], [f"{ns}/pose"], 30.0), node.output()
         status = f"{ns}/robot_kinematics"
         start = _prime(probe, f"{ns}/pose", [pub], [robot], 50_000_000_000)
-        base = _settled(probe, status, "accepted", f"{ns}/pose")
+        base = _steady(probe, status, "accepted")
         start = _warm_up([pub], [robot], start)
         probe.wait_for(lambda: probe.count(f"{ns}/pose") >= WARMUP, 10.0)
         end = _publish_burst([pub], [robot], BURST, start)
@@ -121,7 +127,7 @@ def test_robot_kinematics_counts_every_unprocessed_input(executor):
         # the stream's next stamp: the pause is in wall time only
         finals = _send_final(probe, f"{ns}/pose", [pub], [robot], end)
         sent = WARMUP + BURST + finals
-        values = _settled(probe, status, "accepted", f"{ns}/pose")
+        values = _steady(probe, status, "accepted")
         accepted = int(values["accepted"]) - int(base["accepted"])
         rejected = int(values["rejected"])
         dropped = _first_int(values["dropped"]) - _first_int(base["dropped"])
@@ -153,14 +159,14 @@ def test_cooperation_counts_every_unprocessed_input(executor):
         status, topic = f"{ns}/cooperation", f"{ns}/relative_pose"
         # a pair out: both subscriptions receive
         start = _prime(probe, topic, pubs, [tool, part], 50_000_000_000)
-        base = _settled(probe, status, "pairs_made", topic)
+        base = _steady(probe, status, "pairs_made")
         start = _warm_up(pubs, [tool, part], start)
         probe.wait_for(lambda: probe.count(topic) >= WARMUP, 10.0)
         end = _publish_burst(pubs, [tool, part], BURST, start)
         time.sleep(0.5)
         finals = _send_final(probe, topic, pubs, [tool, part], end)
         sent = WARMUP + BURST + finals
-        values = _settled(probe, status, "pairs_made", topic)
+        values = _steady(probe, status, "pairs_made")
         for role in ("tool", "part"):
             accepted = int(values[f"{role}.accepted"]) - int(base[f"{role}.accepted"])
             lost = _first_int(values[f"{role}.lost"]) - _first_int(base[f"{role}.lost"])
@@ -187,9 +193,12 @@ def test_robot_kinematics_counts_losses_of_a_stream_that_starts_in_overload(exec
     slower publisher (documented in docs/ros-interface-robot.md; notes G1b)."""
     ns = f"/overload_start_{executor}"
     robot = coop_kinematics.load_robot("3tr")
+    # outputs kept until the probe has them (reliable, deep): the first tells which input
+    # the node processed first
     node = NodeProcess("robot_kinematics", ["-r", f"__ns:={ns}", "-p", "robot:=3tr",
                                             "-p", f"executor:={executor}",
-                                            "-p", "diagnostics_period:=0.2"])
+                                            "-p", "diagnostics_period:=0.2",
+                                            "-p", "output_depth:=10000"])
     probe = Probe(f"overload_start_probe_{executor}")
     try:
         pub = probe.node.create_publisher(JointState, f"{ns}/joint_states", best_effort_qos(10))
@@ -203,13 +212,7 @@ def test_robot_kinematics_counts_losses_of_a_stream_that_starts_in_overload(exec
         poses = probe.received[f"{ns}/pose"]
         first_index = (stamp_ns_of(poses[0]) - start) // 200_000
         sent = BURST + finals - first_index
-
-        def settled():
-            v = probe.diagnostic_values(f"{ns}/robot_kinematics")
-            return v is not None and int(v["accepted"]) == len(poses)
-
-        assert probe.wait_for(settled, 10.0)
-        values = probe.diagnostic_values(f"{ns}/robot_kinematics")
+        values = _steady(probe, f"{ns}/robot_kinematics", "accepted")
         accepted, dropped = int(values["accepted"]), int(values["dropped"])
         assert accepted + dropped == sent, (
             f"from the first processed message (#{first_index}) {sent} were sent, accepted "
