@@ -13,6 +13,10 @@ What this module offers:
   ``sensor_msgs/JointState`` against a robot's joint names and, if valid, fills
   ``adapter.q``, ``adapter.qd``, ``adapter.qdd`` (numpy arrays in the model's joint
   order, overwritten in place by the next ``update``: copy them if you keep them).
+  For serialized messages (``raw=True`` subscriptions) ``read_serialized(data)`` then
+  ``take(stamp_ns)`` do the same in one compiled call when the message repeats a name list
+  already matched; otherwise the caller reads it with ``wire.JointStateReader`` and calls
+  ``update`` and ``learn_serialized_names`` (the nodes' ``_process``).
 
 Validation (like robot_state_publisher: joints matched by name in any order, names the
 model does not have are ignored):
