@@ -111,7 +111,8 @@ def test_zero_stamps_are_paired_by_arrival(ros):
     part_pub.publish(joint_state(PART_JOINTS, [0.0] * 2, [0.0] * 2))
     (msg,) = twists.wait_for(1)
     assert _stamp_ns(msg) > 0
-    assert node.inputs["tool"].zero_stamps == 1 and node.inputs["part"].zero_stamps == 1
+    assert node.inputs["tool"].joint_input.zero_stamps == 1
+    assert node.inputs["part"].joint_input.zero_stamps == 1
 
 
 def _console_script(name: str) -> list[str]:

@@ -292,13 +292,14 @@ def test_overload_drops_the_oldest_input_and_counts_it(ros):
         for k in range(n):  # far faster than the node takes them: the queue keeps the newest
             rig.pub.publish(joint_state(["q1", "q2", "q3"], [0.0, 0.1, 0.2], stamp_ns=S + k))
         # the probe publisher's sequence numbers run 1..n; the newest always survives
-        ros.wait_until(lambda: rig.node.sequence_gaps.last == n, 20.0, "the last input taken")
+        gaps = rig.node.joint_input.sequence_gaps
+        ros.wait_until(lambda: gaps.last == n, 20.0, "the last input taken")
         counter = rig.node.counter
         taken = counter.accepted + counter.rejected
         assert counter.rejected == 0
         assert counter.dropped > 0
         # every input from the first one taken to the last is either taken or counted lost
-        assert taken + counter.dropped == n - rig.node.sequence_gaps.first + 1
+        assert taken + counter.dropped == n - gaps.first + 1
         last = rig.out["pose"].wait_for(counter.accepted)[-1]
         assert last.header.stamp.nanosec == n - 1  # the newest input's stamp, S + n - 1
     finally:
@@ -497,7 +498,7 @@ def test_zero_stamp_is_replaced_by_the_node_clock(ros):
         stamp = rig.last("pose").header.stamp
         now = rig.node.get_clock().now().nanoseconds
         assert 0 < stamp.sec * S + stamp.nanosec <= now
-        assert rig.node.zero_stamps == 2
+        assert rig.node.joint_input.zero_stamps == 2
     finally:
         rig.close()
 

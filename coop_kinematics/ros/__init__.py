@@ -11,6 +11,8 @@ Reusable pieces (each module's docstring lists what it offers):
 - ``kernels``: the nodes' per-message arithmetic (numba when enabled, same Python without).
 - ``joint_input``: ``JointStateAdapter`` (validate a JointState against a robot's joint
   names, match by name, reject with a ``RejectReason``, estimate qd/qdd).
+- ``joint_state_input``: ``JointStateInput``, one ``joint_states`` subscription's input
+  side as both nodes use it (read, validate, estimate, zero stamps, loss counting).
 - ``diagnostics``: ``DiagnosticsCounter``, ``DiagnosticsPublisher``, ``SequenceGapCounter``
   (input lost before the callback), ``manipulability``, levels as bytes.
 - ``qos``: ``joint_state_qos``, ``output_qos``.

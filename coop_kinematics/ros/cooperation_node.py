@@ -75,8 +75,6 @@ from coop_kinematics.ros.diagnostics import (
     WARN,
     DiagnosticsCounter,
     DiagnosticsPublisher,
-    SequenceGapCounter,
-    StampGapCounter,
     key_values,
 )
 from coop_kinematics.ros.executors import run_node_main
@@ -86,6 +84,7 @@ from coop_kinematics.ros.joint_input import (
     JointStateAdapter,
     RejectReason,
 )
+from coop_kinematics.ros.joint_state_input import JointStateInput
 from coop_kinematics.ros.params import (
     ConfigurationError,
     ParameterSpec,
@@ -94,7 +93,7 @@ from coop_kinematics.ros.params import (
 )
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
-from coop_kinematics.ros.wire import JointStateReader, MalformedMessageError, SerializedOutputs
+from coop_kinematics.ros.wire import SerializedOutputs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
@@ -220,19 +219,14 @@ class _RobotInput:
     role: str
     robot: object
     adapter: JointStateAdapter
-    reader: JointStateReader = field(default_factory=JointStateReader)
-    counter: DiagnosticsCounter = field(default_factory=DiagnosticsCounter)
+    counter: DiagnosticsCounter
+    joint_input: JointStateInput  # reading, validation, estimation, loss counting
     waiting: deque = field(default_factory=deque)
     unpaired: int = 0
     last_arrival: float | None = None
     newest_stamp_ns: int = 0
     stale: bool = False
     stale_events: int = 0
-    zero_stamps: int = 0
-    sequence_gaps: SequenceGapCounter = field(default_factory=SequenceGapCounter)
-    stamp_gaps: StampGapCounter = field(default_factory=StampGapCounter)
-    # the counter in use on the hot path when losses are estimated from stamps, else None
-    stamp_gaps_in_use: StampGapCounter | None = None
 
 
 class CooperationNode(Node):
@@ -263,14 +257,19 @@ class CooperationNode(Node):
             )
         except ValueError as exc:
             raise ConfigurationError(f"estimator parameters: {exc}") from exc
-        self.inputs = {
-            role: _RobotInput(
-                role,
-                robots[role],
-                JointStateAdapter(robots[role].joint_names, config, values["max_abs_joint_value"]),
+        # Losses as in robot_kinematics: with the single-threaded executor from gaps in the
+        # publisher's sequence numbers (the message info; the EventsExecutor of rclpy 7.1.6
+        # fails on (msg, info) callbacks), else estimated from gaps in the header stamps.
+        by_sequence = values["executor"] != "events"
+        self.loss_counting = LOSS_COUNTING_SEQUENCE if by_sequence else LOSS_COUNTING_STAMPS
+        self.inputs = {}
+        for role in ROLES:
+            adapter = JointStateAdapter(
+                robots[role].joint_names, config, values["max_abs_joint_value"]
             )
-            for role in ROLES
-        }
+            counter = DiagnosticsCounter()
+            joint_input = JointStateInput(adapter, counter, not by_sequence, config.max_gap_s)
+            self.inputs[role] = _RobotInput(role, robots[role], adapter, counter, joint_input)
         self.pairs_made = 0
         self.last_skew_ns: int | None = None
         self.largest_skew_ns = 0
@@ -333,20 +332,12 @@ class CooperationNode(Node):
         kernels.prepare()
 
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
-        # Losses as in robot_kinematics: with the single-threaded executor from gaps in the
-        # publisher's sequence numbers (the message info; the EventsExecutor of rclpy 7.1.6
-        # fails on (msg, info) callbacks), else estimated from gaps in the header stamps.
-        by_sequence = values["executor"] != "events"
-        self.loss_counting = LOSS_COUNTING_SEQUENCE if by_sequence else LOSS_COUNTING_STAMPS
         self.subscriptions_by_role = {}
         for role in ROLES:
-            entry = self.inputs[role]
-            entry.stamp_gaps.max_gap_ns = config.max_gap_s * 1e9
             if by_sequence:
                 callback = functools.partial(self._on_joint_state_info, role)
             else:
                 callback = functools.partial(self._on_joint_state, role)
-                entry.stamp_gaps_in_use = entry.stamp_gaps
             self.subscriptions_by_role[role] = self.create_subscription(
                 JointState, f"{role}/joint_states", callback, in_qos, raw=True
             )
@@ -406,7 +397,7 @@ class CooperationNode(Node):
             for entry in self.inputs.values():
                 entry.adapter.config = new
                 entry.adapter.reset("parameters changed")
-                entry.stamp_gaps.max_gap_ns = new.max_gap_s * 1e9
+                entry.joint_input.stamp_gaps.max_gap_ns = new.max_gap_s * 1e9
         if cooperation is not None:
             self.cooperation = cooperation
             self._base_values = bases
@@ -424,9 +415,7 @@ class CooperationNode(Node):
     # -- hot path ----------------------------------------------------------------------
 
     def _on_joint_state_info(self, role: str, data: bytes, info: dict) -> None:
-        lost = self.inputs[role].sequence_gaps.lost(info)
-        if lost:
-            self.inputs[role].counter.drop(lost)
+        self.inputs[role].joint_input.count_lost_before(info)
         self._on_joint_state(role, data)
 
     def _on_joint_state(self, role: str, data: bytes) -> None:
@@ -443,42 +432,17 @@ class CooperationNode(Node):
 
     def _process(self, role: str, data: bytes) -> None:
         entry = self.inputs[role]
-        adapter = entry.adapter
-        msg = None
-        stamp = adapter.read_serialized(data)  # one compiled call for a known name list
-        if stamp is None:
-            try:
-                msg = entry.reader.read(data)
-            except MalformedMessageError as exc:
-                self._reject_input(role, RejectReason.MALFORMED.value, str(exc))
-                return
-            stamp = (msg.stamp_sec, msg.stamp_nanosec)
-        stamp_ns = stamp[0] * 1_000_000_000 + stamp[1]
-        gaps = entry.stamp_gaps_in_use
-        if stamp_ns != 0:
-            if gaps is not None:
-                lost = gaps.observe(stamp_ns)  # every message received counts, rejected or not
-                if lost:
-                    entry.counter.drop(lost)
-        else:
-            if gaps is not None:
-                gaps.reset()  # no stamp: the stream's steps are unknown around it
-            stamp_ns = self.get_clock().now().nanoseconds
-            entry.zero_stamps += 1
-            if not self._zero_stamp_warned:
-                self._zero_stamp_warned = True
-                self.get_logger().warning(
-                    f"{role}/joint_states with a zero stamp: paired by the node clock at "
-                    "arrival instead"
-                )
-        if msg is None:
-            rejection = adapter.take(stamp_ns)
-        else:
-            rejection = adapter.update(msg, stamp_ns)
-            adapter.learn_serialized_names(entry.reader.names_bytes, msg.name)
+        stamp_ns, rejection = entry.joint_input.take(data, self._now_ns)
+        if entry.joint_input.zero_stamps and not self._zero_stamp_warned:
+            self._zero_stamp_warned = True
+            self.get_logger().warning(
+                f"{role}/joint_states with a zero stamp: paired by the node clock at arrival "
+                "instead"
+            )
         if rejection is not None:
             self._reject_input(role, rejection.reason.value, rejection.detail)
             return
+        adapter = entry.adapter
         entry.counter.accept()
         entry.last_arrival = time.monotonic()
         if stamp_ns > entry.newest_stamp_ns:
@@ -540,6 +504,9 @@ class CooperationNode(Node):
                 adapter.qd,
                 adapter.qdd,
             )
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
 
     def _reject_input(self, role: str, reason: str, detail: str) -> None:
         self.inputs[role].counter.reject(reason, detail)
@@ -634,8 +601,7 @@ class CooperationNode(Node):
         reasons = [r.value for r in RejectReason] + [INTERNAL_ERROR]
         for role, entry in self.inputs.items():
             publishers = self.subscriptions_by_role[role].get_publisher_count()
-            entry.sequence_gaps.single_publisher = publishers <= 1
-            entry.stamp_gaps.single_publisher = publishers <= 1
+            entry.joint_input.set_single_publisher(publishers <= 1)
             counter = entry.counter
             period = counter.period_snapshot(self.get_clock().now().nanoseconds)
             silence = self.silence_s(role)
@@ -659,7 +625,7 @@ class CooperationNode(Node):
             if period.dropped > 0:
                 level = max(level, WARN)
                 estimated = (
-                    "; estimated from stamp gaps" if entry.stamp_gaps_in_use is not None else ""
+                    "; estimated from stamp gaps" if entry.joint_input.losses_from_stamps else ""
                 )
                 problems.append(
                     f"{name}: {period.dropped} joint_states lost (queue overflow or "
@@ -685,7 +651,7 @@ class CooperationNode(Node):
                 (f"{role}.seconds_since_last", f"{silence:.3f}"),
                 (f"{role}.stale", entry.stale),
                 (f"{role}.stale_events", entry.stale_events),
-                (f"{role}.zero_stamps", entry.zero_stamps),
+                (f"{role}.zero_stamps", entry.joint_input.zero_stamps),
             ]
         if (
             level == OK

@@ -43,8 +43,6 @@ from coop_kinematics.ros.diagnostics import (
     WARN,
     DiagnosticsCounter,
     DiagnosticsPublisher,
-    SequenceGapCounter,
-    StampGapCounter,
     key_values,
     manipulability,
 )
@@ -55,6 +53,7 @@ from coop_kinematics.ros.joint_input import (
     JointStateAdapter,
     RejectReason,
 )
+from coop_kinematics.ros.joint_state_input import JointStateInput
 from coop_kinematics.ros.params import (
     ConfigurationError,
     ParameterSpec,
@@ -63,7 +62,7 @@ from coop_kinematics.ros.params import (
 )
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_source import robot_from_parameters, robot_parameter_specs
-from coop_kinematics.ros.wire import JointStateReader, MalformedMessageError, SerializedOutputs
+from coop_kinematics.ros.wire import SerializedOutputs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -137,7 +136,6 @@ class RobotKinematicsNode(Node):
         )
         self.counter = DiagnosticsCounter()
         self._zero_stamp_warned = False
-        self.zero_stamps = 0
         self._need_qd = any(
             o in self.outputs for o in ("twist", "twist_local", "accel", "accel_local")
         )
@@ -188,7 +186,6 @@ class RobotKinematicsNode(Node):
         self._source_index = np.array(source, dtype=np.intp)
         self._target_index = np.array(target, dtype=np.intp)
         self._reference_flat = np.zeros(output_size(n))
-        self._reader = JointStateReader()
         kernels.prepare()
 
         # Input lost before the callback (keep-last queue overwritten under overload, best
@@ -197,11 +194,11 @@ class RobotKinematicsNode(Node):
         # (msg, info) callbacks ("SystemError: null argument to internal routine"), so
         # there it is estimated from gaps in the header stamps. DDS's message-lost events
         # are not used (partial: keep-last overwrites are not reported; no double count).
-        self.sequence_gaps = SequenceGapCounter()
-        self.stamp_gaps = StampGapCounter(values["estimator_max_gap"])
         by_sequence = values["executor"] != "events"
         self.loss_counting = LOSS_COUNTING_SEQUENCE if by_sequence else LOSS_COUNTING_STAMPS
-        self._stamp_gaps = None if by_sequence else self.stamp_gaps
+        self.joint_input = JointStateInput(
+            self.adapter, self.counter, not by_sequence, values["estimator_max_gap"]
+        )
         self.subscription = self.create_subscription(
             JointState,
             "joint_states",
@@ -237,7 +234,7 @@ class RobotKinematicsNode(Node):
         if new != config:
             self.adapter.config = new
             self.adapter.reset("parameters changed")
-            self.stamp_gaps.max_gap_ns = new.max_gap_s * 1e9
+            self.joint_input.stamp_gaps.max_gap_ns = new.max_gap_s * 1e9
         if "max_abs_joint_value" in changes:
             self.adapter.max_abs_value = changes["max_abs_joint_value"]
         if "singularity_threshold" in changes:
@@ -256,13 +253,14 @@ class RobotKinematicsNode(Node):
         # Input lost before this callback (the keep-last queue overwrote it under overload,
         # or best effort lost it) shows as a gap in the publisher's sequence numbers. The
         # info has no publisher id, so gaps are only counted while there is one publisher.
-        lost = self.sequence_gaps.lost(info)
-        if lost:
-            self.counter.drop(lost)
+        self.joint_input.count_lost_before(info)
         try:
             self._process(data)
         except Exception as exc:  # the node never dies on input: count and report it
             self._internal_error(exc)
+
+    def _now_ns(self) -> int:
+        return self.get_clock().now().nanoseconds
 
     def _internal_error(self, exc: Exception) -> None:
         self.counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
@@ -274,46 +272,19 @@ class RobotKinematicsNode(Node):
     def _process(self, data: bytes) -> None:
         """One serialized JointState: validate, estimate, evaluate, publish (or reject).
 
-        A message with the name list of the last accepted one is read by one compiled
-        call (``adapter.read_serialized``); any other goes through ``JointStateReader`` and
-        ``adapter.update``, which give the same numbers and say what is wrong.
+        Input side: :class:`~coop_kinematics.ros.joint_state_input.JointStateInput`.
         """
-        adapter = self.adapter
-        msg = None
-        stamp = adapter.read_serialized(data)
-        if stamp is None:
-            try:
-                msg = self._reader.read(data)
-            except MalformedMessageError as exc:
-                self._reject(RejectReason.MALFORMED.value, str(exc))
-                return
-            stamp = (msg.stamp_sec, msg.stamp_nanosec)
-        sec, nanosec = stamp
-        stamp_ns = sec * 1_000_000_000 + nanosec
-        gaps = self._stamp_gaps
-        if stamp_ns == 0:
-            if gaps is not None:
-                gaps.reset()  # no stamp: the stream's steps are unknown around it
-            stamp_ns = self.get_clock().now().nanoseconds
-            sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-            self.zero_stamps += 1
-            if not self._zero_stamp_warned:
-                self._zero_stamp_warned = True
-                self.get_logger().warning(
-                    "joint_states with a zero stamp: outputs are stamped with the node clock"
-                )
-        elif gaps is not None:
-            lost = gaps.observe(stamp_ns)  # every message received counts, rejected or not
-            if lost:
-                self.counter.drop(lost)
-        if msg is None:
-            rejection = adapter.take(stamp_ns)
-        else:
-            rejection = adapter.update(msg, stamp_ns)
-            adapter.learn_serialized_names(self._reader.names_bytes, msg.name)
+        stamp_ns, rejection = self.joint_input.take(data, self._now_ns)
+        if self.joint_input.zero_stamps and not self._zero_stamp_warned:
+            self._zero_stamp_warned = True
+            self.get_logger().warning(
+                "joint_states with a zero stamp: outputs are stamped with the node clock"
+            )
         if rejection is not None:
             self._reject(rejection.reason.value, rejection.detail)
             return
+        sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+        adapter = self.adapter
         qd = adapter.qd if self._need_qd else self._zeros
         qdd = adapter.qdd if self._need_qdd else self._zeros
         if self._evaluator is not None:
@@ -367,8 +338,7 @@ class RobotKinematicsNode(Node):
 
     def _fill_status(self, status: DiagnosticStatus) -> None:
         publishers = self.subscription.get_publisher_count()
-        self.sequence_gaps.single_publisher = publishers <= 1
-        self.stamp_gaps.single_publisher = publishers <= 1
+        self.joint_input.set_single_publisher(publishers <= 1)
         counter = self.counter
         period = counter.period_snapshot(self.get_clock().now().nanoseconds)
         problems: list[str] = []
@@ -407,7 +377,7 @@ class RobotKinematicsNode(Node):
             )
         if period.dropped > 0:
             level = max(level, WARN)
-            estimated = "; estimated from stamp gaps" if self._stamp_gaps is not None else ""
+            estimated = "; estimated from stamp gaps" if self.joint_input.losses_from_stamps else ""
             problems.append(
                 f"{period.dropped} joint_states lost (queue overflow or transport{estimated})"
             )
@@ -436,7 +406,7 @@ class RobotKinematicsNode(Node):
             ("acceleration_source", self.acceleration_source_text()),
             ("estimator_resets", estimator.reset_count),
             ("last_estimator_reset", estimator.last_reset_cause),
-            ("zero_stamps", self.zero_stamps),
+            ("zero_stamps", self.joint_input.zero_stamps),
             ("manipulability_linear", w_text),
             ("inverse_condition_number_linear", inv_cond_text),
         ]
