@@ -11,13 +11,15 @@ What this module offers:
 - ``take_in_range(source, index, max_sq, out)``: gather a message's values into model order
   and check them in one pass (JointStateAdapter).
 - ``read_known_joint_state(data, names_key, index, max_sq, q_out, qd_out)``: the same
-  straight from a serialized JointState whose name list is byte for byte one seen before
-  (JointStateAdapter.read_serialized): every other case goes the general way.
+  straight from a serialized JointState whose name list is one matched before (compared
+  string by string; JointStateAdapter.read_serialized): every other case goes the general
+  way.
 - ``estimate_step(...)``: one step of the qd/qdd estimator (DerivativeEstimator; its
   docstring in joint_input.py says what is estimated and when it resets).
 - ``quaternion_from_rotation(r00, ..., r22)``: Shepperd's method, ``w >= 0``.
-- ``pack_outputs(flat, ...)``: the evaluator's flat output buffer into the serialized
-  outputs (robot_kinematics): finiteness check, gather, quaternion, stamps.
+- ``pack_outputs(flat, ...)``: a flat buffer of computed values (the evaluator's, or the
+  cooperation row) into the serialized outputs: finiteness check, gather, quaternion,
+  stamps.
 - ``prepare()``: compile (or load from numba's cache) every kernel now.
 """
 
