@@ -322,3 +322,19 @@ def test_numba_and_numpy_paths_agree(robots, bases):
                         getattr(batch_plain, name)[i]):
                 np.testing.assert_allclose(got, getattr(b, name), rtol=0, atol=1e-12,
                                            err_msg=name)
+
+
+@pytest.mark.parametrize("use_numba", BACKENDS)
+def test_evaluate_into_a_row_holds_every_field_of_evaluate(robots, use_numba):
+    """The flat row the cooperation node publishes from: row[row_index(f)] is field f."""
+    coop = Cooperation(robots["3tr"], robots["2r"], *BASES["moved"], use_numba=use_numba)
+    rng = np.random.default_rng(5)
+    row = coop.new_row()
+    for _ in range(5):
+        args = [rng.normal(size=n) for n in (4, 4, 4, 2, 2, 2)]
+        expected = coop.evaluate(*args)
+        coop.evaluate_into(*args, row)
+        for field in ("pose", "twist", "twist_part", "accel", "jacobian", "jacobian_dot",
+                      "twist_first_term"):
+            np.testing.assert_array_equal(row[coop.row_index(field)], getattr(expected, field),
+                                          err_msg=field)

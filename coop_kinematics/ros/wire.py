@@ -75,7 +75,9 @@ class SerializedOutputs:
 
     ``parts``: ``(publisher, prototype, n_values)`` for each message, with ``n_values`` the
     count of its float64 numbers (7 pose, 6 twist/accel, the length of a Float64MultiArray's
-    ``data``) and the prototype's other fields (frame_id, layout) as they will stay.
+    ``data``) and the prototype's other fields (frame_id, layout) as they will stay. The
+    prototypes are overwritten with sentinel values while their layout is found: pass
+    objects that are not used elsewhere.
 
     Each message's numbers start 8-byte aligned in the buffer, so ``doubles`` (float64) and
     ``words`` (uint32) view the whole buffer: ``value_start(i)`` is the index in ``doubles``
