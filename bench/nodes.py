@@ -298,7 +298,7 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
     # below comes from the publishers' own counts, exact with either executor
     fast = ["-p", "executor:=events"]
     gc.collect()
-    gc.freeze()  # this process (pinocchio, numba loaded) too: no ~50 ms full collections
+    gc.freeze()  # this process (pinocchio, numba loaded) too: full collections skip its heap
     consumers = {
         "robot_kinematics tool (3tr)": _console(
             "coop_kinematics.ros.robot_node", ["-r", "__ns:=/tool_robot", "-p", "robot:=3tr", *fast]

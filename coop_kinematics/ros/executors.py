@@ -220,7 +220,7 @@ def run_node_main(
         executor = make_executor(name)
         executor.add_node(node)
         # what exists now lives as long as the node (modules, numba, the model): frozen, it is
-        # left out of the cyclic collector's full passes, which otherwise take ~20 ms each in
+        # left out of the cyclic collector's full passes, which otherwise walk all of it in
         # the middle of the message stream
         gc.collect()
         gc.freeze()
