@@ -186,7 +186,8 @@ def test_evaluators_are_kept_per_model_not_on_the_robot() -> None:
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="what load_robot loads is numba's compiled code")
-def test_load_robot_loads_the_tip_evaluator_compiled_before(tmp_path, monkeypatch) -> None:
+def test_load_robot_loads_the_tip_evaluator_compiled_before_and_batch_compiles_lazily(
+        tmp_path, monkeypatch) -> None:
     from coop_kinematics.kinematics import evaluator as evaluator_module
 
     monkeypatch.setenv(cache.CACHE_DIR_ENV, str(tmp_path))  # an empty cache: a new machine
@@ -199,6 +200,11 @@ def test_load_robot_loads_the_tip_evaluator_compiled_before(tmp_path, monkeypatc
     assert not built(first)  # nothing compiled yet: generated and compiled at its first use
     first.kinematics(np.zeros(2))
     assert built(first) and len(list(tmp_path.rglob("coop_kinematics_generated_*.py"))) == 1
+    # the batch function is compiled at the first batch call, not with the single one
+    batch_function = first.evaluator().module.evaluate_batch_into
+    assert not cache.machine_code_on_disk(batch_function)
+    first.kinematics_batch(np.zeros((3, 2)))
+    assert cache.machine_code_on_disk(batch_function)
     monkeypatch.setattr(cache, "_MODULES", {})  # another process, same disk
     second = load_robot(random_chain(np.random.default_rng(31), 2, name="loaded").model)
     assert built(second)  # on disk: loaded by load_robot, the first call pays nothing more

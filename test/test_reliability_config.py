@@ -241,3 +241,35 @@ def test_malformed_ros_args_stop_with_one_line_and_exit_2(program, args, tmp_pat
     lines = [line for line in result.stderr.splitlines() if line.strip()]
     assert len(lines) == 1, result.stderr
     assert lines[0].startswith(f"{program}: error: "), lines[0]
+
+
+def test_a_node_whose_constructor_raises_is_destroyed_before_the_error_goes_on(rclpy_context):
+    """run_node_main builds the node with build_whole: a bad configuration found after
+    ``Node.__init__`` (publishers, subscriptions and timers already made) destroys the
+    half-built node at once, while its context is up, instead of leaving it to a later
+    garbage collection (which ran at arbitrary points: after the context's shutdown, or
+    within the next start in the same process)."""
+    from rclpy.exceptions import InvalidHandle
+    from rclpy.node import Node
+    from sensor_msgs.msg import JointState
+
+    from coop_kinematics.ros.executors import build_whole
+    from coop_kinematics.ros.params import ConfigurationError
+
+    built = []
+
+    class FailsLate(Node):
+        def __init__(self, **kwargs) -> None:
+            super().__init__("fails_late", **kwargs)
+            built.append(self)
+            self.create_publisher(JointState, "out", 10)
+            self.create_subscription(JointState, "in", lambda msg: None, 10)
+            self.create_timer(1.0, lambda: None)
+            raise ConfigurationError("parameter 'x': bad")
+
+    with pytest.raises(ConfigurationError, match="parameter 'x'"):
+        build_whole(FailsLate, context=rclpy_context)
+    (node,) = built
+    assert (list(node.publishers), list(node.subscriptions), list(node.timers)) == ([], [], [])
+    with pytest.raises(InvalidHandle), node.handle:
+        pass

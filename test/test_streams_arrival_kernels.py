@@ -268,7 +268,7 @@ def _in_blocks(case: dict, skew: int, limit: int, timeout: float, cuts: list[int
     return pairs, waits, stale, _pairing_view(pairing), _staleness_view(judge, 0.0, 2)
 
 
-@settings(max_examples=300, deadline=None)
+@settings(max_examples=100, deadline=None)  # 44 ms each: the Python rules, event by event
 @given(case=_arrival_case())
 def test_a_block_of_arrivals_is_the_nodes_calls_one_at_a_time(case):
     arrivals, skew, limit, timeout, cuts = case

@@ -206,8 +206,13 @@ class Kernel:
 
 def compile_program(program: Program, use_numba: bool | None = None) -> Kernel:
     """Generate, load and (under numba) compile ``program``; compiled code comes from the
-    disk cache when a process compiled the same text before. Both functions are loaded
-    now (a call with zeros), not at their first use."""
+    disk cache when a process compiled the same text before.
+
+    The single-state function is loaded now (a call with zeros), not at its first use. So
+    is the batch function when its machine code is on disk; when it is not, numba compiles
+    it at the first batch call instead. Compiling it costs about as much as the single one
+    (3.2 s of UR5's 5.7 s, 2026-12-22), and most frames are never batched: a node
+    evaluates one state at a time."""
     if use_numba is None:
         use_numba = default_use_numba()
     source = generate_source(program, use_numba, support_fingerprint() if use_numba else "")
@@ -221,8 +226,20 @@ def compile_program(program: Program, use_numba: bool | None = None) -> Kernel:
     batches = [np.zeros((1, arg.length)) if arg.per_state else np.zeros(arg.length)
                for arg in program.arguments]
     kernel.into(*singles, np.empty(program.layout.size))
-    kernel.batch_into(*batches, np.empty((1, program.layout.size)))
+    if not use_numba or machine_code_on_disk(module.evaluate_batch_into):
+        kernel.batch_into(*batches, np.empty((1, program.layout.size)))
     return kernel
+
+
+def machine_code_on_disk(dispatcher: Any) -> bool:
+    """True when numba's disk cache holds compiled code of ``dispatcher`` (an ``@njit(
+    cache=True)`` function): its index file exists. numba has no public call for this; its
+    cache's index path is read from the (pinned) numba's ``FunctionCache``. Where that
+    attribute is missing the answer is True, so the caller loads (or compiles) now, as
+    before this check existed."""
+    cache_file = getattr(getattr(dispatcher, "_cache", None), "_cache_file", None)
+    index = getattr(cache_file, "_index_path", None)
+    return index is None or os.path.exists(index)
 
 
 def compiled_before(program: Program) -> bool:

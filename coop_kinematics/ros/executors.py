@@ -12,11 +12,11 @@ What this module offers:
   loop. Use it instead of ``executor.spin()``: on this rclpy (7.1.6) the EventsExecutor's
   ``spin()`` busy-polls (it uses CPU while no message comes) and never returns to Python,
   so Ctrl-C is not seen; its ``spin_once(timeout)`` loop idles and is interruptible.
-- ``run_node_main(build_node, args, prog, parameters=(), summary="")``: the body of a
+- ``run_node_main(node_class, args, prog, parameters=(), summary="")``: the body of a
   node's ``main(args=None)``: ``--help`` (the arguments that are not ``--ros-args``)
   prints the summary and the parameter table and returns 0 without starting ROS; an
   unknown argument returns 2; otherwise
-  ``rclpy.init(args)``, ``node = build_node()``, spin it on the executor named by the
+  ``rclpy.init(args)``, ``node = build_whole(node_class)``, spin it on the executor named by the
   node's ``executor`` parameter (if it has one), and return the exit code: 0 after
   Ctrl-C / SIGTERM (at any moment, start-up included) / ``ExternalShutdownException``;
   2 with one line on stderr for a ``ConfigurationError``, a ``RobotFileError`` or
@@ -27,20 +27,25 @@ What this module offers:
   ``[ERROR] ... Failed to parse global arguments`` line, which cannot be suppressed, for
   whatever it refuses itself; our line then carries its message, cut before the C source
   locations).
+- ``build_whole(node_class)``: ``node_class()``, destroying the half-built node when its
+  constructor raises.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
 import gc
 import signal
 import sys
 import textwrap
 import threading
 from collections.abc import Callable, Sequence
+from typing import Any
 
 import rclpy
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
@@ -49,6 +54,7 @@ from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
 __all__ = [
     "DEFAULT_EXECUTOR",
     "EXECUTOR_CHOICES",
+    "build_whole",
     "make_executor",
     "ros_args_problem",
     "run_node_main",
@@ -177,8 +183,31 @@ def _parse_command_line(
     return None
 
 
+def build_whole(node_class: type[Node], **node_kwargs: Any) -> Node:
+    """``node_class(**node_kwargs)``; if its constructor raises (bad configuration), the
+    half-built node is destroyed before the exception goes on.
+
+    A constructor that fails after ``Node.__init__`` leaves an rcl node with publishers,
+    subscriptions and timers that nothing destroys: the exception's traceback and the
+    node's own reference cycles keep them until some later garbage collection, which then
+    finalizes rcl and DDS entities at an arbitrary point -- after ``rclpy.try_shutdown()``,
+    or in the middle of the next start in the same process. Destroyed here, they go while
+    their context is still up, in a fixed order (rclpy's own ``Node.destroy_node`` destroys
+    entities eagerly for the same reason: ros2/build_cop#248, a possible hang).
+    """
+    node = node_class.__new__(node_class)
+    try:
+        node.__init__(**node_kwargs)
+    except BaseException:
+        # (if Node.__init__ itself failed, there is no rcl node to destroy)
+        with contextlib.suppress(Exception):
+            node.destroy_node()
+        raise
+    return node
+
+
 def run_node_main(
-    build_node: Callable[[], object],
+    node_class: type[Node],
     args: list[str] | None,
     prog: str,
     parameters: Sequence[ParameterSpec] = (),
@@ -212,7 +241,7 @@ def run_node_main(
         except Exception as exc:  # rcl refuses malformed --ros-args with RCLError
             print(f"{prog}: error: invalid arguments: {_first_line(exc)}", file=sys.stderr)
             return 2
-        node = build_node()
+        node = build_whole(node_class)
         name = DEFAULT_EXECUTOR
         if node.has_parameter("executor"):
             name = node.get_parameter("executor").value
