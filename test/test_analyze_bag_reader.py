@@ -1,5 +1,6 @@
-"""The compiled pass that reads recorded JointStates (analysis/joint_states.py) takes exactly
-what the general reader (the nodes' rules) takes, and leaves everything else to it.
+"""The compiled pass that reads recorded JointStates (``gather_known`` of
+coop_kinematics/streams/joint_state_cdr.py) takes exactly what the general reader takes, and
+leaves everything else to it; analyze_bag's reader and the nodes' are one.
 
 Messages of every alignment (frame ids of 0..8 characters, names of 1..9), with and without
 velocities and efforts, extra joints in any order, and each of them cut at every length.
@@ -10,15 +11,20 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from coop_kinematics.analysis.joint_states import (
+from coop_kinematics.analysis.recording import JOINT_STATE, jazzy_typestore, joint_state_reader
+from coop_kinematics.streams.joint_state_cdr import (
     MalformedJointStateError,
     gather_known,
     names_key,
-    read_joint_state,
 )
-from coop_kinematics.analysis.recording import JOINT_STATE, jazzy_typestore
 
 MODEL = ("q5", "q6")
+
+
+def read_joint_state(data: bytes) -> tuple:
+    """analyze_bag's reader: ``(sec, nanosec, names, positions, velocities)``."""
+    view = joint_state_reader().read(data)
+    return view.stamp_sec, view.stamp_nanosec, view.name, view.position, view.velocity
 
 
 def _cdr(stamp_ns: int, frame: str, names, position, velocity=(), effort=(),
@@ -96,11 +102,12 @@ def test_cut_messages_big_endian_ones_and_wrong_lengths_are_left_to_the_general_
 
 
 def test_analyze_bag_reads_every_message_and_every_cut_as_the_nodes_reader_does():
-    # two hand-written CDR readers exist: the nodes' (coop_kinematics/ros/io.py, which needs
-    # rclpy) and analyze_bag's (ROS-free); they must take and refuse exactly the same bytes
-    from coop_kinematics.ros.io import JointStateReader, MalformedMessageError
+    # one reader (streams/joint_state_cdr.py), given rclpy's deserializer in the nodes
+    # (ros/io.py) and rosbags' in analyze_bag for other encodings: the same bytes taken
+    # and refused, one reader kept across messages as in a node
+    from coop_kinematics.ros.io import joint_state_reader as nodes_joint_state_reader
 
-    node_reader = JointStateReader()
+    node_reader = nodes_joint_state_reader()
     good = _cdr(1_700_000_000_000_000_000, "base", ["q6", "q5"], [0.1, 0.2], [0.3, 0.4], [1, 2])
     for data in [*_messages(), *(good[:length] for length in range(len(good)))]:
         try:
@@ -111,7 +118,7 @@ def test_analyze_bag_reads_every_message_and_every_cut_as_the_nodes_reader_does(
             view = node_reader.read(data)
             nodes = (view.stamp_sec, view.stamp_nanosec, list(view.name),
                      view.position.tolist(), view.velocity.tolist())
-        except MalformedMessageError:
+        except MalformedJointStateError:
             nodes = None
         if ours is not None:
             ours = (ours[0], ours[1], list(ours[2]), ours[3].tolist(), ours[4].tolist())

@@ -4,7 +4,7 @@ What subscribers receive from the nodes must decode to exactly the equivalent me
 objects, from as many bytes as rclpy would serialize, and a JointState read from its bytes
 must have exactly the fields rclpy would deserialize: any name lengths (string alignment),
 any frame_id, empty or present velocity and effort, big-endian CDR (through rclpy), and
-bytes that are not a JointState refused with MalformedMessageError, never another exception.
+bytes that are not a JointState refused with MalformedJointStateError, never another exception.
 """
 
 from __future__ import annotations
@@ -20,14 +20,14 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from coop_kinematics import load_robot
 from coop_kinematics.ros.io import (
-    JointStateReader,
     JointStatesIn,
-    MalformedMessageError,
     SerializedOutputs,
+    joint_state_reader,
     pack_outputs,
     quaternion_from_rotation,
 )
 from coop_kinematics.streams import EstimatorConfig, Rejection, RejectReason, RobotStream
+from coop_kinematics.streams.joint_state_cdr import MalformedJointStateError
 from coop_kinematics.testing import RosHarness, joint_state
 
 
@@ -140,7 +140,7 @@ def _assert_same(view, msg):
 
 @pytest.mark.parametrize("frame_id", ["", "w", "world", "odd_len"])
 def test_joint_state_reader_reads_what_rclpy_deserializes(frame_id):
-    reader = JointStateReader()
+    reader = joint_state_reader()
     rng = np.random.default_rng(3)
     for n in range(0, 8):
         names = [f"j{'x' * k}{k}" for k in range(n)]  # every string length mod 4
@@ -155,7 +155,7 @@ def test_joint_state_reader_reads_what_rclpy_deserializes(frame_id):
 
 
 def test_joint_state_reader_follows_a_name_list_that_changes():
-    reader = JointStateReader()
+    reader = joint_state_reader()
     first = _joint_state(["a", "b"], [1.0, 2.0])
     second = _joint_state(["a", "c"], [3.0, 4.0])
     longer = _joint_state(["a", "b", "c"], [1.0, 2.0, 3.0])
@@ -183,19 +183,19 @@ def _big_endian_joint_state(names, position, velocity, stamp, frame_id=b"be"):
 def test_joint_state_reader_takes_big_endian_cdr_through_rclpy():
     data = _big_endian_joint_state(["q1", "joint_2"], [0.5, -1.25], [2.0, 3.5], (11, 12))
     expected = _joint_state(["q1", "joint_2"], [0.5, -1.25], [2.0, 3.5], stamp=(11, 12))
-    _assert_same(JointStateReader().read(data), expected)
+    _assert_same(joint_state_reader().read(data), expected)
 
 
 def test_joint_state_reader_refuses_every_truncation_and_garbage():
     data = serialize_message(_joint_state(["shoulder", "elbow", "w"], [0.1, 0.2, 0.3],
                                           [1.0, 2.0, 3.0], frame_id="base"))
-    reader = JointStateReader()
+    reader = joint_state_reader()
     full = reader.read(data)
     refused = 0
     for length in range(len(data)):  # cut anywhere: refused, or only trailing padding cut
         try:
             view = reader.read(data[:length])
-        except MalformedMessageError:
+        except MalformedJointStateError:
             refused += 1
         else:
             assert length >= len(data) - 7, length
@@ -209,14 +209,14 @@ def test_joint_state_reader_refuses_every_truncation_and_garbage():
         garbage = data[:4] + rng.integers(0, 256, size=size, dtype=np.uint8).tobytes()
         try:
             reader.read(garbage)
-        except MalformedMessageError:
+        except MalformedJointStateError:
             refused += 1
     assert refused > 250  # random bytes almost never form a JointState
     huge_count = bytearray(data)
     # after the encapsulation (4), stamp (8), frame_id "base" (4 + 5, padded to 4): the name count
     assert huge_count[24:28] == struct.pack("<I", 3)
     huge_count[24:28] = struct.pack("<I", 2**31)
-    with pytest.raises(MalformedMessageError):
+    with pytest.raises(MalformedJointStateError):
         reader.read(bytes(huge_count))
 
 

@@ -16,9 +16,10 @@ The same ROS-free classes the nodes run (``coop_kinematics.streams``), not a cop
   robot's ``non_finite_result`` and restarts its estimator only). Runs of messages that
   repeat the robot's known name list go through its chunk path
   (:meth:`~coop_kinematics.streams.RobotStream.take_block`), their values gathered from the
-  bytes by one compiled pass (:func:`.joint_states.gather_known`); any other message
-  (a new name list, a malformed one, another encoding) goes through
-  :meth:`~coop_kinematics.streams.RobotStream.take` after :func:`.joint_states.read_joint_state`.
+  bytes by one compiled pass (``gather_known`` of ``coop_kinematics/streams/joint_state_cdr.py``,
+  the nodes' reader); any other message (a new name list, a malformed one, another
+  encoding) goes through :meth:`~coop_kinematics.streams.RobotStream.take` after that
+  module's ``JointStateReader`` (``analysis.recording.joint_state_reader``), as in the node.
   Stamps: ``RobotStream.stamps.resolve`` (``resolve_block`` for a run: the same rule, one
   compiled call): a zero stamp is replaced by the node's clock at arrival, here the log
   time; lost input is estimated from stamp gaps (a recording keeps no publisher sequence
@@ -48,12 +49,7 @@ from typing import Any
 
 import numpy as np
 
-from coop_kinematics.analysis.joint_states import (
-    MalformedJointStateError,
-    gather_known,
-    names_key,
-    read_joint_state,
-)
+from coop_kinematics.analysis.recording import joint_state_reader
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.parameters import (
     ConfigurationError,
@@ -74,6 +70,11 @@ from coop_kinematics.streams import (
     StampPairing,
 )
 from coop_kinematics.streams.arrival_kernels import replay_arrivals
+from coop_kinematics.streams.joint_state_cdr import (
+    MalformedJointStateError,
+    gather_known,
+    names_key,
+)
 from coop_kinematics.streams.kernels import finite_rows
 
 __all__ = [
@@ -230,6 +231,7 @@ class _RobotInput:
         self.robot = robot
         self.stream = RobotStream(robot, estimator_config(values), values["max_abs_joint_value"],
                                   losses_from_stamps=True)
+        self.reader = joint_state_reader()
         self.key = np.zeros(0, dtype=np.uint8)
         self.index = np.zeros(robot.n_joints, dtype=np.intp)
         self.identity = robot.joint_names
@@ -450,17 +452,17 @@ class CooperationPipeline:
         stream = entry.stream
         try:
             try:
-                sec, nanosec, names, positions, velocities = read_joint_state(data)
+                msg = entry.reader.read(data)
             except MalformedJointStateError as exc:
                 rejection = Rejection(RejectReason.MALFORMED, str(exc))
                 stream.reject(rejection)
                 return rejection
-            header_stamp = sec * 1_000_000_000 + nanosec
+            header_stamp = msg.stamp_sec * 1_000_000_000 + msg.stamp_nanosec
             header[i] = header_stamp != 0
             stamp_ns = stream.stamps.resolve(header_stamp, log_ns)
             resolved[i] = stamp_ns
-            rejection = stream.take(stamp_ns, names, positions, velocities)
-            entry.learn_names(names)
+            rejection = stream.take(stamp_ns, msg.name, msg.position, msg.velocity)
+            entry.learn_names(msg.name)
             return rejection
         except Exception as exc:  # as the node: never stop on input, count and report it
             self.internal_errors += 1

@@ -40,12 +40,13 @@ import numpy as np
 
 from coop_kinematics.analysis import mcap_chunks
 from coop_kinematics.analysis.mcap_chunks import ChunkPiece, Piece
+from coop_kinematics.streams.joint_state_cdr import JointStateReader, JointStateView
 
 if TYPE_CHECKING:
     from rosbags.typesys.store import Typestore
 
 __all__ = ["JOINT_STATE", "Recording", "RecordingError", "jazzy_typestore", "joint_state_cdr",
-           "open_recording"]
+           "joint_state_reader", "open_recording"]
 
 JOINT_STATE = "sensor_msgs/msg/JointState"
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
@@ -61,6 +62,22 @@ def jazzy_typestore() -> Typestore:
     from rosbags.typesys import Stores, get_typestore
 
     return get_typestore(Stores.ROS2_JAZZY)
+
+
+def joint_state_reader() -> JointStateReader:
+    """analyze_bag's reader of recorded JointState bytes: the nodes' reader
+    (``coop_kinematics/streams/joint_state_cdr.py``), other encodings than little-endian CDR
+    through rosbags' deserializer."""
+    return JointStateReader(_deserialized)
+
+
+def _deserialized(data: bytes) -> JointStateView:
+    msg = jazzy_typestore().deserialize_cdr(bytes(data), JOINT_STATE)
+    stamp = msg.header.stamp
+    return JointStateView(int(stamp.sec), int(stamp.nanosec), list(msg.name),
+                          np.asarray(msg.position, dtype=np.float64),
+                          np.asarray(msg.velocity, dtype=np.float64),
+                          np.asarray(msg.effort, dtype=np.float64))
 
 
 def joint_state_cdr(stamp_ns: int, names, position, velocity=(), effort=(), store=None

@@ -5,7 +5,9 @@ Reusable pieces (each module's docstring lists what it offers):
 - ``io``: message input and output, one name per concept: ``JointStatesIn`` (a
   ``joint_states`` subscription, serialized or message objects, into a
   ``coop_kinematics.streams.RobotStream``), ``RowOutputs`` (fixed-size outputs filled from a
-  flat kinematics row, published serialized), ``JointStateReader``, ``SerializedOutputs``,
+  flat kinematics row, published serialized), ``joint_state_reader`` (the JointState
+  reader of ``coop_kinematics.streams.joint_state_cdr`` with rclpy's deserializer for
+  other encodings), ``SerializedOutputs``,
   the message-object conversions (``MatrixMessage``, ``fill_pose``, ``pose_to_matrix``,
   ``twist_to_array``, ...), and the servo's messages (``JointStateSource``, the command
   conversions, ``CommandOutputs``).

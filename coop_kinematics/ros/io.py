@@ -43,10 +43,11 @@ message-object relay's conversions plus its own work, at the edge of the 1.1x ta
 row measures such a node). The nodes therefore take JointState serialized and publish
 serialized bytes, with two hand-written pieces kept here:
 
-- ``JointStateReader``: little-endian CDR of a JointState parsed in place (any other
-  encoding goes through ``rclpy.serialization.deserialize_message``), and the compiled
-  ``read_known_joint_state`` that reads a message repeating a name list already validated
-  straight into the validator's arrays;
+- the JointState reader of ``coop_kinematics/streams/joint_state_cdr.py`` (ROS-free, shared
+  with analyze_bag, so both take and refuse the same bytes): little-endian CDR parsed in
+  place, and the compiled ``read_known_joint_state`` that reads a message repeating a name
+  list already validated straight into the validator's arrays; ``joint_state_reader()``
+  gives it ``rclpy.serialization.deserialize_message`` for any other encoding;
 - ``SerializedOutputs``: the outputs serialized once by rclpy from prototypes, their
   numbers and stamps rewritten in place (where they sit is found by serializing sentinels,
   not from a hand-written layout), published as bytes.
@@ -54,9 +55,6 @@ serialized bytes, with two hand-written pieces kept here:
 The message-object path beside it (``take_message``; ``SerializedOutputs.serialized`` equals
 ``serialize_message`` of the equivalent message) gives identical outputs:
 test/test_ros_wire.py checks byte equality and the same acceptance of both inputs.
-``analyze_bag`` reads recorded JointState bytes with a ROS-free reader of its own
-(``coop_kinematics/analysis/joint_states.py``: this module imports rclpy); the two take and
-refuse exactly the same bytes (test/test_analyze_bag_reader.py).
 """
 
 from __future__ import annotations
@@ -66,7 +64,6 @@ import functools
 import math
 import struct
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -89,23 +86,29 @@ from coop_kinematics.servo import (
 )
 from coop_kinematics.streams.counting import SequenceGapCounter
 from coop_kinematics.streams.estimator import EstimatorConfig
+from coop_kinematics.streams.joint_state_cdr import (
+    CDR_LITTLE_ENDIAN,
+    READ_OK,
+    JointStateReader,
+    JointStateView,
+    MalformedJointStateError,
+    read_known_joint_state,
+)
 from coop_kinematics.streams.robot_stream import RobotStream
 from coop_kinematics.streams.validation import Rejection, RejectReason
 
 __all__ = [
     "COMMAND_OUT_TYPES",
     "CommandOutputs",
-    "JointStateReader",
     "JointStateSource",
-    "JointStateView",
     "JointStatesIn",
-    "MalformedMessageError",
     "MatrixMessage",
     "OUTPUT_TYPES",
     "RowOutputs",
     "SerializedOutputs",
     "accel_to_array",
     "fill_pose",
+    "joint_state_reader",
     "matrix_from_multiarray",
     "output_publishers",
     "pack_outputs",
@@ -114,7 +117,6 @@ __all__ = [
     "prepare",
     "quaternion_from_rotation",
     "quaternion_to_rotation",
-    "read_known_joint_state",
     "relative_outputs",
     "robot_outputs",
     "stamp_to_ns",
@@ -141,7 +143,7 @@ class JointStatesIn:
 
     def __init__(self, stream: RobotStream) -> None:
         self.stream = stream
-        self.reader = JointStateReader()
+        self.reader = joint_state_reader()
         self.sequence_gaps = SequenceGapCounter()
         self.first_stamp_ns: int | None = None
         self._names_key: np.ndarray | None = None  # CDR name bytes of the validated list
@@ -182,14 +184,14 @@ class JointStatesIn:
         key = self._names_key
         if key is not None:
             status, sec, nanosec, has_velocity = read_known_joint_state(
-                np.frombuffer(data, dtype=np.uint8), key, validator.index,
-                validator.range_limit_sq, validator.q, validator.qd)
+                np.frombuffer(data, dtype=np.uint8), 0, len(data), key, validator.index,
+                True, validator.range_limit_sq, validator.q, validator.qd)
             if status == READ_OK:
                 stamp_ns = self._stamp(int(sec), int(nanosec), now_ns)
                 return stamp_ns, stream.take_gathered(stamp_ns, bool(has_velocity))
         try:
             msg = self.reader.read(data)
-        except MalformedMessageError as exc:
+        except MalformedJointStateError as exc:
             if self.first_stamp_ns is None:
                 self.first_stamp_ns = 0  # counted, but it carries no stamp
             rejection = Rejection(RejectReason.MALFORMED, str(exc))
@@ -331,9 +333,7 @@ def _prototype(msg_type: type, frame_id: str | None, n_joints: int) -> Any:
 
 # -- serialized messages (the optimisation of the module docstring) ------------------------
 
-_CDR_LITTLE_ENDIAN = (b"\x00\x01",)  # CDR_LE, the plain XCDR1 encapsulation ROS 2 writes
 _STAMP_SENTINEL = (0x5EC0_5EC0, 0x0BAD_F00D)  # sec, nanosec of the prototype while located
-_U32 = struct.Struct("<I")
 _STAMP = struct.Struct("<iI")
 
 
@@ -396,7 +396,7 @@ class SerializedOutputs:
                 stamp = prototype.header.stamp
                 stamp.sec, stamp.nanosec = _STAMP_SENTINEL
             data = serialize_message(prototype)
-            if data[:2] not in _CDR_LITTLE_ENDIAN:
+            if data[:2] != CDR_LITTLE_ENDIAN:
                 raise ValueError(f"serialized prototype is not little-endian CDR: {data[:4]!r}")
             values_at = _find_once(data, sentinel.astype("<f8").tobytes(), "the float64 values")
             start = len(buffer) + (-(len(buffer) + values_at)) % 8  # values 8-byte aligned
@@ -440,205 +440,20 @@ class SerializedOutputs:
             publisher.publish(bytes(view[start:end]))
 
 
-@dataclass
-class JointStateView:
-    """The fields of one JointState that the nodes read (arrays may view the input bytes)."""
-
-    stamp_sec: int
-    stamp_nanosec: int
-    name: list[str]
-    position: np.ndarray
-    velocity: np.ndarray
-    effort: np.ndarray
+def _deserialized(data: bytes) -> JointStateView:
+    """A JointState in any encoding but little-endian CDR, through rclpy's message object."""
+    msg = deserialize_message(data, JointState)
+    as_array = np.asarray
+    return JointStateView(msg.header.stamp.sec, msg.header.stamp.nanosec, list(msg.name),
+                          as_array(msg.position, dtype=np.float64),
+                          as_array(msg.velocity, dtype=np.float64),
+                          as_array(msg.effort, dtype=np.float64))
 
 
-class MalformedMessageError(ValueError):
-    """Bytes that do not parse as a serialized sensor_msgs/JointState."""
-
-
-
-
-class JointStateReader:
-    """Parse serialized JointState messages (see the module docstring)."""
-
-    def __init__(self) -> None:
-        self._names_bytes = b""
-        self._names: list[str] = []
-        self.names_bytes = b""  # the CDR name sequence of the last message read (b"" if none)
-
-    def read(self, data: bytes) -> JointStateView:
-        """The JointState in ``data``; raises :class:`MalformedMessageError` if it is none."""
-        self.names_bytes = b""
-        try:
-            if data[:2] in _CDR_LITTLE_ENDIAN:
-                view = self._read_little_endian(data)
-                self.names_bytes = self._names_bytes
-                return view
-            msg = deserialize_message(data, JointState)
-        except MalformedMessageError:
-            raise
-        except struct.error as exc:
-            raise MalformedMessageError(
-                f"not a serialized JointState: its {len(data)} bytes end inside a field"
-            ) from exc
-        except Exception as exc:  # UnicodeDecodeError, rclpy's errors
-            raise MalformedMessageError(f"not a serialized JointState ({exc})") from exc
-        as_array = np.asarray
-        return JointStateView(msg.header.stamp.sec, msg.header.stamp.nanosec, list(msg.name),
-                              as_array(msg.position, dtype=np.float64),
-                              as_array(msg.velocity, dtype=np.float64),
-                              as_array(msg.effort, dtype=np.float64))
-
-    def _read_little_endian(self, data: bytes) -> JointStateView:
-        # CDR aligns each primitive to its size, counted from the end of the 4-byte
-        # encapsulation header: offsets below are absolute, so alignment is (pos - 4).
-        sec, nanosec = _STAMP.unpack_from(data, 4)
-        (frame_len,) = _U32.unpack_from(data, 12)
-        pos = 16 + frame_len
-        pos += -(pos - 4) % 4
-        cached = self._names_bytes
-        if cached and data[pos : pos + len(cached)] == cached:
-            names = self._names
-            pos += len(cached)
-        else:
-            names, end = self._read_names(data, pos)
-            self._names_bytes, self._names = data[pos:end], names
-            pos = end
-        arrays = []
-        for _ in range(3):  # position, velocity, effort
-            pos += -(pos - 4) % 4
-            (count,) = _U32.unpack_from(data, pos)
-            pos += 4
-            if count:
-                pos += -(pos - 4) % 8
-            if pos + 8 * count > len(data):
-                raise MalformedMessageError(
-                    f"a float64 sequence of {count} runs past the message end"
-                )
-            arrays.append(np.frombuffer(data, dtype="<f8", count=count, offset=pos))
-            pos += 8 * count
-        return JointStateView(sec, nanosec, names, arrays[0], arrays[1], arrays[2])
-
-    @staticmethod
-    def _read_names(data: bytes, pos: int) -> tuple[list[str], int]:
-        (count,) = _U32.unpack_from(data, pos)
-        pos += 4
-        if count > len(data):
-            raise MalformedMessageError(f"{count} joint names cannot fit in {len(data)} bytes")
-        names = []
-        for _ in range(count):
-            pos += -(pos - 4) % 4
-            (length,) = _U32.unpack_from(data, pos)
-            pos += 4
-            end = pos + length
-            if length == 0 or end > len(data) or data[end - 1] != 0:
-                raise MalformedMessageError("a joint name is not a terminated string")
-            names.append(data[pos : end - 1].decode("utf-8"))
-            pos = end
-        return names, pos
-READ_OK, READ_OTHER = 0, 1
-
-
-@compiled
-def _u32(data, pos):  # pragma: no cover - numba or plain
-    """The little-endian uint32 at byte ``pos`` of a uint8 array."""
-    return (np.uint32(data[pos]) | np.uint32(data[pos + 1]) << np.uint32(8)
-            | np.uint32(data[pos + 2]) << np.uint32(16) | np.uint32(data[pos + 3]) << np.uint32(24))
-
-
-@compiled
-def _same_names(data, pos, names_key):  # pragma: no cover - numba or plain
-    """True if the string sequence at ``pos`` of ``data`` is the one in ``names_key``.
-
-    Compared field by field, not byte for byte: the padding bytes between strings are
-    whatever the serializer's buffer held, and differ between messages of one publisher.
-    Both sequences start 4-aligned, so their padding sits at the same offsets.
-    """
-    key_size = names_key.shape[0]
-    if pos + key_size > data.shape[0] or _u32(data, pos) != _u32(names_key, 0):
-        return False
-    k = 4
-    for _ in range(_u32(names_key, 0)):
-        k += (4 - k % 4) % 4
-        length = np.int64(_u32(names_key, k))
-        for i in range(k, k + 4 + length):  # the length field, the characters, the NUL
-            if data[pos + i] != names_key[i]:
-                return False
-        k += 4 + length
-    return True
-
-
-@compiled
-def _float64_sequence(data, pos):  # pragma: no cover - numba or plain
-    """(count, byte offset of the values, position after) of the float64 sequence whose
-    count is at the next 4-aligned ``pos``; count -1 if it runs past the end."""
-    size = data.shape[0]
-    pos += (4 - (pos - 4) % 4) % 4
-    if pos + 4 > size:
-        return -1, 0, pos
-    count = np.int64(_u32(data, pos))
-    pos += 4
-    if count:
-        pos += (8 - (pos - 4) % 8) % 8
-    if count > size or pos + 8 * count > size:
-        return -1, 0, pos
-    return count, pos, pos + 8 * count
-
-
-@compiled
-def read_known_joint_state(data, names_key, index, max_sq, q_out,
-                           qd_out):  # pragma: no cover - numba or plain
-    """A serialized JointState whose name sequence is ``names_key``, into model order.
-
-    ``data``: the message's bytes as a uint8 array (CDR, little endian: encapsulation
-    ``00 01``); ``names_key``: the CDR bytes of a name sequence (count, then the strings)
-    for which ``index`` (model joint -> message position) is known and valid, compared
-    string by string (padding bytes may differ). Fills
-    ``q_out`` and ``qd_out`` (qd only if the message has velocities) and returns
-    ``(READ_OK, sec, nanosec, has_velocity)`` when the message is exactly that well formed
-    JointState with every model value finite and ``sum(values**2) <= max_sq``; anything
-    else (other encoding or names, other lengths, a value out of range, too few bytes)
-    returns ``READ_OTHER`` and the caller reads the message the general way, which says
-    what is wrong. Offsets count alignment from the end of the 4-byte encapsulation.
-    """
-    size = data.shape[0]
-    if size < 16 or data[0] != 0 or data[1] != 1:
-        return READ_OTHER, 0, 0, False
-    sec_bits = _u32(data, 4)
-    sec = np.int64(sec_bits) - (np.int64(1) << 32 if sec_bits >= np.uint32(1 << 31) else 0)
-    nanosec = _u32(data, 8)
-    pos = 16 + np.int64(_u32(data, 12))
-    pos += (4 - (pos - 4) % 4) % 4
-    if not _same_names(data, pos, names_key):
-        return READ_OTHER, 0, 0, False
-    pos += names_key.shape[0]
-    n_names = np.int64(_u32(names_key, 0))
-    n_pos, at_pos, pos = _float64_sequence(data, pos)
-    n_vel, at_vel, pos = _float64_sequence(data, pos)
-    n_eff, _, pos = _float64_sequence(data, pos)
-    if n_pos < 0 or n_vel < 0 or n_eff < 0:
-        return READ_OTHER, 0, 0, False
-    has_velocity = n_vel != 0
-    if n_pos != n_names or (has_velocity and n_vel != n_names):
-        return READ_OTHER, 0, 0, False
-    total = 0.0
-    positions = data[at_pos : at_pos + 8 * n_names].view(np.float64)
-    for i in range(index.shape[0]):
-        value = positions[index[i]]
-        q_out[i] = value
-        total += value * value
-    if has_velocity:
-        velocities = data[at_vel : at_vel + 8 * n_names].view(np.float64)
-        total_qd = 0.0
-        for i in range(index.shape[0]):
-            value = velocities[index[i]]
-            qd_out[i] = value
-            total_qd += value * value
-        if not total_qd <= max_sq:
-            return READ_OTHER, 0, 0, False
-    if not total <= max_sq:
-        return READ_OTHER, 0, 0, False
-    return READ_OK, sec, np.int64(nanosec), has_velocity
+def joint_state_reader() -> JointStateReader:
+    """The nodes' reader of serialized JointStates (``streams/joint_state_cdr.py``); other
+    encodings than little-endian CDR go through rclpy's ``deserialize_message``."""
+    return JointStateReader(_deserialized)
 
 
 @compiled
@@ -688,8 +503,8 @@ def prepare() -> None:
     pack_outputs(np.zeros(16), index, np.zeros(4), index, 0, 0, np.zeros(2, dtype=np.uint32),
                  index, 1, 1)
     message = np.frombuffer(bytes(16), dtype=np.uint8)
-    read_known_joint_state(message, np.zeros(4, dtype=np.uint8), index, 1.0, np.zeros(1),
-                           np.zeros(1))
+    read_known_joint_state(message, 0, 16, np.zeros(4, dtype=np.uint8), index, True, 1.0,
+                           np.zeros(1), np.zeros(1))
     quaternion_from_rotation(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 

@@ -17,7 +17,10 @@ so the offline numbers are the live ones:
   ``InputStamps`` (accepted / refused / lost inputs; the zero-stamp rule);
 - :mod:`.kernels`: the compiled per-sample arithmetic (numba when enabled, else the same
   Python); :mod:`.arrival_kernels` the compiled per-arrival rules of pairing, staleness and
-  stamp gaps (one call per event, or a block of recorded arrivals: the same functions).
+  stamp gaps (one call per event, or a block of recorded arrivals: the same functions);
+- :mod:`.joint_state_cdr`: ``JointStateReader``, ``read_known_joint_state``,
+  ``gather_known``: serialized JointState bytes read without message objects, the one
+  hand-written reader (the nodes' subscriptions, analyze_bag's recordings).
 
 Nothing here imports rclpy or a ROS message package.
 """
