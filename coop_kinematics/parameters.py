@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from coop_kinematics.output_messages import RELATIVE_OUTPUT_MESSAGES, ROBOT_OUTPUT_MESSAGES
 from coop_kinematics.streams.estimator import ACCELERATION_MODES, EstimatorConfig
 from coop_kinematics.streams.pairing import StampPairing
 from coop_kinematics.streams.staleness import StalenessJudge
@@ -320,8 +321,9 @@ def _check_outputs(value: list[str]) -> str | None:
     return None
 
 
-ROBOT_OUTPUTS = ("pose", "twist", "twist_local", "accel", "accel_local", "jacobian")
-"""The ``robot_kinematics`` node's output topics."""
+ROBOT_OUTPUTS = tuple(ROBOT_OUTPUT_MESSAGES)
+"""The ``robot_kinematics`` node's output topics: pose, twist, twist_local, accel,
+accel_local, jacobian (``coop_kinematics/output_messages.py``)."""
 
 
 def robot_output_specs() -> tuple[ParameterSpec, ...]:
@@ -373,15 +375,10 @@ def robot_singularity_specs() -> tuple[ParameterSpec, ...]:
 
 # -- the cooperation node ------------------------------------------------------------------
 
-OUTPUTS = (
-    "relative_pose",
-    "relative_twist",
-    "relative_velocity",
-    "relative_twist_part",
-    "relative_accel",
-    "relative_jacobian",
-)
-"""The ``cooperation`` node's output topics, in the order it publishes them."""
+OUTPUTS = tuple(RELATIVE_OUTPUT_MESSAGES)
+"""The ``cooperation`` node's output topics, in the order it publishes them: relative_pose,
+relative_twist, relative_velocity, relative_twist_part, relative_accel, relative_jacobian
+(``coop_kinematics/output_messages.py``)."""
 
 BASE_POSE_KEYS = ("tool_base_pose", "part_base_pose")
 """The ``cooperation`` node's base pose parameters (``cooperation_from_parameters``)."""

@@ -24,6 +24,7 @@ MODULES = [
     "coop_kinematics.cooperation.evaluator",
     "coop_kinematics.simulation",
     "coop_kinematics.kinematics.quaternion",
+    "coop_kinematics.output_messages",
 ]
 
 

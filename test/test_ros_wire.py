@@ -347,3 +347,53 @@ def test_serialized_input_takes_exactly_what_message_objects_take():
         assert serialized.stream.counter.rejected_by_reason == \
             general.stream.counter.rejected_by_reason
     assert fast_taken > 200  # messages repeating the last name list: the compiled read took them
+
+
+@pytest.mark.parametrize("n_joints", [1, 5, 9])
+def test_cooperation_node_and_analyze_bag_serialize_the_same_relative_messages(n_joints):
+    """The node's writer (rclpy prototypes) and analyze_bag's (rosbags prototypes) read one
+    table (coop_kinematics/output_messages.py) and locate the numbers the same way: for the
+    same pair they send the same messages, in as many bytes."""
+    from coop_kinematics.analysis.messages import OutputTemplates, message_values, quaternions
+    from coop_kinematics.analysis.pipeline import PairChunk
+    from coop_kinematics.ros.io import relative_outputs
+
+    rng = np.random.default_rng(n_joints)
+    rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
+    pose = np.eye(4)
+    pose[:3, :3], pose[:3, 3] = rotation * np.sign(np.linalg.det(rotation)), rng.normal(size=3)
+    stamp = np.array([1_765_000_123_456_789_012])
+    chunk = PairChunk(stamp, stamp - 7, stamp, stamp, np.array([7]), pose[None],
+                      rng.normal(size=(1, 6)), rng.normal(size=(1, 6)), rng.normal(size=(1, 6)),
+                      rng.normal(size=(1, 6, n_joints)))
+    topics = ["relative_pose", "relative_twist", "relative_velocity", "relative_twist_part",
+              "relative_accel", "relative_jacobian"]
+    specs = relative_outputs(topics, "workpiece_tip", "tool0", n_joints)
+    sinks = [_Sink() for _ in topics]
+    node_writer = SerializedOutputs([(sink, prototype, int(np.prod(count)))
+                                     for sink, (_, _, prototype, _), count in zip(
+                                         sinks, specs, [7, 6, 6, 6, 6, (6, n_joints)],
+                                         strict=True)])
+    quaternion = quaternions(chunk.pose)
+    for index, topic in enumerate(topics):
+        node_writer.values(index)[:] = message_values(chunk, topic, quaternion)[0]
+    node_writer.set_stamp(*divmod(int(stamp[0]), 1_000_000_000))
+    node_writer.publish()
+    templates = OutputTemplates("workpiece_tip", "tool0", n_joints)
+    for (topic, msg_type, _, _), sink in zip(specs, sinks, strict=True):
+        (sent,) = sink.sent
+        offline = templates.fill(topic, chunk, quaternion)[0].tobytes()
+        assert len(sent) == len(offline), topic
+        live = deserialize_message(sent, msg_type)
+        assert live == deserialize_message(offline, msg_type), topic
+        if topic != "relative_jacobian":
+            assert (live.header.stamp.sec, live.header.stamp.nanosec) == (1_765_000_123,
+                                                                          456_789_012)
+            assert live.header.frame_id == ("tool0" if topic == "relative_twist_part"
+                                            else "workpiece_tip")
+    velocity = deserialize_message(sinks[2].sent[0], specs[2][1])
+    assert (velocity.body_frame_id, velocity.reference_frame_id) == ("tool0", "workpiece_tip")
+    jacobian = deserialize_message(sinks[5].sent[0], specs[5][1])
+    assert [(d.label, d.size, d.stride) for d in jacobian.layout.dim] == [
+        ("rows", 6, 6 * n_joints), ("cols", n_joints, n_joints)]
+    assert np.array_equal(np.asarray(jacobian.data).reshape(6, n_joints), chunk.jacobian[0])

@@ -39,8 +39,9 @@ from rosbags.interfaces import (
 from rosbags.rosbag2 import StoragePlugin, Writer
 from rosbags.rosbag2.storage_mcap import McapWriter, write_string
 
-from coop_kinematics.analysis.messages import OUTPUT_TYPES, OutputTemplates, message_values
+from coop_kinematics.analysis.messages import OutputTemplates, message_values
 from coop_kinematics.analysis.pipeline import PairChunk
+from coop_kinematics.output_messages import RELATIVE_OUTPUT_MESSAGES
 
 __all__ = ["BAG_FILE", "RelativeBagWriter", "output_qos"]
 
@@ -136,9 +137,9 @@ class RelativeBagWriter:
         self._writer.open()
         qos = [output_qos(qos_depth)]
         self._connections = [
-            self._writer.add_connection(f"/{name}", msgtype, typestore=templates.store,
-                                        offered_qos_profiles=qos)
-            for name, msgtype in OUTPUT_TYPES.items()
+            self._writer.add_connection(f"/{name}", message.type_name,
+                                        typestore=templates.store, offered_qos_profiles=qos)
+            for name, message in RELATIVE_OUTPUT_MESSAGES.items()
         ]
         # one pair = the six records back to back; where each starts
         self._bases = []
@@ -157,7 +158,7 @@ class RelativeBagWriter:
         self.pair_size = position
         # the six records of a pair with their templates, log times and stamps still zero
         self._pair_template = np.concatenate([
-            np.concatenate((record, np.frombuffer(templates.layouts[c.topic[1:]].template,
+            np.concatenate((record, np.frombuffer(templates.layouts[c.topic[1:]].data,
                                                   dtype=np.uint8)))
             for record, c in zip(head, self._connections, strict=True)])
         self.messages = 0
@@ -200,13 +201,14 @@ class RelativeBagWriter:
         np.remainder(chunk.stamp_ns, 1_000_000_000, out=stamp[:, 1], casting="unsafe")
         stamp_bytes = stamp.view(np.uint8)
         for connection, base in zip(self._connections, self._bases, strict=True):
-            layout = self.templates.layouts[connection.topic[1:]]
+            topic = connection.topic[1:]
+            layout = self.templates.layouts[topic]
             block[:, base + 15:base + 23] = log
             block[:, base + 23:base + 31] = log
             body = base + _RECORD_HEAD
             if layout.stamp_at >= 0:
                 block[:, body + layout.stamp_at:body + layout.stamp_at + 8] = stamp_bytes
-            values = np.ascontiguousarray(message_values(chunk, layout.topic, quaternion),
+            values = np.ascontiguousarray(message_values(chunk, topic, quaternion),
                                           dtype="<f8")
             at = body + layout.values_at
             block[:, at:at + 8 * layout.count] = values.view(np.uint8)

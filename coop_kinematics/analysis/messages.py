@@ -1,6 +1,7 @@
 """The six relative outputs serialized as the live ``cooperation`` node publishes them.
 
-Types, frames and layout are the node's (``coop_kinematics.ros.cooperation_node``):
+Types, frames and row fields are the node's: both read them from
+``RELATIVE_OUTPUT_MESSAGES`` (``coop_kinematics/output_messages.py``):
 
 =====================  ==================================  ================================
 topic                  type                                frames / content
@@ -23,8 +24,9 @@ Two ways to the same bytes:
 - ``OutputTemplates.fill(chunk)`` (the fast path, an optimisation): each message type is
   serialized once by rosbags (``Typestore.serialize_cdr``) from a prototype carrying the
   frames; where its stamp and numbers sit in those bytes is found by serializing sentinel
-  values (no hand-written offsets), and a chunk of pairs is written into a copy of the
-  template per pair by numpy, all pairs at once. The messages have a fixed size (fixed
+  values (``locate_fields``, as the nodes do with rclpy; no hand-written offsets), and a
+  chunk of pairs is written into a copy of the template per pair by numpy, all pairs at
+  once. The messages have a fixed size (fixed
   frame names, a fixed 6 x n Jacobian), so nothing else changes from pair to pair.
 - ``serialize_with_rosbags(templates, chunk, i)``: pair ``i`` built as rosbags message
   objects and serialized by rosbags, message by message: the reference the tests compare
@@ -36,28 +38,20 @@ Two ways to the same bytes:
 
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
 import numpy as np
 
 from coop_kinematics.analysis.pipeline import PairChunk
 from coop_kinematics.kinematics.cache import compiled
 from coop_kinematics.kinematics.quaternion import quaternion_from_rotation
+from coop_kinematics.output_messages import (
+    RELATIVE_OUTPUT_MESSAGES,
+    SerializedLayout,
+    locate_fields,
+    matrix_dimensions,
+)
 
-__all__ = ["OUTPUT_TYPES", "OutputTemplates", "message_values", "quaternions",
+__all__ = ["OutputTemplates", "message_values", "quaternions",
            "serialize_with_rosbags"]
-
-OUTPUT_TYPES: dict[str, str] = {
-    "relative_pose": "geometry_msgs/msg/PoseStamped",
-    "relative_twist": "geometry_msgs/msg/TwistStamped",
-    "relative_velocity": "geometry_msgs/msg/VelocityStamped",
-    "relative_twist_part": "geometry_msgs/msg/TwistStamped",
-    "relative_accel": "geometry_msgs/msg/AccelStamped",
-    "relative_jacobian": "std_msgs/msg/Float64MultiArray",
-}
-_STAMP_SENTINEL = (0x5EC05EC0, 0x0BADF00D)
-
 
 @compiled
 def _quaternions_into(rotations, out):  # pragma: no cover - numba or plain
@@ -81,65 +75,54 @@ def quaternions(poses: np.ndarray) -> np.ndarray:
 
 def message_values(chunk: PairChunk, topic: str, quaternion: np.ndarray) -> np.ndarray:
     """(K, count) float64 numbers of ``topic`` for every pair, in CDR order."""
-    if topic == "relative_pose":
+    field = RELATIVE_OUTPUT_MESSAGES[topic].field
+    if field == "pose":
         return np.concatenate((chunk.pose[:, :3, 3], quaternion), axis=1)
-    if topic in ("relative_twist", "relative_velocity"):
-        return chunk.twist
-    if topic == "relative_twist_part":
-        return chunk.twist_part
-    if topic == "relative_accel":
-        return chunk.accel
-    return chunk.jacobian.reshape(len(chunk), -1)
+    return getattr(chunk, field).reshape(len(chunk), -1)
 
 
-def _sentinels(count: int, seed: int) -> np.ndarray:
-    return math.pi * 1.0e5 + seed * 1.0e3 + np.arange(count) * 1.0e-3 + 2.0**-30
-
-
-def _message(store, topic: str, frames: tuple[str, str], n_joints: int, values: np.ndarray,
+def _message(store, topic: str, frames: dict[str, str], n_joints: int, values: np.ndarray,
              sec: int, nanosec: int):
-    """A rosbags message object of ``topic`` carrying ``values`` (CDR order)."""
-    part_frame, tool_frame = frames
+    """A rosbags message object of ``topic`` carrying ``values`` (CDR order); ``frames``:
+    frame role (``part``, ``tool``) -> frame id."""
+    spec = RELATIVE_OUTPUT_MESSAGES[topic]
     t = store.types
-    header = t["std_msgs/msg/Header"](stamp=t["builtin_interfaces/msg/Time"](
-        sec=int(sec), nanosec=int(nanosec)),
-        frame_id=tool_frame if topic == "relative_twist_part" else part_frame)
-    vector3 = t["geometry_msgs/msg/Vector3"]
+    msg_type = t[spec.type_name]
     v = [float(x) for x in values]
-    if topic == "relative_pose":
+    if spec.field == "jacobian":
+        dim = t["std_msgs/msg/MultiArrayDimension"]
+        layout = t["std_msgs/msg/MultiArrayLayout"](
+            dim=[dim(label=label, size=size, stride=stride)
+                 for label, size, stride in matrix_dimensions(6, n_joints)],
+            data_offset=0)
+        return msg_type(layout=layout, data=np.asarray(v, dtype=np.float64))
+    ids = spec.frames(frames)
+    header = t["std_msgs/msg/Header"](
+        stamp=t["builtin_interfaces/msg/Time"](sec=int(sec), nanosec=int(nanosec)),
+        frame_id=ids.pop("header"))
+    if spec.field == "pose":
         pose = t["geometry_msgs/msg/Pose"](
             position=t["geometry_msgs/msg/Point"](x=v[0], y=v[1], z=v[2]),
             orientation=t["geometry_msgs/msg/Quaternion"](x=v[3], y=v[4], z=v[5], w=v[6]))
-        return t[OUTPUT_TYPES[topic]](header=header, pose=pose)
-    if topic == "relative_jacobian":
-        dim = t["std_msgs/msg/MultiArrayDimension"]
-        layout = t["std_msgs/msg/MultiArrayLayout"](
-            dim=[dim(label="rows", size=6, stride=6 * n_joints),
-                 dim(label="cols", size=n_joints, stride=n_joints)],
-            data_offset=0)
-        return t[OUTPUT_TYPES[topic]](layout=layout, data=np.asarray(v, dtype=np.float64))
-    body = t["geometry_msgs/msg/Twist"](linear=vector3(x=v[0], y=v[1], z=v[2]),
-                                        angular=vector3(x=v[3], y=v[4], z=v[5]))
-    if topic == "relative_velocity":
-        return t[OUTPUT_TYPES[topic]](header=header, body_frame_id=tool_frame,
-                                      reference_frame_id=part_frame, velocity=body)
-    if topic == "relative_accel":
-        accel = t["geometry_msgs/msg/Accel"](linear=body.linear, angular=body.angular)
-        return t[OUTPUT_TYPES[topic]](header=header, accel=accel)
-    return t[OUTPUT_TYPES[topic]](header=header, twist=body)
-
-
-@dataclass(frozen=True)
-class _Layout:
-    topic: str
-    template: bytes
-    stamp_at: int  # byte offset of header.stamp.sec, -1 without a header
-    values_at: int
-    count: int
+        return msg_type(header=header, pose=pose)
+    vector3 = t["geometry_msgs/msg/Vector3"]
+    linear, angular = vector3(x=v[0], y=v[1], z=v[2]), vector3(x=v[3], y=v[4], z=v[5])
+    if spec.type_name.endswith("/AccelStamped"):
+        return msg_type(header=header,
+                        accel=t["geometry_msgs/msg/Accel"](linear=linear, angular=angular))
+    body = t["geometry_msgs/msg/Twist"](linear=linear, angular=angular)
+    if spec.type_name.endswith("/VelocityStamped"):
+        return msg_type(header=header, velocity=body, **ids)
+    return msg_type(header=header, twist=body)
 
 
 class OutputTemplates:
-    """Serialized prototypes of the six outputs for fixed frames and Jacobian width."""
+    """Serialized prototypes of the six outputs for fixed frames and Jacobian width.
+
+    ``layouts[topic]``: the topic's :class:`~coop_kinematics.output_messages.SerializedLayout`
+    (its bytes, and where its stamp and numbers sit in them), located in rosbags'
+    serialization by :func:`~coop_kinematics.output_messages.locate_fields`.
+    """
 
     def __init__(self, part_frame: str, tool_frame: str, n_joints: int, store=None) -> None:
         if store is None:
@@ -147,31 +130,28 @@ class OutputTemplates:
 
             store = jazzy_typestore()
         self.store = store
-        self.frames = (part_frame, tool_frame)
+        self.frames = {"part": part_frame, "tool": tool_frame}
         self.n_joints = n_joints
-        self.layouts: dict[str, _Layout] = {}
-        counts = {"relative_pose": 7, "relative_jacobian": 6 * n_joints}
-        for seed, topic in enumerate(OUTPUT_TYPES):
-            count = counts.get(topic, 6)
-            sentinel = _sentinels(count, seed)
-            msg = _message(store, topic, self.frames, n_joints, sentinel, *_STAMP_SENTINEL)
-            data = bytes(store.serialize_cdr(msg, OUTPUT_TYPES[topic]))
-            values_at = _find_once(data, sentinel.astype("<f8").tobytes(), topic)
-            stamp_at = -1
-            if topic != "relative_jacobian":
-                stamp_at = _find_once(data, np.array(_STAMP_SENTINEL, "<u4").tobytes(), topic)
-            self.layouts[topic] = _Layout(topic, data, stamp_at, values_at, count)
+        self.layouts: dict[str, SerializedLayout] = {}
+        for seed, (topic, spec) in enumerate(RELATIVE_OUTPUT_MESSAGES.items()):
+
+            def serialize(values, sec, nanosec, topic=topic, spec=spec):
+                msg = _message(store, topic, self.frames, n_joints, values, sec, nanosec)
+                return bytes(store.serialize_cdr(msg, spec.type_name))
+
+            self.layouts[topic] = locate_fields(serialize, spec.value_count(n_joints), seed,
+                                                spec.stamped, topic)
 
     def size(self, topic: str) -> int:
         """Bytes of one serialized ``topic`` message."""
-        return len(self.layouts[topic].template)
+        return len(self.layouts[topic].data)
 
     def fill_into(self, out: np.ndarray, topic: str, chunk: PairChunk,
                   quaternion: np.ndarray) -> None:
         """Write ``topic``'s message of every pair of ``chunk`` into ``out`` ((K, size)
         uint8, any row stride)."""
         layout = self.layouts[topic]
-        out[:] = np.frombuffer(layout.template, dtype=np.uint8)
+        out[:] = np.frombuffer(layout.data, dtype=np.uint8)
         if layout.stamp_at >= 0:
             stamp = np.empty((len(chunk), 2), dtype="<u4")
             np.floor_divide(chunk.stamp_ns, 1_000_000_000, out=stamp[:, 0], casting="unsafe")
@@ -203,15 +183,9 @@ def serialize_with_rosbags(templates: OutputTemplates, chunk: PairChunk, index: 
     sec, nanosec = divmod(int(one.stamp_ns[0]), 1_000_000_000)
     out = {}
     store = templates.store
-    for topic, msgtype in OUTPUT_TYPES.items():
+    for topic, spec in RELATIVE_OUTPUT_MESSAGES.items():
         values = message_values(one, topic, quaternion)[0]
         msg = _message(store, topic, templates.frames, templates.n_joints, values, sec, nanosec)
-        out[topic] = bytes(store.serialize_cdr(msg, msgtype))
+        out[topic] = bytes(store.serialize_cdr(msg, spec.type_name))
     return out
 
-
-def _find_once(data: bytes, pattern: bytes, what: str) -> int:
-    offset = data.find(pattern)
-    if offset < 0 or data.find(pattern, offset + 1) >= 0:
-        raise ValueError(f"cannot locate the numbers of {what} in its serialized prototype")
-    return offset

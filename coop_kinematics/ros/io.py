@@ -10,7 +10,8 @@ One name per concept:
   inputs lost before the callback (publisher sequence gaps, ``count_lost_before``) and the
   stamp of the first input taken (``first_stamp_ns``).
 - **Output.** ``robot_outputs(...)`` / ``relative_outputs(...)``: the message type, frame
-  ids and row field of each topic of ``robot_kinematics`` / ``cooperation``;
+  ids and row field of each topic of ``robot_kinematics`` / ``cooperation``, from the
+  ROS-free tables of ``coop_kinematics/output_messages.py`` (which analyze_bag reads too);
   ``RowOutputs(node, qos, outputs, layout, publishers=None)``: fixed-size messages
   (PoseStamped, TwistStamped, AccelStamped, VelocityStamped, a Float64MultiArray of fixed
   shape) whose numbers come from fields of a flat kinematics row (a robot's evaluator row,
@@ -50,7 +51,8 @@ serialized bytes, with two hand-written pieces kept here:
   gives it ``rclpy.serialization.deserialize_message`` for any other encoding;
 - ``SerializedOutputs``: the outputs serialized once by rclpy from prototypes, their
   numbers and stamps rewritten in place (where they sit is found by serializing sentinels,
-  not from a hand-written layout), published as bytes.
+  ``locate_fields`` of ``coop_kinematics/output_messages.py``, the same code analyze_bag
+  runs over rosbags' serializer; not a hand-written layout), published as bytes.
 
 The message-object path beside it (``take_message``; ``SerializedOutputs.serialized`` equals
 ``serialize_message`` of the equivalent message) gives identical outputs:
@@ -75,6 +77,13 @@ from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
 from coop_kinematics.kinematics.cache import compiled
 from coop_kinematics.kinematics.quaternion import quaternion_from_rotation
+from coop_kinematics.output_messages import (
+    RELATIVE_OUTPUT_MESSAGES,
+    ROBOT_OUTPUT_MESSAGES,
+    OutputMessage,
+    locate_fields,
+    matrix_dimensions,
+)
 from coop_kinematics.ros.qos import output_qos
 from coop_kinematics.servo import (
     PoseCommand,
@@ -87,7 +96,6 @@ from coop_kinematics.servo import (
 from coop_kinematics.streams.counting import SequenceGapCounter
 from coop_kinematics.streams.estimator import EstimatorConfig
 from coop_kinematics.streams.joint_state_cdr import (
-    CDR_LITTLE_ENDIAN,
     READ_OK,
     JointStateReader,
     JointStateView,
@@ -273,13 +281,20 @@ class RowOutputs:
         return True
 
 
-OUTPUT_TYPES: dict[str, type] = {
-    "pose": PoseStamped, "twist": TwistStamped, "twist_local": TwistStamped,
-    "accel": AccelStamped, "accel_local": AccelStamped, "jacobian": Float64MultiArray,
-    "relative_pose": PoseStamped, "relative_twist": TwistStamped,
-    "relative_velocity": VelocityStamped, "relative_twist_part": TwistStamped,
-    "relative_accel": AccelStamped, "relative_jacobian": Float64MultiArray,
+_MESSAGE_CLASSES: dict[str, type] = {
+    "geometry_msgs/msg/PoseStamped": PoseStamped,
+    "geometry_msgs/msg/TwistStamped": TwistStamped,
+    "geometry_msgs/msg/VelocityStamped": VelocityStamped,
+    "geometry_msgs/msg/AccelStamped": AccelStamped,
+    "std_msgs/msg/Float64MultiArray": Float64MultiArray,
 }
+
+OUTPUT_TYPES: dict[str, type] = {
+    topic: _MESSAGE_CLASSES[message.type_name]
+    for table in (ROBOT_OUTPUT_MESSAGES, RELATIVE_OUTPUT_MESSAGES)
+    for topic, message in table.items()
+}
+"""Each output topic's message class (``coop_kinematics/output_messages.py``'s tables)."""
 
 
 def output_publishers(node: Any, qos: Any, topics: Sequence[str]) -> dict[str, Any]:
@@ -289,64 +304,45 @@ def output_publishers(node: Any, qos: Any, topics: Sequence[str]) -> dict[str, A
 
 def robot_outputs(topics: Sequence[str], base_frame: str, tip_frame: str,
                   n_joints: int) -> list[tuple[str, type, Any, str]]:
-    """``RowOutputs`` specs of ``robot_kinematics``' topics (a robot evaluator row's fields):
-    ``pose``, ``twist``, ``accel`` in ``base_frame``, ``twist_local``, ``accel_local`` in
-    ``tip_frame``, ``jacobian`` a 6 x ``n_joints`` Float64MultiArray."""
-    frames = {"pose": base_frame, "twist": base_frame, "twist_local": tip_frame,
-              "accel": base_frame, "accel_local": tip_frame, "jacobian": None}
-    specs = []
-    for topic in topics:
-        msg_type = OUTPUT_TYPES[topic]
-        specs.append((topic, msg_type, _prototype(msg_type, frames[topic], n_joints), topic))
-    return specs
+    """``RowOutputs`` specs of ``robot_kinematics``' topics (a robot evaluator row's fields,
+    ``ROBOT_OUTPUT_MESSAGES``): ``pose``, ``twist``, ``accel`` in ``base_frame``,
+    ``twist_local``, ``accel_local`` in ``tip_frame``, ``jacobian`` a 6 x ``n_joints``
+    Float64MultiArray."""
+    frames = {"base": base_frame, "tip": tip_frame}
+    return [_output_spec(ROBOT_OUTPUT_MESSAGES[topic], frames, n_joints) for topic in topics]
 
 
 def relative_outputs(topics: Sequence[str], part_frame: str, tool_frame: str,
                      n_joints: int) -> list[tuple[str, type, Any, str]]:
-    """``RowOutputs`` specs of ``cooperation``'s topics (the relative row's fields):
-    ``relative_pose`` / ``_twist`` / ``_accel`` in ``part_frame``, ``relative_velocity`` the
-    twist as VelocityStamped (body ``tool_frame``, reference ``part_frame``),
-    ``relative_twist_part`` in ``tool_frame``, ``relative_jacobian`` 6 x ``n_joints``."""
-    kinds = {"relative_pose": (part_frame, "pose"), "relative_twist": (part_frame, "twist"),
-             "relative_velocity": (part_frame, "twist"),
-             "relative_twist_part": (tool_frame, "twist_part"),
-             "relative_accel": (part_frame, "accel"), "relative_jacobian": (None, "jacobian")}
-    specs = []
-    for topic in topics:
-        msg_type = OUTPUT_TYPES[topic]
-        frame_id, field = kinds[topic]
-        prototype = _prototype(msg_type, frame_id, n_joints)
-        if msg_type is VelocityStamped:
-            prototype.body_frame_id, prototype.reference_frame_id = tool_frame, part_frame
-        specs.append((topic, msg_type, prototype, field))
-    return specs
+    """``RowOutputs`` specs of ``cooperation``'s topics (the relative row's fields,
+    ``RELATIVE_OUTPUT_MESSAGES``): ``relative_pose`` / ``_twist`` / ``_accel`` in
+    ``part_frame``, ``relative_velocity`` the twist as VelocityStamped (body ``tool_frame``,
+    reference ``part_frame``), ``relative_twist_part`` in ``tool_frame``,
+    ``relative_jacobian`` 6 x ``n_joints``."""
+    frames = {"part": part_frame, "tool": tool_frame}
+    return [_output_spec(RELATIVE_OUTPUT_MESSAGES[topic], frames, n_joints) for topic in topics]
 
 
-def _prototype(msg_type: type, frame_id: str | None, n_joints: int) -> Any:
-    """A new message of ``msg_type`` with ``header.frame_id`` (a 6 x n matrix if None)."""
+def _output_spec(message: OutputMessage, frames: dict[str, str],
+                 n_joints: int) -> tuple[str, type, Any, str]:
+    """``(topic, class, prototype, field)``: the prototype carries the frame ids (``frames``:
+    role -> frame id) or, for the Jacobian, the 6 x ``n_joints`` layout."""
+    msg_type = _MESSAGE_CLASSES[message.type_name]
     if msg_type is Float64MultiArray:
-        return MatrixMessage(6, n_joints).msg
-    prototype = msg_type()
-    prototype.header.frame_id = frame_id
-    return prototype
+        prototype = MatrixMessage(6, n_joints).msg
+    else:
+        prototype = msg_type()
+        for key, frame_id in message.frames(frames).items():
+            if key == "header":
+                prototype.header.frame_id = frame_id
+            else:
+                setattr(prototype, key, frame_id)
+    return message.topic, msg_type, prototype, message.field
 
 
 # -- serialized messages (the optimisation of the module docstring) ------------------------
 
-_STAMP_SENTINEL = (0x5EC0_5EC0, 0x0BAD_F00D)  # sec, nanosec of the prototype while located
 _STAMP = struct.Struct("<iI")
-
-
-def _sentinels(count: int, seed: int) -> np.ndarray:
-    """``count`` float64 values whose byte patterns occur nowhere else in a small message."""
-    return np.pi * 1.0e5 + seed * 1.0e3 + np.arange(count) * 1.0e-3 + 2.0**-30
-
-
-def _find_once(data: bytes, pattern: bytes, what: str) -> int:
-    offset = data.find(pattern)
-    if offset < 0 or data.find(pattern, offset + 1) >= 0:
-        raise ValueError(f"cannot locate {what} in the serialized prototype")
-    return offset
 
 
 def _set_values(msg: Any, values: np.ndarray) -> None:
@@ -389,22 +385,23 @@ class SerializedOutputs:
         self._value_starts: list[tuple[int, int]] = []  # first double, count
         stamp_words = []
         for number, (publisher, prototype, n_values) in enumerate(parts):
-            sentinel = _sentinels(n_values, number)
-            _set_values(prototype, sentinel)
             stamped = hasattr(prototype, "header")
+
+            def serialize(values, sec, nanosec, prototype=prototype, stamped=stamped):
+                _set_values(prototype, values)
+                if stamped:
+                    prototype.header.stamp.sec, prototype.header.stamp.nanosec = sec, nanosec
+                return serialize_message(prototype)
+
+            layout = locate_fields(serialize, n_values, number, stamped,
+                                   type(prototype).__name__)
+            # each message's numbers 8-byte aligned in the buffer
+            start = len(buffer) + (-(len(buffer) + layout.values_at)) % 8
+            buffer.extend(bytes(start - len(buffer)) + layout.data)
+            self._parts.append((publisher, start, start + len(layout.data)))
+            self._value_starts.append(((start + layout.values_at) // 8, n_values))
             if stamped:
-                stamp = prototype.header.stamp
-                stamp.sec, stamp.nanosec = _STAMP_SENTINEL
-            data = serialize_message(prototype)
-            if data[:2] != CDR_LITTLE_ENDIAN:
-                raise ValueError(f"serialized prototype is not little-endian CDR: {data[:4]!r}")
-            values_at = _find_once(data, sentinel.astype("<f8").tobytes(), "the float64 values")
-            start = len(buffer) + (-(len(buffer) + values_at)) % 8  # values 8-byte aligned
-            buffer.extend(bytes(start - len(buffer)) + data)
-            self._parts.append((publisher, start, start + len(data)))
-            self._value_starts.append(((start + values_at) // 8, n_values))
-            if stamped:
-                stamp_at = start + _find_once(data, _STAMP.pack(*_STAMP_SENTINEL), "the stamp")
+                stamp_at = start + layout.stamp_at
                 if stamp_at % 4:
                     raise ValueError("the stamp of a serialized prototype is not 4-byte aligned")
                 stamp_words.append(stamp_at // 4)
@@ -551,8 +548,8 @@ class MatrixMessage:
         self.cols = cols
         self.msg = Float64MultiArray()
         self.msg.layout.dim = [
-            MultiArrayDimension(label="rows", size=rows, stride=rows * cols),
-            MultiArrayDimension(label="cols", size=cols, stride=cols),
+            MultiArrayDimension(label=label, size=size, stride=stride)
+            for label, size, stride in matrix_dimensions(rows, cols)
         ]
         self.msg.layout.data_offset = 0
         self.msg.data = array.array("d", bytes(8 * rows * cols))
