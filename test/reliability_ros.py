@@ -40,6 +40,7 @@ import numpy as np
 import rclpy
 from diagnostic_msgs.msg import DiagnosticArray
 from rclpy.context import Context
+from rclpy.exceptions import InvalidHandle
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
@@ -167,6 +168,10 @@ class Probe:
         while not self._stop.is_set() and self.context.ok():
             try:
                 self.executor.spin_once(timeout_sec=0.05)
+            except InvalidHandle:
+                # the test thread destroyed an entity (unrecord) while this wait set was
+                # being built; the executor builds a new one at the next call
+                continue
             except Exception:  # context shut down under us at the end
                 if self._stop.is_set():
                     return

@@ -70,18 +70,19 @@ def test_sim_drives_robot_kinematics_with_exact_pose_and_twist():
         twists = ros.collect("/cell/twist", TwistStamped)
         ros.wait_for_matching(poses, twists)
         ros.wait_until(lambda: kin.stream.counter.accepted >= 10, 10.0, "10 accepted joint states")
-        pose_msgs = poses.wait_for(8)
-        twist_msgs = twists.wait_for(8)
+
+        # the two collectors' writers match at their own moments (under load, several
+        # samples apart): pair the messages by stamp, and wait for three pairs
+        def pairs() -> list:
+            twist_by_stamp = {stamp_to_ns(m.header.stamp): m for m in list(twists.messages)}
+            return [(p, twist_by_stamp[stamp_to_ns(p.header.stamp)])
+                    for p in list(poses.messages) if stamp_to_ns(p.header.stamp) in twist_by_stamp]
+
+        ros.wait_until(lambda: len(pairs()) >= 3, 60.0, "a pose and a twist of 3 same stamps")
+        matched = pairs()
     assert kin.stream.counter.rejected == 0
-    # the two collectors matched at slightly different moments: pair them by stamp
-    twist_by_stamp = {stamp_to_ns(m.header.stamp): m for m in twist_msgs}
-    pairs = [
-        (p, twist_by_stamp[stamp_to_ns(p.header.stamp)])
-        for p in pose_msgs
-        if stamp_to_ns(p.header.stamp) in twist_by_stamp
-    ]
-    assert len(pairs) >= 3
-    for pose_msg, twist_msg in pairs:
+    assert len(matched) >= 3
+    for pose_msg, twist_msg in matched:
         t = (stamp_to_ns(pose_msg.header.stamp) - sim.origin_ns) * 1e-9
         q, qd, _ = sim.trajectory.evaluate(t)
         st = robot.kinematics(q, qd, method="reference")
