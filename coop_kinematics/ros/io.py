@@ -54,9 +54,10 @@ serialized bytes, with two hand-written pieces kept here:
   ``locate_fields`` of ``coop_kinematics/output_messages.py``, the same code analyze_bag
   runs over rosbags' serializer; not a hand-written layout), published as bytes.
 
-The message-object path beside it (``take_message``; ``SerializedOutputs.serialized`` equals
-``serialize_message`` of the equivalent message) gives identical outputs:
-test/test_ros_wire.py checks byte equality and the same acceptance of both inputs.
+The message-object path beside it gives the same outputs: ``take_message`` accepts and
+refuses what ``take_serialized`` does, with the same numbers, and what ``SerializedOutputs``
+sends decodes to exactly the equivalent message, in as many bytes as ``serialize_message``
+makes (CDR's padding bytes are unspecified, rclpy's too). test/test_ros_wire.py checks both.
 """
 
 from __future__ import annotations
