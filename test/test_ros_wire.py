@@ -370,10 +370,9 @@ def test_cooperation_node_and_analyze_bag_serialize_the_same_relative_messages(n
               "relative_accel", "relative_jacobian"]
     specs = relative_outputs(topics, "workpiece_tip", "tool0", n_joints)
     sinks = [_Sink() for _ in topics]
-    node_writer = SerializedOutputs([(sink, prototype, int(np.prod(count)))
-                                     for sink, (_, _, prototype, _), count in zip(
-                                         sinks, specs, [7, 6, 6, 6, 6, (6, n_joints)],
-                                         strict=True)])
+    counts = [7, 6, 6, 6, 6, 6 * n_joints]  # pose: position + quaternion; the 6 x n Jacobian
+    node_writer = SerializedOutputs([(sink, prototype, count) for sink, (_, _, prototype, _), count
+                                     in zip(sinks, specs, counts, strict=True)])
     quaternion = quaternions(chunk.pose)
     for index, topic in enumerate(topics):
         node_writer.values(index)[:] = message_values(chunk, topic, quaternion)[0]

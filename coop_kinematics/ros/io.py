@@ -492,8 +492,6 @@ def pack_outputs(flat, source_index, doubles, target_index, rotation_at, quatern
     return True
 
 
-
-
 @functools.cache
 def prepare() -> None:
     """Compile (or load from numba's cache) the I/O kernels now, not at the first message."""
