@@ -22,7 +22,7 @@ from collections.abc import Callable
 import numpy as np
 
 from coop_kinematics import load_robot
-from coop_kinematics.kinematics.cache import numba_enabled
+from coop_kinematics.jit import numba_enabled
 from coop_kinematics.streams import (
     DerivativeEstimator,
     InputStamps,

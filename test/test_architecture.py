@@ -15,10 +15,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "coop_kinematics"
 
 # what each part of the core may import from coop_kinematics
 ALLOWED = {
+    "jit": set(),
     "model": {"model"},
-    "kinematics": {"model", "kinematics"},
-    "cooperation": {"model", "kinematics", "cooperation"},
-    "robot": {"model", "kinematics"},
+    "kinematics": {"jit", "model", "kinematics"},
+    "cooperation": {"jit", "model", "kinematics", "cooperation"},
+    "robot": {"jit", "model", "kinematics"},
 }
 ROS_MODULES = {"rclpy", "rosidl_runtime_py", "std_msgs", "geometry_msgs", "sensor_msgs",
                "diagnostic_msgs", "builtin_interfaces"}

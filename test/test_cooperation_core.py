@@ -29,7 +29,7 @@ from pinocchio_reference import pinocchio_model_from_robot
 
 from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation, CooperationState
-from coop_kinematics.kinematics.cache import numba_enabled
+from coop_kinematics.jit import numba_enabled
 
 BACKENDS = [pytest.param(False, id="python"),
             pytest.param(True, id="numba", marks=pytest.mark.skipif(

@@ -19,14 +19,14 @@ import pytest
 from kinematics_cases import builtin, random_chain, random_states
 from pinocchio_reference import example_robot_chain, example_robot_urdf
 
-from coop_kinematics import KinematicStateBatch, Robot, load_robot
+from coop_kinematics import KinematicStateBatch, Robot, jit, load_robot
 from coop_kinematics.kinematics import cache, emit, trace
 from coop_kinematics.kinematics.evaluator import evaluator_for
 from coop_kinematics.kinematics.reference import frame_kinematics_batch
 from coop_kinematics.kinematics.state import KINEMATIC_FIELDS
 
 TOLERANCE = 1e-12
-HAVE_NUMBA = cache.numba_installed()
+HAVE_NUMBA = jit.numba_installed()
 needs_numba = pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
 BACKENDS = [
     pytest.param(False, id="python"),

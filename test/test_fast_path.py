@@ -17,7 +17,7 @@ from kinematics_cases import BUILTIN_ROBOTS, builtin, random_chain, random_state
 from pinocchio_reference import example_robot_chain, example_robot_urdf
 
 import coop_kinematics.robot as front_door
-from coop_kinematics import Robot, load_robot
+from coop_kinematics import Robot, jit, load_robot
 from coop_kinematics.kinematics import cache, emit, trace
 from coop_kinematics.kinematics.evaluator import Evaluator, evaluator_for
 from coop_kinematics.kinematics.reference import frame_kinematics, frame_kinematics_batch
@@ -25,7 +25,7 @@ from coop_kinematics.kinematics.state import KINEMATIC_FIELDS
 
 TOLERANCE = 1e-12
 FIELDS = KINEMATIC_FIELDS
-HAVE_NUMBA = cache.numba_installed()
+HAVE_NUMBA = jit.numba_installed()
 
 
 def _urdf_robot(name: str) -> Robot:
@@ -232,30 +232,30 @@ def test_state_refuses_wrong_shapes_with_the_reference_message() -> None:
 @pytest.fixture
 def fresh_default_backend():
     """The process default backend is read once; read it again in this test, and after."""
-    cache.default_use_numba.cache_clear()
+    jit.default_use_numba.cache_clear()
     yield
-    cache.default_use_numba.cache_clear()
+    jit.default_use_numba.cache_clear()
 
 
 def test_no_numba_environment_variable_forces_the_plain_path(monkeypatch,
                                                              fresh_default_backend) -> None:
-    monkeypatch.setenv(cache.NO_NUMBA_ENV, "1")
-    assert cache.numba_enabled() is False
+    monkeypatch.setenv(jit.NO_NUMBA_ENV, "1")
+    assert jit.numba_enabled() is False
     robot = builtin("2r")
     assert evaluator_for(robot.model).backend == "python"
     assert robot.evaluator().backend == "python"
-    monkeypatch.setenv(cache.NO_NUMBA_ENV, "0")
-    assert cache.numba_enabled() is HAVE_NUMBA
+    monkeypatch.setenv(jit.NO_NUMBA_ENV, "0")
+    assert jit.numba_enabled() is HAVE_NUMBA
     assert robot.evaluator().backend == "python"  # read once: the process keeps its choice
-    cache.default_use_numba.cache_clear()
+    jit.default_use_numba.cache_clear()
     assert robot.evaluator().backend == ("numba" if HAVE_NUMBA else "python")
 
 
 def test_without_numba_installed_the_plain_path_is_chosen(monkeypatch,
                                                           fresh_default_backend) -> None:
-    monkeypatch.delenv(cache.NO_NUMBA_ENV, raising=False)
-    monkeypatch.setattr(cache, "numba_installed", lambda: False)
-    assert cache.numba_enabled() is False
+    monkeypatch.delenv(jit.NO_NUMBA_ENV, raising=False)
+    monkeypatch.setattr(jit, "numba_installed", lambda: False)
+    assert jit.numba_enabled() is False
     robot = random_chain(np.random.default_rng(9), 3, name="no_numba")
     evaluator = robot.evaluator()
     assert evaluator.backend == "python"

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from coop_kinematics.kinematics.cache import numba_enabled
+from coop_kinematics.jit import numba_enabled
 from coop_kinematics.ros import io
 from coop_kinematics.ros.io import quaternion_to_rotation
 

@@ -20,7 +20,7 @@ import numpy as np
 import pytest
 
 from coop_kinematics import load_robot
-from coop_kinematics.kinematics.cache import numba_enabled
+from coop_kinematics.jit import numba_enabled
 from coop_kinematics.streams import (
     EstimatorConfig,
     Rejection,
@@ -306,7 +306,7 @@ import json, sys
 import numpy as np
 from coop_kinematics import load_robot
 from coop_kinematics.streams import RobotStream
-from coop_kinematics.kinematics.cache import numba_enabled
+from coop_kinematics.jit import numba_enabled
 inputs = json.loads(sys.stdin.read())
 stream = RobotStream(load_robot("3r"), max_abs_value=1e308)
 out = []

@@ -3,7 +3,7 @@
 Python's float formatting costs about half a microsecond per number here: 86 numbers for
 each of 600,000 pairs (ten minutes at 1 kHz) would take longer than the whole analysis may.
 So the text is made by one compiled loop over a whole chunk (numba when enabled:
-``coop_kinematics.kinematics.cache.compiled``; without numba the same loop runs as plain
+``coop_kinematics.jit.compiled``; without numba the same loop runs as plain
 Python, giving the same text, far more slowly), about 30 ns per number: the decimal
 exponent from the double's exponent bits, the 17 digits as two 32-bit halves written from
 a table of four-digit groups (test/test_analysis_csv_format.py holds the text byte for byte
@@ -29,7 +29,7 @@ from typing import BinaryIO
 
 import numpy as np
 
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 
 __all__ = ["FLOAT_WIDTH", "INT_WIDTH", "format_block", "format_rows", "prepare",
            "write_header"]

@@ -7,7 +7,7 @@ message, most of the time an analysis of a recording spends. :func:`storage_piec
 the very same messages, in the very same order, a chunk at a time: each chunk is read and
 decompressed by rosbags' own functions (``read_exact``, ``decompress``: the same checks, the
 same errors), its message records are walked by one compiled loop (:func:`_walk`, numba
-when enabled via ``kinematics.cache.compiled``, the same loop in Python without it; no
+when enabled via ``jit.compiled``, the same loop in Python without it; no
 object per message) and the payloads are cut from the chunk's bytes.
 
 The order rosbags gives, and why a chunk at a time reproduces it: each chunk's messages
@@ -37,7 +37,7 @@ from typing import Any
 
 import numpy as np
 
-from coop_kinematics.kinematics.cache import compiled, numba_enabled
+from coop_kinematics.jit import compiled, numba_enabled
 
 __all__ = ["ChunkPiece", "Piece", "storage_pieces", "supports"]
 

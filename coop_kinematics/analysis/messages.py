@@ -41,7 +41,7 @@ from __future__ import annotations
 import numpy as np
 
 from coop_kinematics.analysis.pipeline import PairChunk
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 from coop_kinematics.kinematics.quaternion import quaternion_from_rotation
 from coop_kinematics.output_messages import (
     RELATIVE_OUTPUT_MESSAGES,

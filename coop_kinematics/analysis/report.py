@@ -24,7 +24,7 @@ recomputed by SVD, so the reported value is accurate to rounding even near a sin
 ``pair_series(chunk)`` computes a chunk's per-pair ``SERIES`` values (no state: any thread,
 any order; numpy's linear algebra releases the GIL), ``Statistics.add_pairs(chunk, values)``
 accumulates them, in the chunks' order. The time bins are filled by one compiled loop
-(:func:`_bin_into`: numba when enabled, ``kinematics.cache.compiled``), the same sums in the
+(:func:`_bin_into`: numba when enabled, ``jit.compiled``), the same sums in the
 same order as ``numpy.add.at``.
 """
 
@@ -36,7 +36,7 @@ from dataclasses import dataclass, field
 import numpy as np
 
 from coop_kinematics.analysis.pipeline import REJECT_REASONS, PairChunk
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 
 __all__ = ["SERIES", "Binned", "Statistics", "pair_series", "sigma_min"]
 

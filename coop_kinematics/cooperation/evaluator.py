@@ -19,8 +19,9 @@ from numpy.typing import ArrayLike
 
 from coop_kinematics.cooperation.relative import RELATIVE_FIELDS, TipMotion, relative_motion
 from coop_kinematics.cooperation.state import CooperationState, FloatArray, SymbolicCooperation
+from coop_kinematics.jit import default_use_numba
 from coop_kinematics.kinematics.algebra import FLOATS, SympyAlgebra, Tracer
-from coop_kinematics.kinematics.cache import Kernel, compile_program, default_use_numba
+from coop_kinematics.kinematics.cache import Kernel, compile_program
 from coop_kinematics.kinematics.evaluator import Evaluator, evaluator_for
 from coop_kinematics.kinematics.layout import Layout, RowPool
 from coop_kinematics.kinematics.trace import Argument, Program, trace
@@ -98,7 +99,7 @@ class Cooperation:
             frame (identity: the papers' common frame {0}, seed 001).
         use_numba: the backend of the generated code (robots' evaluators and the relative
             kernel): True (numba), False (plain Python / numpy); None = the process
-            default (:func:`~coop_kinematics.kinematics.cache.default_use_numba`: numba when
+            default (:func:`~coop_kinematics.jit.default_use_numba`: numba when
             installed and ``COOP_KINEMATICS_NO_NUMBA`` is unset). ``backend`` says which.
 
     Everything is built here (both tips' evaluators, the relative kernel: generated once

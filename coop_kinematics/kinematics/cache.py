@@ -9,11 +9,8 @@ compiling. Modules are shared by hash within the process.
 - ``COOP_KINEMATICS_CACHE_DIR``: the cache directory (default
   ``$XDG_CACHE_HOME/coop_kinematics`` or ``~/.cache/coop_kinematics``; one sub-directory
   per code-generation version, ``codegen-v3``);
-- ``COOP_KINEMATICS_NO_NUMBA=1``: use the plain Python/numpy functions even when numba is
-  installed (numba is optional: ``pip install '.[fast]'``). The default backend is read from
-  it once per process, when an evaluator is first built without an explicit ``use_numba``
-  (:func:`default_use_numba`). :func:`compiled` applies the same switch to a hand-written
-  kernel (numba ``njit(cache=True)`` or the plain function).
+- the backend (numba or plain Python) follows :mod:`coop_kinematics.jit`, the package's one
+  switch (``COOP_KINEMATICS_NO_NUMBA=1``).
 """
 
 from __future__ import annotations
@@ -34,76 +31,14 @@ from typing import Any
 
 import numpy as np
 
+from coop_kinematics.jit import default_use_numba
 from coop_kinematics.kinematics.emit import EMIT_VERSION, generate_source
 from coop_kinematics.kinematics.trace import Program
 
 CODEGEN_VERSION = EMIT_VERSION
-NO_NUMBA_ENV = "COOP_KINEMATICS_NO_NUMBA"
 CACHE_DIR_ENV = "COOP_KINEMATICS_CACHE_DIR"
 #: Rows per numpy step of the plain batch (its temporaries stay in the processor's cache).
 COLUMN_CHUNK = 2048
-
-
-@functools.cache
-def numba_installed() -> bool:
-    """True when numba can be imported (looked up once per process)."""
-    return importlib.util.find_spec("numba") is not None
-
-
-def numba_enabled() -> bool:
-    """True when numba is installed and ``COOP_KINEMATICS_NO_NUMBA`` is not set to 1/true."""
-    if os.environ.get(NO_NUMBA_ENV, "").strip().lower() in ("1", "true", "yes", "on"):
-        return False
-    return numba_installed()
-
-
-@functools.cache
-def default_use_numba() -> bool:
-    """The backend of evaluators built without ``use_numba``: :func:`numba_enabled`, read
-    once per process (reading the environment costs more than a whole evaluation)."""
-    return numba_enabled()
-
-
-_QUIET = threading.local()  # per thread: inside a plain kernel, numpy's warnings are off
-
-
-def compiled(function: Callable[..., Any]) -> Callable[..., Any]:
-    """``function`` compiled by numba (``njit(cache=True, nogil=True)``) when
-    :func:`numba_enabled`, else the function itself: the one switch for every hand-written
-    kernel of the package (the streams' per-sample arithmetic, the analysis' output
-    conversion), the same one the generated evaluators follow, so that a process runs all of
-    them compiled or all plain, with the same numbers.
-
-    Without numba the function runs with numpy's floating-point warnings off: overflow to
-    inf is expected and checked by the callers, as compiled code has no warnings (a kernel
-    calling another pays for the switch once, not per call). The plain
-    wrapper keeps the source as ``py_func`` (as a numba dispatcher does), so tests can run
-    both side by side.
-
-    Example (in a module file: numba caches by file)::
-
-        @compiled
-        def twice(x):
-            return 2.0 * x
-    """
-    if not numba_enabled():
-
-        @functools.wraps(function)
-        def plain(*args: Any) -> Any:
-            if getattr(_QUIET, "on", False):  # called from a kernel: warnings are off
-                return function(*args)
-            with np.errstate(all="ignore"):
-                _QUIET.on = True
-                try:
-                    return function(*args)
-                finally:
-                    _QUIET.on = False
-
-        plain.py_func = function  # type: ignore[attr-defined]
-        return plain
-    from numba import njit
-
-    return njit(cache=True, nogil=True)(function)
 
 
 def cache_directory() -> Path:

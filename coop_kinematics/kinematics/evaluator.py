@@ -25,7 +25,8 @@ from typing import Any
 
 import numpy as np
 
-from coop_kinematics.kinematics.cache import compile_program, compiled_before, default_use_numba
+from coop_kinematics.jit import default_use_numba
+from coop_kinematics.kinematics.cache import compile_program, compiled_before
 from coop_kinematics.kinematics.layout import RowPool
 from coop_kinematics.kinematics.reference import joint_state_matrix
 from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
@@ -222,7 +223,7 @@ def evaluator_for(model: RobotModel, frame: int | str | None = None,
                   use_numba: bool | None = None) -> Evaluator:
     """The :class:`Evaluator` of ``model``'s frame (default the tip), built on first use.
 
-    ``use_numba=None``: :func:`~.cache.default_use_numba` (numba when installed and
+    ``use_numba=None``: :func:`coop_kinematics.jit.default_use_numba` (numba when installed and
     ``COOP_KINEMATICS_NO_NUMBA`` is unset, read once per process). Evaluators are kept per
     model (they go with it), frame and backend, so asking again costs a dictionary lookup.
     """

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import math
 
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 
 __all__ = ["quaternion_from_rotation"]
 

@@ -76,7 +76,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 from trajectory_msgs.msg import JointTrajectory, JointTrajectoryPoint
 
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 from coop_kinematics.kinematics.quaternion import quaternion_from_rotation
 from coop_kinematics.output_messages import (
     RELATIVE_OUTPUT_MESSAGES,

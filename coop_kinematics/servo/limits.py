@@ -40,7 +40,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 
 __all__ = [
     "JointLimitSet",

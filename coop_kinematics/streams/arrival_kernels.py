@@ -4,7 +4,7 @@ What happens at each input (its stamp), at each accepted state (staleness, pairi
 each staleness check is a few integer or float operations, but in Python each costs a
 microsecond of interpreter per call: a recording of ten minutes at 1 kHz holds 1.2 million
 arrivals. So each rule is one function here, compiled by numba when it is enabled
-(:func:`coop_kinematics.kinematics.cache.compiled`, the package's one switch; without numba
+(:func:`coop_kinematics.jit.compiled`, the package's one switch; without numba
 the same Python runs, on the same arrays, with the same numbers):
 
 - ``gap_*``: :class:`~coop_kinematics.streams.counting.StampGapCounter` (its docstring has
@@ -44,7 +44,7 @@ import math
 
 import numpy as np
 
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 
 __all__ = [
     "DROPPED",

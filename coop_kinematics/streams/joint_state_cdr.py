@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from coop_kinematics.kinematics.cache import compiled
+from coop_kinematics.jit import compiled
 
 __all__ = [
     "READ_OK",

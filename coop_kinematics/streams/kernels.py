@@ -3,7 +3,7 @@
 For a robot of a handful of joints, the work per JointState is a few hundred floating point
 operations; as numpy calls it would cost a dozen calls' fixed overheads. Each function here
 is one call instead, compiled by numba when it is enabled
-(:func:`coop_kinematics.kinematics.cache.compiled`, the package's one switch); without
+(:func:`coop_kinematics.jit.compiled`, the package's one switch); without
 numba the same Python runs as it is and gives the same numbers, more slowly.
 
 - ``take_in_range(source, index, max_sq, out)``: gather a message's values into model order
@@ -36,7 +36,7 @@ import math
 
 import numpy as np
 
-from coop_kinematics.kinematics.cache import compiled, numba_enabled
+from coop_kinematics.jit import compiled, numba_enabled
 
 __all__ = [
     "NON_FINITE",
