@@ -9,7 +9,7 @@ executor (``--executor``). No validation, no kinematics. Two ways:
   once (what a node wired by hand with rclpy does at the least);
 - ``--serialized``: as robot_kinematics does it, the JointState taken serialized
   (``raw=True``, only the stamp read from its bytes) and the outputs published as
-  serialized bytes built once (``coop_kinematics.ros.io.SerializedOutputs``).
+  serialized bytes built once (``coop_kinematics.ros.outputs.SerializedOutputs``).
 
     python bench/relay_node.py --joints 4 --executor events [--serialized] \
         --ros-args -r __ns:=/relay
@@ -31,7 +31,8 @@ from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics.ros.executors import make_executor, spin_until_shutdown
 from coop_kinematics.ros.input_parameters import joint_state_input_specs
-from coop_kinematics.ros.io import MatrixMessage, SerializedOutputs
+from coop_kinematics.ros.message_conversions import MatrixMessage
+from coop_kinematics.ros.outputs import SerializedOutputs
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 
 _STAMP = struct.Struct("<iI")  # header.stamp right after the 4-byte CDR encapsulation

@@ -100,7 +100,8 @@ def bench_servo_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.
     from sensor_msgs.msg import JointState
     from trajectory_msgs.msg import JointTrajectory
 
-    from coop_kinematics.ros.io import joint_state_reader
+    from coop_kinematics.ros.joint_state_input import deserialize_joint_state
+    from coop_kinematics.streams.joint_state_cdr import JointStateReader
 
     rclpy.init()
     driver = Driver()
@@ -116,7 +117,7 @@ def bench_servo_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.
     def key(values) -> tuple:
         return tuple(round(v, 9) for v in values)
 
-    reader = joint_state_reader()
+    reader = JointStateReader(deserialize_joint_state)
 
     def on_state(role: str, data: bytes) -> None:  # serialized: this process must keep up
         view = reader.read(data)

@@ -1,7 +1,7 @@
 """The package's output messages, ROS-free: what each topic carries, and where its numbers sit
 once serialized.
 
-Shared by the nodes (``coop_kinematics/ros/io.py``, messages serialized by rclpy) and by
+Shared by the nodes (``coop_kinematics/ros/outputs.py``, messages serialized by rclpy) and by
 analyze_bag (``coop_kinematics/analysis/messages.py``, serialized by rosbags), so that the
 two publish the same topics with the same types, frames and bytes:
 

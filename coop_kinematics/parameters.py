@@ -394,7 +394,7 @@ def _check_pose6(value: list[float]) -> str | None:
 
 def base_pose_matrix(xyz_rpy: list[float]) -> np.ndarray:
     """4x4 pose from ``[x, y, z, roll, pitch, yaw]`` (URDF rpy: Rz(yaw) Ry(pitch) Rx(roll))."""
-    from coop_kinematics.model.robot import rotation_from_rpy
+    from coop_kinematics.rotation import rotation_from_rpy
 
     pose = np.eye(4)
     pose[:3, :3] = rotation_from_rpy(*xyz_rpy[3:])

@@ -103,11 +103,12 @@ def test_cut_messages_big_endian_ones_and_wrong_lengths_are_left_to_the_general_
 
 def test_analyze_bag_reads_every_message_and_every_cut_as_the_nodes_reader_does():
     # one reader (streams/joint_state_cdr.py), given rclpy's deserializer in the nodes
-    # (ros/io.py) and rosbags' in analyze_bag for other encodings: the same bytes taken
-    # and refused, one reader kept across messages as in a node
-    from coop_kinematics.ros.io import joint_state_reader as nodes_joint_state_reader
+    # (ros/joint_state_input.py) and rosbags' in analyze_bag for other encodings: the same
+    # bytes taken and refused, one reader kept across messages as in a node
+    from coop_kinematics.ros.joint_state_input import deserialize_joint_state
+    from coop_kinematics.streams.joint_state_cdr import JointStateReader
 
-    node_reader = nodes_joint_state_reader()
+    node_reader = JointStateReader(deserialize_joint_state)
     good = _cdr(1_700_000_000_000_000_000, "base", ["q6", "q5"], [0.1, 0.2], [0.3, 0.4], [1, 2])
     for data in [*_messages(), *(good[:length] for length in range(len(good)))]:
         try:

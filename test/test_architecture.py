@@ -16,10 +16,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "coop_kinematics"
 # what each part of the core may import from coop_kinematics
 ALLOWED = {
     "jit": set(),
-    "model": {"model"},
-    "kinematics": {"jit", "model", "kinematics"},
-    "cooperation": {"jit", "model", "kinematics", "cooperation"},
-    "robot": {"jit", "model", "kinematics"},
+    "model": {"model", "rotation"},
+    "kinematics": {"jit", "model", "kinematics", "rotation"},
+    "cooperation": {"jit", "model", "kinematics", "cooperation", "rotation"},
+    "robot": {"jit", "model", "kinematics", "rotation"},
+    "rotation": {"jit"},
 }
 ROS_MODULES = {"rclpy", "rosidl_runtime_py", "std_msgs", "geometry_msgs", "sensor_msgs",
                "diagnostic_msgs", "builtin_interfaces"}

@@ -23,7 +23,7 @@ MODULES = [
     "coop_kinematics.cooperation.relative",
     "coop_kinematics.cooperation.evaluator",
     "coop_kinematics.simulation",
-    "coop_kinematics.kinematics.quaternion",
+    "coop_kinematics.rotation",
     "coop_kinematics.output_messages",
 ]
 

@@ -26,7 +26,7 @@ from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
 from coop_kinematics.ros.diagnostics import ERROR, WARN
-from coop_kinematics.ros.io import (
+from coop_kinematics.ros.message_conversions import (
     accel_to_array,
     matrix_from_multiarray,
     pose_to_matrix,

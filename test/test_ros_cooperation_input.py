@@ -18,7 +18,7 @@ from rclpy.qos import qos_profile_sensor_data
 from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
-from coop_kinematics.ros.io import twist_to_array
+from coop_kinematics.ros.message_conversions import twist_to_array
 from coop_kinematics.streams import PART
 from coop_kinematics.testing import RosHarness, joint_state
 

@@ -17,7 +17,7 @@ from pinocchio_reference import (
 from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.ros.cooperation_node import CooperationNode
-from coop_kinematics.ros.io import pose_to_matrix, twist_to_array
+from coop_kinematics.ros.message_conversions import pose_to_matrix, twist_to_array
 from coop_kinematics.testing import RosHarness, joint_state
 
 T0 = 1_700_000_000_000_000_000

@@ -7,7 +7,7 @@ import pytest
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 
 from coop_kinematics.ros.diagnostics import ERROR, OK, manipulability
-from coop_kinematics.ros.io import (
+from coop_kinematics.ros.message_conversions import (
     MatrixMessage,
     accel_to_array,
     fill_pose,

@@ -1,4 +1,4 @@
-"""The message I/O kernels (coop_kinematics.ros.io): compiled == uncompiled.
+"""The output kernels (ros/outputs.py, rotation.py): compiled == uncompiled.
 
 With numba the kernels run compiled; without it (or with COOP_KINEMATICS_NO_NUMBA=1) the same
 Python runs as it is. Both must give the same numbers: here the compiled kernel and its own
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from coop_kinematics.jit import numba_enabled
-from coop_kinematics.ros import io
-from coop_kinematics.ros.io import quaternion_to_rotation
+from coop_kinematics.ros.outputs import pack_outputs
+from coop_kinematics.rotation import quaternion_from_rotation, quaternion_to_rotation
 
 pytestmark = pytest.mark.skipif(not numba_enabled(), reason="numba not in use: one mode only")
 
@@ -33,7 +33,7 @@ def _both(kernel):
 
 
 def test_quaternion_from_rotation_compiled_equals_python_on_every_branch():
-    compiled, plain = _both(io.quaternion_from_rotation)
+    compiled, plain = _both(quaternion_from_rotation)
     rng = np.random.default_rng(2)
     rotations = [np.eye(4)[:3, :3], np.diag([1.0, -1.0, -1.0]), np.diag([-1.0, 1.0, -1.0]),
                  np.diag([-1.0, -1.0, 1.0])]  # the trace branch and the three axis branches
@@ -50,7 +50,7 @@ def test_quaternion_from_rotation_compiled_equals_python_on_every_branch():
 
 
 def test_pack_outputs_compiled_equals_python():
-    compiled, plain = _both(io.pack_outputs)
+    compiled, plain = _both(pack_outputs)
     rng = np.random.default_rng(3)
     flat = np.concatenate([quaternion_to_rotation(0.1, 0.2, 0.3, math.sqrt(0.86)).ravel(),
                            rng.normal(size=10)])

@@ -13,7 +13,7 @@ from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics import load_robot
 from coop_kinematics.ros.diagnostics import ERROR, LOSS_COUNTING_STAMPS, WARN
-from coop_kinematics.ros.io import (
+from coop_kinematics.ros.message_conversions import (
     accel_to_array,
     matrix_from_multiarray,
     pose_to_matrix,

@@ -192,7 +192,7 @@ def test_console_script_in_a_namespace_with_remapping_serves_another_process():
     from geometry_msgs.msg import PoseStamped
 
     from coop_kinematics import load_robot
-    from coop_kinematics.ros.io import pose_to_matrix
+    from coop_kinematics.ros.message_conversions import pose_to_matrix
     from coop_kinematics.testing import RosHarness, joint_state
 
     argv = [

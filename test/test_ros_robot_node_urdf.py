@@ -15,7 +15,7 @@ from pinocchio_reference import (
 )
 from std_msgs.msg import Float64MultiArray
 
-from coop_kinematics.ros.io import (
+from coop_kinematics.ros.message_conversions import (
     accel_to_array,
     matrix_from_multiarray,
     pose_to_matrix,

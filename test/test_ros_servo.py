@@ -21,10 +21,10 @@ from servo_cell import SECOND, ServoCell
 from trajectory_msgs.msg import JointTrajectory
 
 from coop_kinematics import Cooperation, load_robot
-from coop_kinematics.model.robot import rotation_from_rpy
-from coop_kinematics.ros.io import fill_pose
+from coop_kinematics.ros.message_conversions import fill_pose
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, START, circle_target
 from coop_kinematics.ros.servo_node import CooperativeServoNode
+from coop_kinematics.rotation import rotation_from_rpy
 from coop_kinematics.servo import ServoState
 from coop_kinematics.servo.law import pose_error
 from coop_kinematics.testing import RosHarness, joint_state

@@ -8,7 +8,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped
 from sensor_msgs.msg import JointState
 
 from coop_kinematics import load_robot
-from coop_kinematics.ros.io import pose_to_matrix, stamp_to_ns, twist_to_array
+from coop_kinematics.ros.message_conversions import pose_to_matrix, stamp_to_ns, twist_to_array
 from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.ros.robot_node import RobotKinematicsNode
 from coop_kinematics.ros.sim_node import JointStateSimNode

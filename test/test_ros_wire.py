@@ -1,4 +1,4 @@
-"""Serialized messages on the hot path (coop_kinematics.ros.io): the same CDR as rclpy's.
+"""Serialized messages on the hot path (ros/outputs.py, ros/joint_state_input.py): rclpy's CDR.
 
 What subscribers receive from the nodes must decode to exactly the equivalent message
 objects, from as many bytes as rclpy would serialize, and a JointState read from its bytes
@@ -19,15 +19,11 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from coop_kinematics import load_robot
-from coop_kinematics.ros.io import (
-    JointStatesIn,
-    SerializedOutputs,
-    joint_state_reader,
-    pack_outputs,
-    quaternion_from_rotation,
-)
+from coop_kinematics.ros.joint_state_input import deserialize_joint_state, joint_state_intake
+from coop_kinematics.ros.outputs import SerializedOutputs, pack_outputs
+from coop_kinematics.rotation import quaternion_from_rotation
 from coop_kinematics.streams import EstimatorConfig, Rejection, RejectReason, RobotStream
-from coop_kinematics.streams.joint_state_cdr import MalformedJointStateError
+from coop_kinematics.streams.joint_state_cdr import JointStateReader, MalformedJointStateError
 from coop_kinematics.testing import RosHarness, joint_state
 
 
@@ -140,7 +136,7 @@ def _assert_same(view, msg):
 
 @pytest.mark.parametrize("frame_id", ["", "w", "world", "odd_len"])
 def test_joint_state_reader_reads_what_rclpy_deserializes(frame_id):
-    reader = joint_state_reader()
+    reader = JointStateReader(deserialize_joint_state)
     rng = np.random.default_rng(3)
     for n in range(0, 8):
         names = [f"j{'x' * k}{k}" for k in range(n)]  # every string length mod 4
@@ -155,7 +151,7 @@ def test_joint_state_reader_reads_what_rclpy_deserializes(frame_id):
 
 
 def test_joint_state_reader_follows_a_name_list_that_changes():
-    reader = joint_state_reader()
+    reader = JointStateReader(deserialize_joint_state)
     first = _joint_state(["a", "b"], [1.0, 2.0])
     second = _joint_state(["a", "c"], [3.0, 4.0])
     longer = _joint_state(["a", "b", "c"], [1.0, 2.0, 3.0])
@@ -183,13 +179,13 @@ def _big_endian_joint_state(names, position, velocity, stamp, frame_id=b"be"):
 def test_joint_state_reader_takes_big_endian_cdr_through_rclpy():
     data = _big_endian_joint_state(["q1", "joint_2"], [0.5, -1.25], [2.0, 3.5], (11, 12))
     expected = _joint_state(["q1", "joint_2"], [0.5, -1.25], [2.0, 3.5], stamp=(11, 12))
-    _assert_same(joint_state_reader().read(data), expected)
+    _assert_same(JointStateReader(deserialize_joint_state).read(data), expected)
 
 
 def test_joint_state_reader_refuses_every_truncation_and_garbage():
     data = serialize_message(_joint_state(["shoulder", "elbow", "w"], [0.1, 0.2, 0.3],
                                           [1.0, 2.0, 3.0], frame_id="base"))
-    reader = joint_state_reader()
+    reader = JointStateReader(deserialize_joint_state)
     full = reader.read(data)
     refused = 0
     for length in range(len(data)):  # cut anywhere: refused, or only trailing padding cut
@@ -304,8 +300,8 @@ def test_serialized_input_takes_exactly_what_message_objects_take():
     robot = load_robot("3r")
     names = robot.joint_names
     config = EstimatorConfig(cutoff_hz=15.0)
-    general = JointStatesIn(RobotStream(robot, config, max_abs_value=100.0))
-    serialized = JointStatesIn(RobotStream(robot, config, max_abs_value=100.0))
+    general = joint_state_intake(RobotStream(robot, config, max_abs_value=100.0))
+    serialized = joint_state_intake(RobotStream(robot, config, max_abs_value=100.0))
     rng = np.random.default_rng(11)
     a1, a2, a3 = names
     name_lists = [list(names), [a3, a1, a2], ["x", a2, a1, a3], [a1, a2], [a1, a1, a2, a3]]
@@ -356,7 +352,7 @@ def test_cooperation_node_and_analyze_bag_serialize_the_same_relative_messages(n
     same pair they send the same messages, in as many bytes."""
     from coop_kinematics.analysis.messages import OutputTemplates, message_values, quaternions
     from coop_kinematics.analysis.pipeline import PairChunk
-    from coop_kinematics.ros.io import relative_outputs
+    from coop_kinematics.ros.outputs import relative_outputs
 
     rng = np.random.default_rng(n_joints)
     rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))

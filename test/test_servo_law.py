@@ -17,7 +17,7 @@ from hypothesis import strategies as st
 from pinocchio_reference import example_robot_chain, example_robot_urdf
 
 from coop_kinematics import Cooperation, load_robot
-from coop_kinematics.model.robot import rotation_from_rpy
+from coop_kinematics.rotation import rotation_from_rpy
 from coop_kinematics.servo import (
     CommandFrame,
     CooperativeServo,

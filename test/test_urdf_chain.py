@@ -31,14 +31,12 @@ from pinocchio_reference import (
 
 from coop_kinematics import Robot, load_robot
 from coop_kinematics.model import urdf
-from coop_kinematics.model.robot import rotation_from_rpy
 from coop_kinematics.model.urdf import (
     UrdfJointLimits,
     model_to_urdf,
-    rpy_from_rotation,
     urdf_chain_from_string,
-    urdf_rotation,
 )
+from coop_kinematics.rotation import rotation_from_rpy, rpy_from_rotation
 
 FIELDS = ("pose", "jacobian", "jacobian_local", "jacobian_dot", "twist", "twist_local", "accel",
           "accel_local")
@@ -261,6 +259,10 @@ def test_load_robot_dispatches_urdf_paths() -> None:
     direct = robot_from_urdf_file(path, base, tip)
     assert robot.joint_names == direct.joint_names
     np.testing.assert_array_equal(robot.axes, direct.axes)
+
+
+def urdf_rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
+    return rotation_from_rpy(roll, pitch, yaw, exact_right_angles=True)
 
 
 def test_urdf_rotation_is_rpy_with_exact_right_angles() -> None:

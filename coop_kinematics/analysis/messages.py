@@ -17,7 +17,7 @@ relative_jacobian      std_msgs/msg/Float64MultiArray      6 x n row-major, dims
 
 Every header is stamped with the newer stamp of the pair; the orientation is the node's
 quaternion (Shepperd, w >= 0: the very function of
-``coop_kinematics.kinematics.quaternion``).
+``coop_kinematics.rotation``).
 
 Two ways to the same bytes:
 
@@ -42,13 +42,13 @@ import numpy as np
 
 from coop_kinematics.analysis.pipeline import PairChunk
 from coop_kinematics.jit import compiled
-from coop_kinematics.kinematics.quaternion import quaternion_from_rotation
 from coop_kinematics.output_messages import (
     RELATIVE_OUTPUT_MESSAGES,
     SerializedLayout,
     locate_fields,
     matrix_dimensions,
 )
+from coop_kinematics.rotation import quaternion_from_rotation
 
 __all__ = ["OutputTemplates", "message_values", "quaternions",
            "serialize_with_rosbags"]

@@ -71,10 +71,10 @@ from coop_kinematics.streams import (
 )
 from coop_kinematics.streams.arrival_kernels import replay_arrivals
 from coop_kinematics.streams.joint_state_cdr import (
-    MalformedJointStateError,
     gather_known,
     names_key,
 )
+from coop_kinematics.streams.joint_state_intake import read_and_take
 from coop_kinematics.streams.kernels import finite_rows
 
 __all__ = [
@@ -451,17 +451,11 @@ class CooperationPipeline:
         """One message outside the compiled pass: read, then ``RobotStream.take``."""
         stream = entry.stream
         try:
-            try:
-                msg = entry.reader.read(data)
-            except MalformedJointStateError as exc:
-                rejection = Rejection(RejectReason.MALFORMED, str(exc))
-                stream.reject(rejection)
+            msg, stamp_ns, rejection = read_and_take(stream, entry.reader, data, log_ns)
+            if msg is None:  # malformed: counted by the stream
                 return rejection
-            header_stamp = msg.stamp_sec * 1_000_000_000 + msg.stamp_nanosec
-            header[i] = header_stamp != 0
-            stamp_ns = stream.stamps.resolve(header_stamp, log_ns)
+            header[i] = msg.stamp_sec * 1_000_000_000 + msg.stamp_nanosec != 0
             resolved[i] = stamp_ns
-            rejection = stream.take(stamp_ns, msg.name, msg.position, msg.velocity)
             entry.learn_names(msg.name)
             return rejection
         except Exception as exc:  # as the node: never stop on input, count and report it

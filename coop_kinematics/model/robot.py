@@ -27,31 +27,13 @@ from typing import Literal
 import numpy as np
 
 from coop_kinematics.model.expressions import Expression
+from coop_kinematics.rotation import rotation_from_rpy
 
 JointType = Literal["R", "T"]
 Vec3Expr = tuple[Expression, Expression, Expression]
 
 _ZERO = Expression.constant(0.0)
 _PAPER_JOINT_NAME = re.compile(r"q(\d+)")
-
-
-def rotation_from_rpy(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """Rotation matrix of URDF fixed-axis roll-pitch-yaw: ``Rz(yaw) @ Ry(pitch) @ Rx(roll)``.
-
-    Example:
-        >>> np.round(rotation_from_rpy(0.0, 0.0, math.pi / 2), 12)[:, 0] + 0.0  # no -0.0
-        array([0., 1., 0.])
-    """
-    cr, sr = math.cos(roll), math.sin(roll)
-    cp, sp = math.cos(pitch), math.sin(pitch)
-    cy, sy = math.cos(yaw), math.sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    )
 
 
 @dataclass(frozen=True)

@@ -40,11 +40,11 @@ from coop_kinematics.model.urdf_document import (
     read_urdf_document,
 )
 from coop_kinematics.model.xml_reader import shown
+from coop_kinematics.rotation import rotation_from_rpy, rpy_from_rotation
 
 _MOVING_TYPES = {"revolute": "R", "continuous": "R", "prismatic": "T"}
 _REFUSED_TYPES = ("floating", "planar")
 _AXIS_TOLERANCE = 1e-12
-_SNAP = 1e-15
 _LARGEST = float(np.finfo(float).max)  # 1.7976931348623157e+308
 
 
@@ -274,41 +274,9 @@ def chain_joint_limits(joint: UrdfJoint, source: str) -> UrdfJointLimits | None:
 def _origin_transform(joint: UrdfJoint) -> np.ndarray:
     """4x4 transform of the joint's <origin> (parent link frame -> joint frame at q = 0)."""
     transform = np.eye(4)
-    transform[:3, :3] = urdf_rotation(*joint.rpy)
+    transform[:3, :3] = rotation_from_rpy(*joint.rpy, exact_right_angles=True)
     transform[:3, 3] = joint.xyz
     return transform
-
-
-def _cos_sin(angle: float) -> tuple[float, float]:
-    """cos and sin of an angle, with cos(pi/2) = 6e-17 and sin(pi) = 1e-16 made exact.
-
-    Only values below 1e-15 are snapped (the rounding of cos/sin near a multiple of pi/2);
-    sin(3.14159265359) = -2e-13 stays, as it is geometry the URDF wrote.
-    """
-    c, s = math.cos(angle), math.sin(angle)
-    if abs(c) < _SNAP:
-        return 0.0, math.copysign(1.0, s)
-    if abs(s) < _SNAP:
-        return math.copysign(1.0, c), 0.0
-    return c, s
-
-
-def urdf_rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """URDF rpy rotation Rz(yaw) Ry(pitch) Rx(roll), with exact 0 and +-1 for multiples of pi/2.
-
-    Same matrix as ``rotation_from_rpy`` up to rounding; rpy written as multiples of pi/2
-    give exactly axis-aligned frames, so no 1e-17 noise reaches axes, points and closed forms.
-    """
-    cr, sr = _cos_sin(roll)
-    cp, sp = _cos_sin(pitch)
-    cy, sy = _cos_sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    ) + 0.0
 
 
 def _joint_axis(joint: UrdfJoint, source: str) -> np.ndarray:
@@ -373,23 +341,6 @@ def _chain_arrays(document: UrdfDocument, chain: list[UrdfJoint], base: str, tip
 
 
 # -- export --------------------------------------------------------------------------------
-
-
-def rpy_from_rotation(rotation: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll, pitch, yaw of a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll).
-
-    pitch is in [-pi/2, pi/2]; at pitch = +-pi/2 (gimbal lock) roll absorbs the whole
-    rotation about x and yaw is 0.
-    """
-    r = np.asarray(rotation, dtype=float)
-    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
-    if math.hypot(r[0, 0], r[1, 0]) > 1e-12:
-        roll = math.atan2(r[2, 1], r[2, 2])
-        yaw = math.atan2(r[1, 0], r[0, 0])
-    else:
-        roll = math.atan2(-r[1, 2], r[1, 1])
-        yaw = 0.0
-    return roll, pitch, yaw
 
 
 def _numbers(values: Any) -> str:

@@ -2,15 +2,16 @@
 
 Reusable pieces (each module's docstring lists what it offers):
 
-- ``io``: message input and output, one name per concept: ``JointStatesIn`` (a
-  ``joint_states`` subscription, serialized or message objects, into a
-  ``coop_kinematics.streams.RobotStream``), ``RowOutputs`` (fixed-size outputs filled from a
-  flat kinematics row, published serialized), ``joint_state_reader`` (the JointState
-  reader of ``coop_kinematics.streams.joint_state_cdr`` with rclpy's deserializer for
-  other encodings), ``SerializedOutputs``,
-  the message-object conversions (``MatrixMessage``, ``fill_pose``, ``pose_to_matrix``,
-  ``twist_to_array``, ...), and the servo's messages (``JointStateSource``, the command
-  conversions, ``CommandOutputs``).
+- ``joint_state_input``: ``joint_state_intake(stream)`` (a ``joint_states`` subscription
+  into a ``RobotStream``: the ROS-free ``streams.joint_state_intake.JointStateIntake`` with
+  rclpy's ``deserialize_joint_state`` for encodings other than little-endian CDR).
+- ``outputs``: ``RowOutputs`` (fixed-size outputs filled from a flat kinematics row,
+  published serialized: ``SerializedOutputs``, the compiled ``pack_outputs``), the topics'
+  specs (``robot_outputs``, ``relative_outputs``) and publishers (``output_publishers``).
+- ``message_conversions``: message objects <-> numbers (``MatrixMessage``, ``fill_pose``,
+  ``pose_to_matrix``, ``twist_to_array``, ...).
+- ``servo_io``: the servo's messages (``JointStateSource``, the command conversions,
+  ``CommandOutputs``).
 - ``diagnostics``: ``DiagnosticsPublisher``, the status lines and values of an input's
   counts (``input_problems``, ``count_values``), ``manipulability``, levels as bytes.
 - ``qos``: ``joint_state_qos``, ``output_qos``.

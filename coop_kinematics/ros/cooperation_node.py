@@ -5,7 +5,7 @@ The tool robot (``tool_robot``) carries the tool frame {T} at its tip, the part 
 interface (topics, QoS, parameters, pairing, staleness, diagnostics). This file is the wiring
 of the ROS-free rules (``coop_kinematics.streams``, which the offline analysis runs too):
 ``<role>/joint_states`` into each robot's ``RobotStream``, pairs by ``StampPairing``, each
-pair's ``Cooperation.combine_into`` out on the ``outputs`` topics (``ros.io.RowOutputs``),
+pair's ``Cooperation.combine_into`` out on the ``outputs`` topics (``ros.outputs.RowOutputs``),
 staleness by ``StalenessJudge`` on a timer, ``/diagnostics`` by
 ``ros.diagnostics.cooperation_status``. Robots named by no parameter come from
 ``<role>/robot_description`` (``ros.robot_description``; ``_use_robot`` rebuilds the pair).
@@ -47,7 +47,7 @@ from coop_kinematics.ros.diagnostics import (
 )
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.io import RowOutputs, output_publishers, relative_outputs
+from coop_kinematics.ros.outputs import RowOutputs, output_publishers, relative_outputs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (

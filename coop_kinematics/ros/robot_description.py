@@ -41,7 +41,7 @@ from there. A node of this package whose parameters name no robot does the same:
   no model exists yet.
 - ``robot_or_description(node, values, prefix, topic, on_robot, names_in_flight)``: the
   choice the nodes make: when the parameters (``<prefix>robot``, ``<prefix>robot_description``,
-  declared with ``robot_source.robot_parameter_specs``) name a robot, it is loaded now
+  declared with ``coop_kinematics.parameters.robot_parameter_specs``) name a robot, it is loaded now
   (a bad one stops the node at start: ConfigurationError) and given to ``on_robot``, and the
   result is None; when both are empty, a ``RobotDescriptionSource`` on ``topic``.
 - ``role_descriptions(node, values, roles, on_robot, names_in_flight)``: the same for each
@@ -54,7 +54,7 @@ from there. A node of this package whose parameters name no robot does the same:
 - ``names_last_matched(validator)``: the name list a JointState validator
   (``streams.validation.JointStateValidator``, a ``RobotStream.validator``) matched last,
   for ``names_in_flight``.
-- ``continued_input(stream, old, keep_state)``: the ``io.JointStatesIn`` of a
+- ``continued_input(stream, old, keep_state)``: the ``JointStateIntake`` of a
   ``RobotStream`` just built for a new model, going on from the previous model's ``old``:
   its counts always; with ``keep_state`` and the same joint names also its validator (the
   names in flight), estimator and last accepted state.
@@ -84,11 +84,12 @@ from std_msgs.msg import String
 
 from coop_kinematics import Robot, RobotFileError
 from coop_kinematics.model.urdf import model_from_urdf_string
+from coop_kinematics.parameters import robot_from_parameters
 from coop_kinematics.ros.diagnostics import ERROR, OK, WARN, key_values
-from coop_kinematics.ros.io import JointStatesIn
+from coop_kinematics.ros.joint_state_input import joint_state_intake
 from coop_kinematics.ros.params import ConfigurationError
-from coop_kinematics.ros.robot_source import robot_from_parameters
 from coop_kinematics.streams import RobotStream
+from coop_kinematics.streams.joint_state_intake import JointStateIntake
 
 __all__ = [
     "DESCRIPTION_QOS",
@@ -332,8 +333,8 @@ def role_descriptions(
     return sources
 
 
-def continued_input(stream: RobotStream, old: JointStatesIn | None,
-                    keep_state: bool) -> JointStatesIn:
+def continued_input(stream: RobotStream, old: JointStateIntake | None,
+                    keep_state: bool) -> JointStateIntake:
     """The joint_states input of ``stream``, just built for a new model, going on from
     ``old`` (the previous model's; None for the first model). ``stream`` takes over the
     counts: accepted, rejected and lost inputs, zero stamps and stamp gaps; the input its
@@ -341,7 +342,7 @@ def continued_input(stream: RobotStream, old: JointStatesIn | None,
     also takes the validator (the names in flight), the estimator (qd/qdd go on) and the
     last accepted state; otherwise those start over. ``old`` and its stream are not
     changed (a rebuild that fails later leaves them whole)."""
-    joint_input = JointStatesIn(stream)
+    joint_input = joint_state_intake(stream)
     if old is None:
         return joint_input
     previous = old.stream
@@ -363,7 +364,7 @@ class RoleInput:
     index: int  # the robot's number in the pairing and the staleness judge (0 tool, 1 part)
     robot: Any
     stream: RobotStream
-    joint_input: JointStatesIn
+    joint_input: JointStateIntake
 
 
 def continued_role_inputs(robots: Mapping[str, Robot], old: Mapping[str, RoleInput],

@@ -2,9 +2,9 @@
 
 One process per robot; all topic names are relative (``-r __ns:=/tool_robot``). The full
 interface (topics, QoS, parameters, diagnostics) is docs/ros-interface-robot.md. This file
-is the wiring: ``joint_states`` (serialized, ``ros.io.JointStatesIn``) into the robot's
+is the wiring: ``joint_states`` (serialized, ``ros.joint_state_input``) into the robot's
 ``streams.RobotStream`` (validate -> estimate qd/qdd -> evaluate -> finite check), the row
-out through ``ros.io.RowOutputs`` (only the topics in ``outputs``), ``/diagnostics``
+out through ``ros.outputs.RowOutputs`` (only the topics in ``outputs``), ``/diagnostics``
 (``"<node fqn>: kinematics"``, ``ros.diagnostics.robot_status``). The robot comes from
 ``robot`` / ``robot_description``, else from the ``robot_description`` topic
 (``ros.robot_description``; a later different one rebuilds the model: ``_use_robot``).
@@ -43,7 +43,7 @@ from coop_kinematics.ros.diagnostics import (
 )
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.io import RowOutputs, output_publishers, robot_outputs
+from coop_kinematics.ros.outputs import RowOutputs, output_publishers, robot_outputs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (

@@ -42,14 +42,14 @@ from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
 from coop_kinematics import Cooperation, RobotFileError, load_robot
-from coop_kinematics.model.robot import rotation_from_rpy
 from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
 from coop_kinematics.ros.executors import EXECUTOR_CHOICES, make_executor
-from coop_kinematics.ros.io import fill_pose, pose_to_matrix, stamp_to_ns
+from coop_kinematics.ros.message_conversions import fill_pose, pose_to_matrix, stamp_to_ns
 from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.ros.robot_node import RobotKinematicsNode
 from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.ros.sim_node import JointStateSimNode
+from coop_kinematics.rotation import rotation_from_rpy
 from coop_kinematics.servo.law import pose_error
 
 __all__ = ["DEMO_LIMITS", "PART_BASE", "START", "circle_target", "main"]

@@ -6,10 +6,10 @@ base poses are chosen as in ``cooperation`` (same parameters;
 :mod:`coop_kinematics.ros.servo_parameters`). All topic names are relative.
 
 - In: ``tool/joint_states``, ``part/joint_states``; ``relative_twist_cmd`` (TwistStamped) or
-  ``relative_pose_cmd`` (PoseStamped) (messages read in ``ros.io``; the last command
+  ``relative_pose_cmd`` (PoseStamped) (messages read in ``ros.servo_io``; the last command
   received wins, refused ones are counted by reason, logged at most once a second, ignored).
 - Out, on a timer every ``publish_period`` from the latest state of each robot:
-  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.io.CommandOutputs``);
+  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.servo_io.CommandOutputs``);
   ``/diagnostics`` (``ros.diagnostics.servo_status``).
 
 ``CooperativeServoNode(start_timer=True, clock_ns=None, **node_kwargs)``: with
@@ -33,15 +33,15 @@ from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.ros.cooperation_node import base_pose_matrix
 from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, key_values, servo_status
 from coop_kinematics.ros.executors import run_node_main
-from coop_kinematics.ros.io import (
+from coop_kinematics.ros.params import declare_parameters
+from coop_kinematics.ros.qos import joint_state_qos
+from coop_kinematics.ros.robot_description import names_last_matched, robot_or_description
+from coop_kinematics.ros.servo_io import (
     CommandOutputs,
     JointStateSource,
     pose_command_from_message,
     twist_command_from_message,
 )
-from coop_kinematics.ros.params import declare_parameters
-from coop_kinematics.ros.qos import joint_state_qos
-from coop_kinematics.ros.robot_description import names_last_matched, robot_or_description
 from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo_config
 from coop_kinematics.servo import (
     CooperativeServo,

@@ -21,8 +21,8 @@ import numpy as np
 from coop_kinematics.parameters import description_parameter_specs
 from coop_kinematics.ros import cooperation_node
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.io import COMMAND_OUT_TYPES
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
+from coop_kinematics.ros.servo_io import COMMAND_OUT_TYPES
 from coop_kinematics.servo import JointLimitSet, ServoConfig, limits_from_model
 
 __all__ = ["LIMIT_KINDS", "PARAMETERS", "joint_limits", "servo_config"]

@@ -68,6 +68,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coop_kinematics.jit import compiled
+from coop_kinematics.rotation import quaternion_to_rotation, rotation_vector
 
 __all__ = [
     "RelativeVelocitySolution",
@@ -219,52 +220,6 @@ def mid_range_velocity(q: FloatArray, lower: FloatArray, upper: FloatArray,
         if math.isfinite(lower[i]) and math.isfinite(upper[i]):
             qd0[i] = -gain * (q[i] - 0.5 * (lower[i] + upper[i]))  # eq. S4
     return qd0
-
-
-def quaternion_to_rotation(x: float, y: float, z: float, w: float) -> FloatArray:
-    """3x3 rotation of the unit quaternion ``(x, y, z, w)``."""
-    return np.array([
-        [1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y - z * w), 2.0 * (x * z + y * w)],
-        [2.0 * (x * y + z * w), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z - x * w)],
-        [2.0 * (x * z - y * w), 2.0 * (y * z + x * w), 1.0 - 2.0 * (x * x + y * y)],
-    ])
-
-
-@compiled
-def rotation_vector(rotation: FloatArray) -> FloatArray:  # pragma: no cover - numba or plain
-    """Axis times angle (angle in [0, pi]) of a rotation matrix: the inverse of exp([r x]).
-
-    Through the unit quaternion (Shepperd's method, ``w >= 0``):
-    ``r = 2 atan2(|v|, w) v / |v|``, which stays accurate near 0 (``r ~ 2 v / w``) and near pi.
-    """
-    r = rotation
-    v = np.empty(3)
-    trace = r[0, 0] + r[1, 1] + r[2, 2]
-    if trace > 0.0:
-        t = math.sqrt(trace + 1.0) * 2.0
-        w = 0.25 * t
-        v[0] = (r[2, 1] - r[1, 2]) / t
-        v[1] = (r[0, 2] - r[2, 0]) / t
-        v[2] = (r[1, 0] - r[0, 1]) / t
-    elif r[0, 0] > r[1, 1] and r[0, 0] > r[2, 2]:
-        t = math.sqrt(1.0 + r[0, 0] - r[1, 1] - r[2, 2]) * 2.0
-        w = (r[2, 1] - r[1, 2]) / t
-        v[0], v[1], v[2] = 0.25 * t, (r[0, 1] + r[1, 0]) / t, (r[0, 2] + r[2, 0]) / t
-    elif r[1, 1] > r[2, 2]:
-        t = math.sqrt(1.0 + r[1, 1] - r[0, 0] - r[2, 2]) * 2.0
-        w = (r[0, 2] - r[2, 0]) / t
-        v[0], v[1], v[2] = (r[0, 1] + r[1, 0]) / t, 0.25 * t, (r[1, 2] + r[2, 1]) / t
-    else:
-        t = math.sqrt(1.0 + r[2, 2] - r[0, 0] - r[1, 1]) * 2.0
-        w = (r[1, 0] - r[0, 1]) / t
-        v[0], v[1], v[2] = (r[0, 2] + r[2, 0]) / t, (r[1, 2] + r[2, 1]) / t, 0.25 * t
-    if w < 0.0:
-        w = -w
-        v = -v
-    norm = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    if norm < 1e-12:
-        return 2.0 * v / w
-    return (2.0 * math.atan2(norm, w) / norm) * v
 
 
 @compiled

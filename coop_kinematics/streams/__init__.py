@@ -21,6 +21,8 @@ so the offline numbers are the live ones:
 - :mod:`.joint_state_cdr`: ``JointStateReader``, ``read_known_joint_state``,
   ``gather_known``: serialized JointState bytes read without message objects, the one
   hand-written reader (the nodes' subscriptions, analyze_bag's recordings).
+- :mod:`.joint_state_intake`: ``JointStateIntake``, ``read_and_take``: "read a JointState,
+  reject it if malformed, take it into the stream", once for the nodes and analyze_bag.
 
 Nothing here imports rclpy or a ROS message package.
 """

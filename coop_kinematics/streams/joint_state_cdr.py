@@ -1,6 +1,6 @@
 """Serialized ``sensor_msgs/JointState`` (CDR) read without message objects: the one reader.
 
-The nodes take JointState serialized (``raw=True`` subscriptions: ``coop_kinematics/ros/io.py``
+The nodes take JointState serialized (``raw=True`` subscriptions: ``coop_kinematics/ros/outputs.py``
 says why, with the numbers) and analyze_bag reads the same bytes from recordings
 (``coop_kinematics/analysis/pipeline.py``). Both read them here, so the two take and refuse
 exactly the same bytes by construction. This module imports no ROS: the reader of other

@@ -1,0 +1,344 @@
+"""The nodes' outputs: messages filled from a flat kinematics row, published serialized.
+
+- ``robot_outputs(...)`` / ``relative_outputs(...)``: the message type, frame ids and row
+  field of each topic of ``robot_kinematics`` / ``cooperation``, from the ROS-free tables of
+  ``coop_kinematics/output_messages.py`` (which analyze_bag reads too).
+- ``RowOutputs(node, qos, outputs, layout, publishers=None)``: fixed-size messages
+  (PoseStamped, TwistStamped, AccelStamped, VelocityStamped, a Float64MultiArray of fixed
+  shape) whose numbers come from fields of a flat kinematics row (a robot's evaluator row,
+  or the cooperation's relative row); ``publish(row, stamp_ns)`` writes the numbers and the
+  stamp and publishes, or returns False and publishes nothing when a value is not finite.
+  ``output_publishers(node, qos, topics)`` creates the topics' publishers before the row
+  exists (a node waiting for its robot_description), for ``publishers=`` of every
+  ``RowOutputs`` built later (``OUTPUT_TYPES``: each topic's message type).
+- ``SerializedOutputs`` and the compiled ``pack_outputs``: the machinery under
+  ``RowOutputs`` (below).
+
+**An optimisation, documented here.** Converting a message between rclpy's Python objects
+and C costs about as much as publishing it, and for a JointState more than the kinematics.
+``bench/profile_nodes.py`` (in-process, no subscriber, 3tr, six outputs; docs/benchmarks.md)
+measured the node's whole work per message at 15.5 us against 10.1 us for a relay that only
+reads the stamp of the serialized bytes and republishes six prebuilt serialized messages,
+and 40.2 us for the same relay with message objects in and out. In the node benchmark
+(``make bench``, ``nodes`` rows: separate processes at 1 kHz, executor and DDS included; the
+quiet re-run of 2026-12-17 in docs/benchmarks.md) ``robot_kinematics`` cost 398 us of CPU
+per JointState against 632 us for the message-object relay (0.63x; target <= 1.1x) and 378
+us for the serialized relay (1.05x). A node with message objects would cost the
+message-object relay's conversions plus its own work, at the edge of the 1.1x target (no
+row measures such a node). The nodes therefore take JointState serialized and publish
+serialized bytes, with two hand-written pieces:
+
+- the JointState reader of ``coop_kinematics/streams/joint_state_cdr.py`` (ROS-free, shared
+  with analyze_bag through ``coop_kinematics/streams/joint_state_intake.py``, so both take
+  and refuse the same bytes): little-endian CDR parsed in place, and the compiled
+  ``read_known_joint_state`` that reads a message repeating a name list already validated
+  straight into the validator's arrays (``coop_kinematics/ros/joint_state_input.py`` gives
+  it rclpy's ``deserialize_message`` for any other encoding);
+- ``SerializedOutputs``: the outputs serialized once by rclpy from prototypes, their
+  numbers and stamps rewritten in place (where they sit is found by serializing sentinels,
+  ``locate_fields`` of ``coop_kinematics/output_messages.py``, the same code analyze_bag
+  runs over rosbags' serializer; not a hand-written layout), published as bytes.
+
+The message-object path beside it gives the same outputs: ``take_message`` accepts and
+refuses what ``take_serialized`` does, with the same numbers, and what ``SerializedOutputs``
+sends decodes to exactly the equivalent message, in as many bytes as ``serialize_message``
+makes (CDR's padding bytes are unspecified, rclpy's too). test/test_ros_wire.py checks both.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+import struct
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, VelocityStamped
+from rclpy.serialization import serialize_message
+from std_msgs.msg import Float64MultiArray
+
+from coop_kinematics.jit import compiled
+from coop_kinematics.output_messages import (
+    RELATIVE_OUTPUT_MESSAGES,
+    ROBOT_OUTPUT_MESSAGES,
+    OutputMessage,
+    locate_fields,
+)
+from coop_kinematics.ros.message_conversions import MatrixMessage
+from coop_kinematics.rotation import quaternion_from_rotation
+from coop_kinematics.streams.joint_state_cdr import read_known_joint_state
+
+__all__ = [
+    "OUTPUT_TYPES",
+    "RowOutputs",
+    "SerializedOutputs",
+    "output_publishers",
+    "pack_outputs",
+    "prepare",
+    "relative_outputs",
+    "robot_outputs",
+]
+
+_NS_PER_S = 1_000_000_000
+
+
+class RowOutputs:
+    """Messages filled from fields of a flat row; see the module docstring.
+
+    ``outputs``: ``(topic, message type, prototype, field)`` per topic, in order: the
+    prototype's other fields (frame ids, a matrix layout) stay as given; ``field`` names the
+    row field whose numbers it carries (``pose``: a 4x4 -> position and quaternion; other
+    fields: all their numbers, row-major). ``layout``: the row's
+    :class:`~coop_kinematics.kinematics.layout.Layout` (``indices(field)``).
+    ``publishers``: the topics' publishers when they exist already (``output_publishers``;
+    a model rebuilt publishes on the same ones), else they are created.
+    """
+
+    def __init__(self, node: Any, qos: Any, outputs: Sequence[tuple[str, type, Any, str]],
+                 layout: Any, publishers: Mapping[str, Any] | None = None) -> None:
+        if publishers is None:
+            publishers = output_publishers(node, qos, [topic for topic, *_ in outputs])
+        self.publishers = {topic: publishers[topic] for topic, *_ in outputs}
+        parts = []
+        for topic, _, prototype, field in outputs:
+            count = 7 if field == "pose" else int(layout.indices(field).size)
+            parts.append((self.publishers[topic], prototype, count))
+        self.wire = SerializedOutputs(parts)
+        source: list[int] = []
+        target: list[int] = []
+        self.rotation_at = 0
+        self.quaternion_at = -1
+        for index, (_, _, _, field) in enumerate(outputs):
+            first = self.wire.value_start(index)
+            indices = layout.indices(field)
+            if field == "pose":  # position (column 3 of the 4x4), then the quaternion
+                if not np.array_equal(indices[:3, :3] - indices[0, 0],
+                                      [[0, 1, 2], [4, 5, 6], [8, 9, 10]]):
+                    raise RuntimeError("the row does not hold the pose row-major")
+                self.rotation_at = int(indices[0, 0])
+                source += indices[:3, 3].tolist()
+                target += [first, first + 1, first + 2]
+                self.quaternion_at = first + 3
+            else:
+                flat = indices.ravel().tolist()
+                source += flat
+                target += range(first, first + len(flat))
+        self._source = np.array(source, dtype=np.intp)
+        self._target = np.array(target, dtype=np.intp)
+        prepare()
+
+    def publish(self, row: np.ndarray, stamp_ns: int) -> bool:
+        """Fill every message from ``row`` stamped ``stamp_ns`` and publish them; False (and
+        nothing published) when a value of ``row`` is not finite."""
+        sec, nanosec = divmod(stamp_ns, _NS_PER_S)
+        wire = self.wire
+        if not pack_outputs(row, self._source, wire.doubles, self._target, self.rotation_at,
+                            self.quaternion_at, wire.words, wire.stamp_words, sec, nanosec):
+            return False
+        wire.publish()
+        return True
+
+
+_MESSAGE_CLASSES: dict[str, type] = {
+    "geometry_msgs/msg/PoseStamped": PoseStamped,
+    "geometry_msgs/msg/TwistStamped": TwistStamped,
+    "geometry_msgs/msg/VelocityStamped": VelocityStamped,
+    "geometry_msgs/msg/AccelStamped": AccelStamped,
+    "std_msgs/msg/Float64MultiArray": Float64MultiArray,
+}
+
+OUTPUT_TYPES: dict[str, type] = {
+    topic: _MESSAGE_CLASSES[message.type_name]
+    for table in (ROBOT_OUTPUT_MESSAGES, RELATIVE_OUTPUT_MESSAGES)
+    for topic, message in table.items()
+}
+"""Each output topic's message class (``coop_kinematics/output_messages.py``'s tables)."""
+
+
+def output_publishers(node: Any, qos: Any, topics: Sequence[str]) -> dict[str, Any]:
+    """A publisher of its ``OUTPUT_TYPES`` type per topic of ``topics``, on ``node``."""
+    return {topic: node.create_publisher(OUTPUT_TYPES[topic], topic, qos) for topic in topics}
+
+
+def robot_outputs(topics: Sequence[str], base_frame: str, tip_frame: str,
+                  n_joints: int) -> list[tuple[str, type, Any, str]]:
+    """``RowOutputs`` specs of ``robot_kinematics``' topics (a robot evaluator row's fields,
+    ``ROBOT_OUTPUT_MESSAGES``): ``pose``, ``twist``, ``accel`` in ``base_frame``,
+    ``twist_local``, ``accel_local`` in ``tip_frame``, ``jacobian`` a 6 x ``n_joints``
+    Float64MultiArray."""
+    frames = {"base": base_frame, "tip": tip_frame}
+    return [_output_spec(ROBOT_OUTPUT_MESSAGES[topic], frames, n_joints) for topic in topics]
+
+
+def relative_outputs(topics: Sequence[str], part_frame: str, tool_frame: str,
+                     n_joints: int) -> list[tuple[str, type, Any, str]]:
+    """``RowOutputs`` specs of ``cooperation``'s topics (the relative row's fields,
+    ``RELATIVE_OUTPUT_MESSAGES``): ``relative_pose`` / ``_twist`` / ``_accel`` in
+    ``part_frame``, ``relative_velocity`` the twist as VelocityStamped (body ``tool_frame``,
+    reference ``part_frame``), ``relative_twist_part`` in ``tool_frame``,
+    ``relative_jacobian`` 6 x ``n_joints``."""
+    frames = {"part": part_frame, "tool": tool_frame}
+    return [_output_spec(RELATIVE_OUTPUT_MESSAGES[topic], frames, n_joints) for topic in topics]
+
+
+def _output_spec(message: OutputMessage, frames: dict[str, str],
+                 n_joints: int) -> tuple[str, type, Any, str]:
+    """``(topic, class, prototype, field)``: the prototype carries the frame ids (``frames``:
+    role -> frame id) or, for the Jacobian, the 6 x ``n_joints`` layout."""
+    msg_type = _MESSAGE_CLASSES[message.type_name]
+    if msg_type is Float64MultiArray:
+        prototype = MatrixMessage(6, n_joints).msg
+    else:
+        prototype = msg_type()
+        for key, frame_id in message.frames(frames).items():
+            if key == "header":
+                prototype.header.frame_id = frame_id
+            else:
+                setattr(prototype, key, frame_id)
+    return message.topic, msg_type, prototype, message.field
+
+
+_STAMP = struct.Struct("<iI")
+
+
+def _set_values(msg: Any, values: np.ndarray) -> None:
+    """Write ``values`` into the float64 fields of ``msg`` in their CDR order."""
+    if hasattr(msg, "pose"):  # PoseStamped: position xyz, orientation xyzw
+        p, o = msg.pose.position, msg.pose.orientation
+        p.x, p.y, p.z, o.x, o.y, o.z, o.w = (float(v) for v in values)
+    elif any(hasattr(msg, f) for f in ("twist", "accel", "velocity")):  # linear, angular xyz
+        body = next(getattr(msg, f) for f in ("twist", "accel", "velocity") if hasattr(msg, f))
+        body.linear.x, body.linear.y, body.linear.z = (float(v) for v in values[:3])
+        body.angular.x, body.angular.y, body.angular.z = (float(v) for v in values[3:])
+    elif hasattr(msg, "data"):  # Float64MultiArray
+        if len(msg.data) != len(values):
+            raise ValueError(f"data holds {len(msg.data)} values, not {len(values)}")
+        msg.data = [float(v) for v in values]
+    else:
+        raise TypeError(f"no float64 layout known for {type(msg).__name__}")
+
+
+class SerializedOutputs:
+    """Fixed-size messages serialized once into one buffer; stamps and numbers rewritten there.
+
+    ``parts``: ``(publisher, prototype, n_values)`` for each message, with ``n_values`` the
+    count of its float64 numbers (7 pose, 6 twist/accel, the length of a Float64MultiArray's
+    ``data``) and the prototype's other fields (frame_id, layout) as they will stay. The
+    prototypes are overwritten with sentinel values while their layout is found: pass
+    objects that are not used elsewhere.
+
+    Each message's numbers start 8-byte aligned in the buffer, so ``doubles`` (float64) and
+    ``words`` (uint32) view the whole buffer: ``value_start(i)`` is the index in ``doubles``
+    of message i's first number, ``stamp_words`` the indices in ``words`` of each
+    ``header.stamp.sec`` (``nanosec`` follows). ``publish()`` hands every message to its
+    publisher as ``bytes``, which rclpy passes to the middleware unchanged
+    (``publish_raw``).
+    """
+
+    def __init__(self, parts: list[tuple[Any, Any, int]]) -> None:
+        buffer = bytearray()
+        self._parts: list[tuple[Any, int, int]] = []  # publisher, start, end (bytes)
+        self._value_starts: list[tuple[int, int]] = []  # first double, count
+        stamp_words = []
+        for number, (publisher, prototype, n_values) in enumerate(parts):
+            stamped = hasattr(prototype, "header")
+
+            def serialize(values, sec, nanosec, prototype=prototype, stamped=stamped):
+                _set_values(prototype, values)
+                if stamped:
+                    prototype.header.stamp.sec, prototype.header.stamp.nanosec = sec, nanosec
+                return serialize_message(prototype)
+
+            layout = locate_fields(serialize, n_values, number, stamped,
+                                   type(prototype).__name__)
+            # each message's numbers 8-byte aligned in the buffer
+            start = len(buffer) + (-(len(buffer) + layout.values_at)) % 8
+            buffer.extend(bytes(start - len(buffer)) + layout.data)
+            self._parts.append((publisher, start, start + len(layout.data)))
+            self._value_starts.append(((start + layout.values_at) // 8, n_values))
+            if stamped:
+                stamp_at = start + layout.stamp_at
+                if stamp_at % 4:
+                    raise ValueError("the stamp of a serialized prototype is not 4-byte aligned")
+                stamp_words.append(stamp_at // 4)
+        buffer.extend(bytes(-len(buffer) % 8))
+        self._buffer = buffer
+        self.doubles = np.frombuffer(buffer, dtype="<f8")
+        self.words = np.frombuffer(buffer, dtype="<u4")
+        self.stamp_words = np.array(stamp_words, dtype=np.intp)
+
+    def value_start(self, index: int) -> int:
+        """Index in ``doubles`` of the first number of the ``index``-th message."""
+        return self._value_starts[index][0]
+
+    def values(self, index: int) -> np.ndarray:
+        """The float64 numbers of the ``index``-th message (a writable view)."""
+        first, count = self._value_starts[index]
+        return self.doubles[first : first + count]
+
+    def set_stamp(self, sec: int, nanosec: int) -> None:
+        """Write ``header.stamp`` of every message that has a header."""
+        for word in self.stamp_words.tolist():
+            _STAMP.pack_into(self._buffer, 4 * word, sec, nanosec)
+
+    def serialized(self, index: int) -> bytes:
+        """The ``index``-th message as :meth:`publish` would send it now."""
+        _, start, end = self._parts[index]
+        return bytes(self._buffer[start:end])
+
+    def publish(self) -> None:
+        """Publish every message (serialized) on its publisher."""
+        view = memoryview(self._buffer)
+        for publisher, start, end in self._parts:
+            publisher.publish(bytes(view[start:end]))
+
+
+@compiled
+def pack_outputs(flat, source_index, doubles, target_index, rotation_at, quaternion_at,
+                 words, stamp_words, sec, nanosec):  # pragma: no cover - numba or plain
+    """Copy the evaluator's outputs into serialized messages; False if any is not finite.
+
+    ``flat``: the evaluator's buffer; ``doubles[target_index[i]] = flat[source_index[i]]``;
+    if ``quaternion_at >= 0``, the quaternion of the 3x3 rotation whose rows start at
+    ``flat[rotation_at]``, ``flat[rotation_at + 4]``, ``flat[rotation_at + 8]`` (a 4x4 pose)
+    goes to ``doubles[quaternion_at : quaternion_at + 4]``; ``words[stamp_words[i]]`` and the
+    next word get ``sec`` (as int32) and ``nanosec``. Nothing is written unless every value
+    of ``flat`` is finite.
+    """
+    total = 0.0
+    for i in range(flat.shape[0]):
+        total += flat[i]
+    if not math.isfinite(total):  # NaN/inf, or a finite set whose sum overflows
+        for i in range(flat.shape[0]):
+            if not math.isfinite(flat[i]):
+                return False
+    for i in range(source_index.shape[0]):
+        doubles[target_index[i]] = flat[source_index[i]]
+    if quaternion_at >= 0:
+        r = rotation_at
+        x, y, z, w = quaternion_from_rotation(
+            flat[r], flat[r + 1], flat[r + 2], flat[r + 4], flat[r + 5], flat[r + 6],
+            flat[r + 8], flat[r + 9], flat[r + 10],
+        )
+        doubles[quaternion_at] = x
+        doubles[quaternion_at + 1] = y
+        doubles[quaternion_at + 2] = z
+        doubles[quaternion_at + 3] = w
+    sec_word = sec & 0xFFFFFFFF
+    for i in range(stamp_words.shape[0]):
+        words[stamp_words[i]] = sec_word
+        words[stamp_words[i] + 1] = nanosec
+    return True
+
+
+@functools.cache
+def prepare() -> None:
+    """Compile (or load from numba's cache) the I/O kernels now, not at the first message."""
+    index = np.zeros(1, dtype=np.intp)
+    pack_outputs(np.zeros(16), index, np.zeros(4), index, 0, 0, np.zeros(2, dtype=np.uint32),
+                 index, 1, 1)
+    message = np.frombuffer(bytes(16), dtype=np.uint8)  # the intake's compiled reader too
+    read_known_joint_state(message, 0, 16, np.zeros(4, dtype=np.uint8), index, True, 1.0,
+                           np.zeros(1), np.zeros(1))
+    quaternion_from_rotation(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
