@@ -1,4 +1,4 @@
-"""Length expressions in robot files, read by a small restricted parser.
+"""Length expressions in robot files, read by Python's parser and a whitelist of node types.
 
 A robot file may write a coordinate as an expression of its declared length
 symbols, for instance ``l0 + l3`` or ``-(a8 + b8) / 2``. The grammar is
@@ -8,14 +8,18 @@ symbols, for instance ``l0 + l3`` or ``-(a8 + b8) / 2``. The grammar is
     unary  := '-' unary | '+' unary | atom
     atom   := NUMBER | NAME | '(' expr ')'
 
-where NAME is a declared length symbol or the constant ``pi``. Nothing else is
-accepted: no calls, no attributes, no indexing, no strings. File contents never
-reach ``eval``, ``sympify`` or ``parse_expr``; the parsed tree is evaluated by
-the two small walkers below, to a float or to a sympy expression.
+where NAME is a declared length symbol or the constant ``pi``. ``ast.parse(mode="eval")``
+reads the text (after a check that it holds only letters, digits, ``_ . + - * / ( )`` and
+spaces); the tree it gives is walked, never compiled, and every node that is not one of
+the grammar's (a number written in decimal, a name, unary +/-, binary + - * /) is refused:
+no calls, no attributes, no indexing, no strings, no other operators. File contents never
+reach ``eval``, ``sympify`` or ``parse_expr``; the accepted tree is evaluated by the two
+small walkers below, to a float or to a sympy expression.
 """
 
 from __future__ import annotations
 
+import ast
 import math
 import re
 from collections.abc import Callable, Mapping
@@ -28,10 +32,9 @@ if TYPE_CHECKING:  # sympy is imported lazily: numeric users never pay for it
 MAX_EXPRESSION_LENGTH = 200
 MAX_NESTING_DEPTH = 32
 
-_TOKEN = re.compile(
-    r"\s*(?:(?P<number>(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?)"
-    r"|(?P<name>[A-Za-z_][A-Za-z0-9_]*)|(?P<op>[-+*/()]))"
-)
+_CHARACTERS = re.compile(r"[A-Za-z0-9_.+\-*/()\s]*")
+_DECIMAL = re.compile(r"(?:\d+\.?\d*|\.\d+)(?:[eE][+-]?\d+)?")  # no 0x, 1_0, 1j
+_BINARY = {ast.Add: "+", ast.Sub: "-", ast.Mult: "*", ast.Div: "/"}
 
 
 class ExpressionError(ValueError):
@@ -118,99 +121,59 @@ def parse_expression(text: str, declared: set[str] | frozenset[str]) -> Expressi
         )
     if len(text) > MAX_EXPRESSION_LENGTH:
         raise ExpressionError(f"expression longer than {MAX_EXPRESSION_LENGTH} characters")
-    tokens = _tokenize(text)
-    parser = _Parser(tokens, frozenset(declared), text)
-    tree = parser.expr(0)
-    if parser.pos != len(tokens):
-        raise ExpressionError(f"unexpected {tokens[parser.pos][1]!r} in {text!r}")
+    allowed = _CHARACTERS.match(text)
+    if allowed is not None and allowed.end() < len(text):
+        raise ExpressionError(f"character {text[allowed.end()]!r} is not allowed in {text!r}")
+    source = " ".join(text.split())  # any whitespace between tokens, as a space
+    if not source:
+        raise ExpressionError("empty expression")
+    depth = deepest = 0
+    for character in source:
+        depth += (character == "(") - (character == ")")
+        deepest = max(deepest, depth)
+    try:
+        body = ast.parse(source, mode="eval").body
+    except SyntaxError as exc:
+        raise ExpressionError(f"cannot read {text!r}: {exc.msg}") from None
+    tree = _Reader(source, frozenset(declared), text).node(body, deepest)
     return Expression(tree, text.strip())
 
 
-def _tokenize(text: str) -> list[tuple[str, str]]:
-    tokens: list[tuple[str, str]] = []
-    pos = 0
-    stripped_end = len(text.rstrip())
-    while pos < stripped_end:
-        m = _TOKEN.match(text, pos)
-        if m is None or m.end() == pos:
-            bad = text[pos:].lstrip()[:1]
-            raise ExpressionError(f"character {bad!r} is not allowed in {text!r}")
-        kind = m.lastgroup
-        assert kind is not None
-        tokens.append((kind, m.group(kind)))
-        pos = m.end()
-    if not tokens:
-        raise ExpressionError("empty expression")
-    return tokens
+class _Reader:
+    """The whitelist: ``ast`` nodes of the grammar -> the expression tree, anything else
+    refused with one line naming it."""
 
-
-class _Parser:
-    def __init__(self, tokens: list[tuple[str, str]], declared: frozenset[str], text: str) -> None:
-        self.tokens = tokens
-        self.pos = 0
+    def __init__(self, source: str, declared: frozenset[str], text: str) -> None:
+        self.source = source
         self.declared = declared
         self.text = text
 
-    def _peek(self) -> tuple[str, str] | None:
-        return self.tokens[self.pos] if self.pos < len(self.tokens) else None
-
-    def _take(self) -> tuple[str, str]:
-        tok = self._peek()
-        if tok is None:
-            raise ExpressionError(f"expression ends too early: {self.text!r}")
-        self.pos += 1
-        return tok
-
-    def _check_depth(self, depth: int) -> None:
-        if depth > MAX_NESTING_DEPTH:
+    def node(self, node: ast.expr, depth: int) -> Node:
+        if depth > MAX_NESTING_DEPTH:  # parentheses, then each unary sign, counted
             raise ExpressionError(f"expression nested deeper than {MAX_NESTING_DEPTH}")
-
-    def expr(self, depth: int) -> Node:
-        self._check_depth(depth)
-        node = self.term(depth)
-        while (tok := self._peek()) is not None and tok[1] in "+-" and tok[0] == "op":
-            self.pos += 1
-            node = Binary(tok[1], node, self.term(depth))
-        return node
-
-    def term(self, depth: int) -> Node:
-        node = self.unary(depth)
-        while (tok := self._peek()) is not None and tok[1] in "*/" and tok[0] == "op":
-            self.pos += 1
-            node = Binary(tok[1], node, self.unary(depth))
-        return node
-
-    def unary(self, depth: int) -> Node:
-        self._check_depth(depth)
-        tok = self._peek()
-        if tok is not None and tok == ("op", "-"):
-            self.pos += 1
-            return Negate(self.unary(depth + 1))
-        if tok is not None and tok == ("op", "+"):
-            self.pos += 1
-            return self.unary(depth + 1)
-        return self.atom(depth)
-
-    def atom(self, depth: int) -> Node:
-        kind, value = self._take()
-        if kind == "number":
-            return Number(value, float(value))
-        if kind == "name":
-            if value != "pi" and value not in self.declared:
+        if isinstance(node, ast.BinOp) and type(node.op) in _BINARY:
+            return Binary(_BINARY[type(node.op)], self.node(node.left, depth),
+                          self.node(node.right, depth))
+        if isinstance(node, ast.UnaryOp) and isinstance(node.op, (ast.USub, ast.UAdd)):
+            operand = self.node(node.operand, depth + 1)
+            return Negate(operand) if isinstance(node.op, ast.USub) else operand
+        if isinstance(node, ast.Name):
+            if node.id != "pi" and node.id not in self.declared:
                 known = ", ".join(sorted(self.declared)) or "none"
                 raise ExpressionError(
-                    f"unknown symbol {value!r} in {self.text!r} (declared lengths: {known})"
+                    f"unknown symbol {node.id!r} in {self.text!r} (declared lengths: {known})"
                 )
-            nxt = self._peek()
-            if nxt is not None and nxt == ("op", "("):
-                raise ExpressionError(f"function calls are not allowed: {self.text!r}")
-            return Name(value)
-        if value == "(":
-            node = self.expr(depth + 1)
-            if self._take() != ("op", ")"):
-                raise ExpressionError(f"missing ')' in {self.text!r}")
-            return node
-        raise ExpressionError(f"unexpected {value!r} in {self.text!r}")
+            return Name(node.id)
+        if isinstance(node, ast.Constant):
+            written = ast.get_source_segment(self.source, node) or ""
+            if _DECIMAL.fullmatch(written) and type(node.value) in (int, float):
+                return Number(written, float(written))
+            raise ExpressionError(f"{written!r} is not a decimal number: {self.text!r}")
+        if isinstance(node, ast.Call):
+            raise ExpressionError(f"function calls are not allowed: {self.text!r}")
+        raise ExpressionError(
+            f"{ast.get_source_segment(self.source, node)!r} is not allowed in {self.text!r} "
+            "(only numbers, lengths, pi, + - * / and parentheses)")
 
 
 def _collect_names(node: Node, out: set[str]) -> None:
