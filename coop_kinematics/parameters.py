@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from coop_kinematics.kinematics.method import METHODS
 from coop_kinematics.output_messages import RELATIVE_OUTPUT_MESSAGES, ROBOT_OUTPUT_MESSAGES
 from coop_kinematics.streams.estimator import ACCELERATION_MODES, EstimatorConfig
 from coop_kinematics.streams.pairing import StampPairing
@@ -353,7 +354,7 @@ def robot_kinematics_method_specs() -> tuple[ParameterSpec, ...]:
             "fast",
             "Kinematics evaluator: 'fast' (generated closed forms, filled in place) or "
             "'reference' (the generic matrix-exponential sweep); same numbers to 1e-12.",
-            choices=("fast", "reference"),
+            choices=METHODS,
         ),
     )
 

@@ -20,11 +20,12 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Literal
+from typing import TYPE_CHECKING
 
 import numpy as np
 
 from coop_kinematics.kinematics.evaluator import Evaluator, evaluator_for, load_if_compiled_before
+from coop_kinematics.kinematics.method import KinematicsMethod, check_method
 from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
 from coop_kinematics.model.robot import Joint, JointLimits, JointType, RobotModel, Vec3Expr
 from coop_kinematics.model.robot_file import load_robot_model
@@ -32,13 +33,7 @@ from coop_kinematics.model.robot_file import load_robot_model
 if TYPE_CHECKING:
     from coop_kinematics.kinematics.symbolic import SymbolicKinematics
 
-KinematicsMethod = Literal["fast", "reference"]
 ArrayLike = Sequence[float] | np.ndarray
-
-
-def _check_method(method: str) -> None:
-    if method not in ("fast", "reference"):
-        raise ValueError(f"method must be 'fast' or 'reference'; got {method!r}")
 
 
 class Robot:
@@ -91,7 +86,7 @@ class Robot:
         """
         if method == "fast":
             return evaluator_for(self._model, frame).state(q, qd, qdd)
-        _check_method(method)
+        check_method(method)
         from coop_kinematics.kinematics.reference import frame_kinematics
 
         return frame_kinematics(self._model, q, qd, qdd, frame)
@@ -108,7 +103,7 @@ class Robot:
             frame, method: as for :meth:`kinematics`.
             out: write into the batch of an earlier call with the same N and frame (or its
                 (N, size) float64 ``rows``) instead of new memory, and return it; see
-                :meth:`Evaluator.batch`. Only the generated path takes it.
+                :meth:`Evaluator.batch`. Only the fast path takes it.
 
         Example:
             >>> batch = load_robot("2r").kinematics_batch(np.zeros((1000, 2)))
@@ -117,9 +112,9 @@ class Robot:
         """
         if method == "fast":
             return evaluator_for(self._model, frame).batch(q, qd, qdd, out=out)
-        _check_method(method)
+        check_method(method)
         if out is not None:
-            raise ValueError("out= needs the generated evaluator (method 'fast'); the "
+            raise ValueError("out= needs method 'fast' (the generated evaluator); the "
                              "reference path always returns new arrays")
         from coop_kinematics.kinematics.reference import frame_kinematics_batch
 
@@ -142,7 +137,7 @@ class Robot:
         if method == "fast":
             return tuple(evaluator_for(self._model, f).state(q, qd, qdd)
                          for f in range(1, self.n_joints + 2))
-        _check_method(method)
+        check_method(method)
         from coop_kinematics.kinematics.reference import all_frame_kinematics
 
         return all_frame_kinematics(self._model, q, qd, qdd)

@@ -12,7 +12,7 @@ batch loop over N rows. The reference runs the same function over floats.
 from __future__ import annotations
 
 import threading
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -24,10 +24,9 @@ from coop_kinematics.kinematics.algebra import FLOATS, SympyAlgebra, Tracer
 from coop_kinematics.kinematics.cache import Kernel, compile_program
 from coop_kinematics.kinematics.evaluator import Evaluator, evaluator_for
 from coop_kinematics.kinematics.layout import Layout, RowPool
+from coop_kinematics.kinematics.method import KinematicsMethod, check_method
 from coop_kinematics.kinematics.trace import Argument, Program, trace
 from coop_kinematics.model.robot import RobotModel
-
-Method = Literal["fast", "reference"]
 
 
 def _as_pose(value: ArrayLike | None, name: str) -> FloatArray:
@@ -182,7 +181,7 @@ class Cooperation:
     def evaluate(self, q_tool: ArrayLike, qd_tool: ArrayLike | None,
                  qdd_tool: ArrayLike | None, q_part: ArrayLike,
                  qd_part: ArrayLike | None, qdd_part: ArrayLike | None,
-                 method: Method = "fast") -> CooperationState:
+                 method: KinematicsMethod = "fast") -> CooperationState:
         """Relative pose, twists, acceleration and Jacobians at one instant.
 
         Inputs: each robot's joint positions, velocities and accelerations in its
@@ -203,15 +202,14 @@ class Cooperation:
             tool = self._tool_ev.state(q_tool, qd_tool, qdd_tool)
             part = self._part_ev.state(q_part, qd_part, qdd_part)
             return self._combine_rows(tool.row, part.row)
-        if method != "reference":
-            raise ValueError(f"method must be 'fast' or 'reference'; got {method!r}")
+        check_method(method)
         from coop_kinematics.kinematics.reference import frame_kinematics
 
         return self.combine(frame_kinematics(self._tool_model, q_tool, qd_tool, qdd_tool),
                             frame_kinematics(self._part_model, q_part, qd_part, qdd_part),
                             method="reference")
 
-    def combine(self, tool_state: Any, part_state: Any, method: Method = "fast"
+    def combine(self, tool_state: Any, part_state: Any, method: KinematicsMethod = "fast"
                 ) -> CooperationState:
         """The relative quantities from each robot's tip state (a KinematicState, or anything
         with ``pose``, ``twist``, ``accel``, ``jacobian``, ``jacobian_dot`` in its base).
@@ -223,8 +221,7 @@ class Cooperation:
         part_row = self._row_of(part_state, self._part_ev)
         if method == "fast":
             return self._combine_rows(tool_row, part_row)
-        if method != "reference":
-            raise ValueError(f"method must be 'fast' or 'reference'; got {method!r}")
+        check_method(method)
         rotation, position = _base_motion(self._base.tolist())
         outputs = relative_motion(
             FLOATS, TipMotion.from_row(tool_row.tolist(), self._tool_ev.layout),

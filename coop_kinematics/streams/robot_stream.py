@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
+from coop_kinematics.kinematics.method import check_method
 from coop_kinematics.streams import kernels
 from coop_kinematics.streams.counting import InputCounter, InputStamps
 from coop_kinematics.streams.estimator import DerivativeEstimator, EstimatorConfig, ResetCause
@@ -64,7 +65,6 @@ NON_FINITE_RESULT = Rejection(
     RejectReason.NON_FINITE_RESULT,
     "kinematics of this joint state is not finite (values too large)",
 )
-METHODS = ("fast", "reference")
 
 
 class RowEvaluator(Protocol):
@@ -97,7 +97,7 @@ class _GeneratedRows:
         return self._evaluator.batch(q, qd, qdd, out=out)
 
 
-def generated_rows(robot: Robot, frame: int | str | None) -> RowEvaluator:
+def fast_rows(robot: Robot, frame: int | str | None) -> RowEvaluator:
     """The one place the stream gets a robot's compiled evaluator of ``frame``."""
     return _GeneratedRows(robot, frame)
 
@@ -108,9 +108,9 @@ class _ReferenceRows:
     def __init__(self, robot: Robot, frame: int | str | None) -> None:
         self._robot = robot
         self._frame = frame
-        generated = generated_rows(robot, frame)
-        self.layout = generated.layout
-        self.size = generated.size
+        fast = fast_rows(robot, frame)
+        self.layout = fast.layout
+        self.size = fast.size
 
     def evaluate_into(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                       out: np.ndarray) -> None:
@@ -168,8 +168,7 @@ class RobotStream:
                  max_abs_value: float = 1.0e6, *, need_qd: bool = True,
                  need_qdd: bool = True, frame: int | str | None = None,
                  method: str = "fast", losses_from_stamps: bool = False) -> None:
-        if method not in METHODS:
-            raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+        check_method(method)
         self.robot = robot
         self.n = robot.n_joints
         self.validator = JointStateValidator(robot.joint_names, max_abs_value)
@@ -179,7 +178,7 @@ class RobotStream:
                                   self.estimator.config.max_gap_s)
         self.need_qd = need_qd
         self.need_qdd = need_qdd
-        evaluator = (generated_rows(robot, frame) if method == "fast"
+        evaluator = (fast_rows(robot, frame) if method == "fast"
                      else _ReferenceRows(robot, frame))
         self.evaluator: RowEvaluator = evaluator
         self.layout = evaluator.layout
