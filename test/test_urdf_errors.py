@@ -164,6 +164,9 @@ CASES: list[tuple[str, str | bytes, str | None, str | None, str | re.Pattern[str
     # -- the chain's own limits (Pinocchio loads these documents)
     ("floating joint on the chain", with_j2(jtype="floating"), "a", "c",
      f"t.urdf: joint 'j2': type 'floating' is not supported {ONLY}", False),
+    ("joint name with a quote (make fuzz, 2026-12-24)",
+     robot(R_AB, joint("'j2", "floating", "b", "c")), "a", "c",
+     f"t.urdf: joint \"'j2\": type 'floating' is not supported {ONLY}", False),
     ("planar joint on the chain", with_j2(jtype="planar"), "a", "c",
      f"t.urdf: joint 'j2': type 'planar' is not supported {ONLY}", False),
     ("mimic joint on the chain", with_j2(MIMIC), "a", "c",

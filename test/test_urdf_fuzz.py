@@ -105,13 +105,15 @@ def test_truncated_real_description_gives_a_robot_or_one_line(fraction: float,
 
 
 # What we refuse although urdfdom and Pinocchio load the text: what the chain cannot hold or
-# use, and the deliberate differences of docs/urdf.md
+# use, and the deliberate differences of docs/urdf.md. Names are quoted as repr quotes them
+# (a name holding ' is written in double quotes; ' and \ inside are escaped).
+_QUOTED = r"""(?:'(?:[^'\\]|\\.)*'|"(?:[^"\\]|\\.)*")"""
 _OURS_ONLY = re.compile(
     r"fz\.urdf: (base_link|tip_link): .*"
-    r"|fz\.urdf: joint '[^']*': (type '(floating|planar)' is not supported|mimics joint"
+    rf"|fz\.urdf: joint {_QUOTED}: (type '(floating|planar)' is not supported|mimics joint"
     r"|axis xyz is the zero vector|<axis> has no xyz|limit lower .* is above upper"
     r"|limit drake:acceleration|the chain's geometry overflows).*"
-    r"|fz\.urdf: robot: version '.*' is not 1\.0: .*"
+    rf"|fz\.urdf: robot: version {_QUOTED} is not 1\.0: .*"
     r"|fz\.urdf: .* is not UTF-8 text .*")
 
 

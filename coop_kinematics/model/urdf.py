@@ -39,7 +39,7 @@ from coop_kinematics.model.urdf_document import (
     parse_number,
     read_urdf_document,
 )
-from coop_kinematics.model.xml_reader import shown
+from coop_kinematics.model.xml_reader import quoted, shown
 from coop_kinematics.rotation import rotation_from_rpy, rpy_from_rotation
 
 _MOVING_TYPES = {"revolute": "R", "continuous": "R", "prismatic": "T"}
@@ -179,7 +179,7 @@ def _choose_base(document: UrdfDocument, base_link: str | None, source: str) -> 
         if base_link not in set(document.links):
             links = _link_list(document.links)
             raise RobotFileError(source, "base_link",
-                                 f"no link '{shown(base_link)}' (links: {links})")
+                                 f"no link {quoted(base_link)} (links: {links})")
         return base_link
     roots = [name for name in document.links if name not in document.parent_joint]
     if len(roots) != 1:
@@ -193,7 +193,7 @@ def _choose_tip(document: UrdfDocument, base: str, tip_link: str | None, source:
         if tip_link not in set(document.links):
             links = _link_list(document.links)
             raise RobotFileError(source, "tip_link",
-                                 f"no link '{shown(tip_link)}' (links: {links})")
+                                 f"no link {quoted(tip_link)} (links: {links})")
         return tip_link
     leaves: list[str] = []
     stack = [base]
@@ -204,7 +204,7 @@ def _choose_tip(document: UrdfDocument, base: str, tip_link: str | None, source:
             leaves.append(link)
         stack.extend(below)
     if len(leaves) != 1:
-        raise RobotFileError(source, "tip_link", f"not given and '{shown(base)}' has {len(leaves)} "
+        raise RobotFileError(source, "tip_link", f"not given and {quoted(base)} has {len(leaves)} "
                              f"leaf links below it ({_link_list(leaves)}): name one")
     return leaves[0]
 
@@ -213,14 +213,14 @@ def _joints_between(document: UrdfDocument, base: str, tip: str,
                     source: str) -> list[UrdfJoint]:
     """URDF joints from base down to tip, in chain order."""
     if base == tip:
-        raise RobotFileError(source, "tip_link", f"'{shown(tip)}' is the base link itself")
+        raise RobotFileError(source, "tip_link", f"{quoted(tip)} is the base link itself")
     chain: list[UrdfJoint] = []
     link = tip
     while link != base:
         joint = document.parent_joint.get(link)
         if joint is None:
             raise RobotFileError(source, "tip_link",
-                                 f"link '{shown(tip)}' is not below base link '{shown(base)}'")
+                                 f"link {quoted(tip)} is not below base link {quoted(base)}")
         chain.append(joint)
         link = joint.parent
     chain.reverse()
@@ -249,7 +249,7 @@ def chain_joint_limits(joint: UrdfJoint, source: str) -> UrdfJointLimits | None:
     limit = joint.limit
     if limit is None:
         return None
-    key = f"joint '{shown(joint.name)}'"
+    key = f"joint {quoted(joint.name)}"
     lower, upper = -math.inf, math.inf
     if joint.type in ("revolute", "prismatic"):
         # the largest double, Pinocchio's "no limit" and what model_to_urdf writes, is none
@@ -263,7 +263,7 @@ def chain_joint_limits(joint: UrdfJoint, source: str) -> UrdfJointLimits | None:
         value = parse_number(limit.drake_acceleration)
         if value is None or value < 0.0:
             raise RobotFileError(source, key, f"limit drake:acceleration "
-                                 f"'{shown(limit.drake_acceleration)}' is not a number >= 0")
+                                 f"{quoted(limit.drake_acceleration)} is not a number >= 0")
         acceleration = value
     return UrdfJointLimits(lower, upper, velocity, acceleration)
 
@@ -281,7 +281,7 @@ def _origin_transform(joint: UrdfJoint) -> np.ndarray:
 
 def _joint_axis(joint: UrdfJoint, source: str) -> np.ndarray:
     """Unit axis of a moving joint in its own frame ((1, 0, 0) when <axis> is absent)."""
-    key = f"joint '{shown(joint.name)}'"
+    key = f"joint {quoted(joint.name)}"
     axis = np.array(joint.axis, dtype=float)
     norm = float(np.linalg.norm(axis))
     if joint.axis_without_xyz:
@@ -302,12 +302,12 @@ def _chain_arrays(document: UrdfDocument, chain: list[UrdfJoint], base: str, tip
     limits: list[UrdfJointLimits | None] = []
     pose = np.eye(4)  # current frame in base_link, zero configuration
     for joint in chain:
-        key = f"joint '{shown(joint.name)}'"
+        key = f"joint {quoted(joint.name)}"
         if joint.type in _REFUSED_TYPES:
             raise RobotFileError(source, key, f"type '{joint.type}' is not supported (only "
                                  "revolute, continuous, prismatic and fixed joints)")
         if joint.type in _MOVING_TYPES and joint.mimic is not None:
-            raise RobotFileError(source, key, f"mimics joint '{shown(joint.mimic)}': mimic "
+            raise RobotFileError(source, key, f"mimics joint {quoted(joint.mimic)}: mimic "
                                  "joints are not supported")
         pose = pose @ _origin_transform(joint)
         if not np.all(np.isfinite(pose)):
@@ -323,8 +323,8 @@ def _chain_arrays(document: UrdfDocument, chain: list[UrdfJoint], base: str, tip
         limits.append(chain_joint_limits(joint, source))
     if not names:
         raise RobotFileError(source, "tip_link",
-                             f"no revolute, continuous or prismatic joint between '{shown(base)}' "
-                             f"and '{shown(tip)}'")
+                             f"no revolute, continuous or prismatic joint between {quoted(base)} "
+                             f"and {quoted(tip)}")
     return UrdfChain(
         robot_name=document.name,
         joint_names=tuple(names),

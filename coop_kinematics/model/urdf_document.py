@@ -45,6 +45,7 @@ from coop_kinematics.model.xml_reader import (
     XmlSyntaxError,
     decode_xml_bytes,
     has_undecodable,
+    quoted,
     read_xml,
     shown,
 )
@@ -150,7 +151,7 @@ def _check_version(robot: XmlElement, source: str) -> None:
         elif values != [1, 0]:
             problem = "is not 1.0: ROS 2 Jazzy's urdfdom (4.x) reads only URDF 1.0"
     if problem:
-        raise RobotFileError(source, "robot", f"version '{shown(version)}' {problem}")
+        raise RobotFileError(source, "robot", f"version {quoted(version)} {problem}")
 
 
 def _split_string(text: str, separator: str) -> list[str]:
@@ -169,7 +170,7 @@ def _links(robot: XmlElement, source: str) -> tuple[str, ...]:
         if name is None:
             raise RobotFileError(source, f"link (line {element.line})", "no name attribute")
         if name in seen:
-            raise RobotFileError(source, f"link '{shown(name)}'", "declared more than once")
+            raise RobotFileError(source, f"link {quoted(name)}", "declared more than once")
         seen.add(name)
         names.append(name)
     if not names:
@@ -185,7 +186,7 @@ def _joint(element: XmlElement, source: str) -> UrdfJoint:
     name = _text(element, "name", source, f"joint (line {element.line})")
     if name is None:
         raise RobotFileError(source, f"joint (line {element.line})", "no name attribute")
-    key = f"joint '{shown(name)}'"
+    key = f"joint {quoted(name)}"
     origin = element.first("origin")
     xyz = _vector(origin, "xyz", source, key, "origin xyz") if origin else None
     rpy = _vector(origin, "rpy", source, key, "origin rpy") if origin else None
@@ -289,7 +290,7 @@ def _text(element: XmlElement | None, attribute: str, source: str, key: str) -> 
         return None
     value = element.attributes.get(attribute)
     if value is not None and has_undecodable(value):
-        raise RobotFileError(source, key, f"{attribute} '{shown(value)}' is not UTF-8 text "
+        raise RobotFileError(source, key, f"{attribute} {quoted(value)} is not UTF-8 text "
                              "(declare the file's encoding in its XML declaration)")
     return value
 
@@ -311,7 +312,7 @@ def _scalar(element: XmlElement, attribute: str, source: str, key: str,
         return None
     value = parse_number(text)
     if value is None:
-        raise RobotFileError(source, key, f"{what} '{shown(text)}' is not a number")
+        raise RobotFileError(source, key, f"{what} {quoted(text)} is not a number")
     return value
 
 
@@ -325,10 +326,10 @@ def _vector(element: XmlElement, attribute: str, source: str, key: str,
     values = [parse_number(piece) for piece in pieces]
     for piece, value in zip(pieces, values, strict=True):
         if value is None:
-            raise RobotFileError(source, key, f"{what} '{shown(text)}': '{shown(piece)}' is "
+            raise RobotFileError(source, key, f"{what} {quoted(text)}: {quoted(piece)} is "
                                  "not a number")
     if len(values) != 3:
-        raise RobotFileError(source, key, f"{what} '{shown(text)}' is not three numbers")
+        raise RobotFileError(source, key, f"{what} {quoted(text)} is not three numbers")
     x, y, z = (float(v) for v in values if v is not None)
     return (x, y, z)
 
@@ -344,16 +345,16 @@ def _tree(links: tuple[str, ...], joints: tuple[UrdfJoint, ...], source: str
     children: dict[str, list[str]] = {}
     names: set[str] = set()
     for joint in joints:
-        key = f"joint '{shown(joint.name)}'"
+        key = f"joint {quoted(joint.name)}"
         if joint.name in names:
             raise RobotFileError(source, key, "declared more than once")
         names.add(joint.name)
         for role, link in (("parent", joint.parent), ("child", joint.child)):
             if link not in declared:
-                raise RobotFileError(source, key, f"{role} link '{shown(link)}' is not declared")
+                raise RobotFileError(source, key, f"{role} link {quoted(link)} is not declared")
         if joint.child in parent_joint:
-            raise RobotFileError(source, key, f"link '{shown(joint.child)}' already has a parent "
-                                 f"joint ('{shown(parent_joint[joint.child].name)}')")
+            raise RobotFileError(source, key, f"link {quoted(joint.child)} already has a parent "
+                                 f"joint ({quoted(parent_joint[joint.child].name)})")
         parent_joint[joint.child] = joint
         children.setdefault(joint.parent, []).append(joint.child)
     _check_no_loop(links, parent_joint, source)
@@ -370,7 +371,7 @@ def _check_no_loop(links: tuple[str, ...], parent_joint: Mapping[str, UrdfJoint]
         link = start
         while link not in reaches_root and link in parent_joint:
             if link in on_path:
-                raise RobotFileError(source, f"link '{shown(link)}'", "the joints form a loop")
+                raise RobotFileError(source, f"link {quoted(link)}", "the joints form a loop")
             path.append(link)
             on_path.add(link)
             link = parent_joint[link].parent

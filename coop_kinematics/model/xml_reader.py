@@ -139,12 +139,25 @@ def has_undecodable(text: str) -> bool:
 
 
 _UNPRINTABLE = re.compile(r"[\x00-\x1f\x7f\udc80-\udcff]")
+# repr's \udcNN of an undecodable byte (after an even run of backslashes: not a literal one)
+_SURROGATE_ESCAPE = re.compile(r"(?<!\\)((?:\\\\)*)\\udc([89a-f][0-9a-f])")
 
 
 def shown(text: str) -> str:
     """``text`` for a one-line message: control characters and undecodable bytes written as
     ``\\n``, ``\\t``, ``\\xNN``."""
     return _UNPRINTABLE.sub(_escape, text)
+
+
+def quoted(text: str) -> str:
+    """``text`` in quotes for a message, unambiguously: ``repr`` (a name holding a quote is
+    written ``"'j1"``, a backslash ``\\\\``), with undecodable bytes as ``\\xNN``.
+
+    Example:
+        >>> print(quoted("j1"), quoted("'j1"), quoted("caf\\udce9"))
+        'j1' "'j1" 'caf\\xe9'
+    """
+    return _SURROGATE_ESCAPE.sub(r"\1\\x\2", repr(text))
 
 
 def _escape(match: re.Match[str]) -> str:
@@ -318,7 +331,7 @@ def _tag_step_by_step(text: str, start: int, line: int, lines: _Lines
         key, double_quoted, single_quoted = attribute.groups()
         if key in attributes:
             raise XmlSyntaxError(lines.at(pos),
-                                 f"attribute '{shown(key)}' repeated in <{shown(name)}>")
+                                 f"attribute {quoted(key)} repeated in <{shown(name)}>")
         attributes[key] = _attribute_value(
             double_quoted if double_quoted is not None else single_quoted)
         pos = attribute.end()

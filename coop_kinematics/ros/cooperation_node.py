@@ -157,8 +157,8 @@ class CooperationNode(Node):
         tool, part = self.tool_robot, self.part_robot
         self.diagnostics.status.hardware_id = f"{tool.name}+{part.name}"
         self.get_logger().info(
-            f"tool robot '{tool.name}' {list(tool.joint_names)} -> {tool_frame}; part robot "
-            f"'{part.name}' {list(part.joint_names)} -> {part_frame}; publishing "
+            f"tool robot {tool.name!r} {list(tool.joint_names)} -> {tool_frame}; part robot "
+            f"{part.name!r} {list(part.joint_names)} -> {part_frame}; publishing "
             f"{list(self.outputs)}")
 
     @property
@@ -231,7 +231,7 @@ class CooperationNode(Node):
                 throttle_duration_sec=1.0)
             return
         if self.staleness.arrived(entry.index, self._monotonic()):
-            self.get_logger().info(f"{role} robot '{entry.robot.name}' is back")
+            self.get_logger().info(f"{role} robot {entry.robot.name!r} is back")
             self.diagnostics.publish_now()
         row = entry.stream.row
         partner = self.pairing.offer(entry.index, stamp_ns, row.copy(), header_stamp=stamped)

@@ -244,7 +244,7 @@ def cooperation_status(node: Any, status: DiagnosticStatus, pair_rate: float, no
         period = counter.period_snapshot(now_ns)
         robot = entry.index
         state = staleness.state(robot)
-        name = f"{role} robot '{entry.robot.name}'"
+        name = f"{role} robot {entry.robot.name!r}"
         if state is Liveness.STALE:
             level = ERROR
             problems.append(f"{name} stale: no {role}/joint_states for "

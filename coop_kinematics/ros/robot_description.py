@@ -213,8 +213,8 @@ class RobotDescriptionSource:
             kept = self.robot
             return self._refuse(
                 DescriptionState.JOINT_MISMATCH,
-                f"joint(s) {shown} of robot '{robot.name}' are not in the joint_states in "
-                f"flight (joints {in_flight}); keeping robot '{kept.name}' "
+                f"joint(s) {shown} of robot {robot.name!r} are not in the joint_states in "
+                f"flight (joints {in_flight}); keeping robot {kept.name!r} "
                 f"(joints {', '.join(kept.joint_names)})",
                 digest,
             )
@@ -234,7 +234,7 @@ class RobotDescriptionSource:
         self.last_problem = ""
         what = "rebuilt the model" if previous is not None else "model built"
         self.node.get_logger().info(
-            f"{self.topic}: {what}: robot '{robot.name}' joints {list(robot.joint_names)}, "
+            f"{self.topic}: {what}: robot {robot.name!r} joints {list(robot.joint_names)}, "
             f"chain {robot.base_frame} -> {robot.tip_frame}"
         )
         return self.state
@@ -252,7 +252,7 @@ class RobotDescriptionSource:
     def _refuse(self, state: DescriptionState, problem: str, digest: bytes) -> DescriptionState:
         self.counts[state.value] += 1
         self.state = state
-        kept = (f"keeping robot '{self.robot.name}'" if self.robot is not None
+        kept = (f"keeping robot {self.robot.name!r}" if self.robot is not None
                 else "still waiting for a usable one")
         self.last_problem = problem if state is DescriptionState.JOINT_MISMATCH else (
             f"{problem}; {kept}")

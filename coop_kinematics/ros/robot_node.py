@@ -142,7 +142,7 @@ class RobotKinematicsNode(Node):
         self.diagnostics.status.hardware_id = robot.name
         self.robot = robot
         self.get_logger().info(
-            f"robot '{robot.name}' joints {list(robot.joint_names)}; "
+            f"robot {robot.name!r} joints {list(robot.joint_names)}; "
             f"publishing {list(self.outputs)} in frames {base_frame}/{tip_frame}"
         )
 
