@@ -25,7 +25,6 @@ from std_msgs.msg import Float64MultiArray
 from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
-from coop_kinematics.ros.diagnostics import ERROR, WARN
 from coop_kinematics.ros.message_conversions import (
     accel_to_array,
     matrix_from_multiarray,
@@ -34,6 +33,7 @@ from coop_kinematics.ros.message_conversions import (
 )
 from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.streams import PART, TOOL, Liveness
+from coop_kinematics.streams.input_report import ERROR, WARN
 from coop_kinematics.testing import RosHarness, joint_state
 
 TOOL_BASE = [0.8, -0.3, 0.15, 0.2, -0.4, 0.9]

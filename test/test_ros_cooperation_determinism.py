@@ -29,10 +29,10 @@ from rclpy.serialization import serialize_message
 
 from coop_kinematics import load_robot
 from coop_kinematics.cooperation import Cooperation
-from coop_kinematics.ros.diagnostics import ERROR, OK, WAITING_FOR_FIRST, WARN
 from coop_kinematics.ros.message_conversions import accel_to_array, pose_to_matrix, twist_to_array
 from coop_kinematics.ros.robot_node import RobotKinematicsNode
 from coop_kinematics.streams import PART, TOOL, Liveness
+from coop_kinematics.streams.input_report import ERROR, OK, WAITING_FOR_FIRST, WARN
 from coop_kinematics.testing import joint_state
 
 TOOL_JOINTS = ("q1", "q2", "q3", "q4")

@@ -212,7 +212,7 @@ def test_robot_never_heard_from_is_waiting_not_stale(ros):
     its stale_timeout); the other robot is judged as usual."""
     from diagnostic_msgs.msg import DiagnosticArray
 
-    from coop_kinematics.ros.diagnostics import ERROR, WARN
+    from coop_kinematics.streams.input_report import ERROR, WARN
 
     node = ros.start_node(CooperationNode, parameters={"stale_timeout": 0.1,
                                                        "diagnostics_period": 0.2})

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 
-from coop_kinematics.ros.diagnostics import ERROR, OK, manipulability
+from coop_kinematics.ros.diagnostics import manipulability
 from coop_kinematics.ros.message_conversions import (
     MatrixMessage,
     accel_to_array,
@@ -16,6 +16,7 @@ from coop_kinematics.ros.message_conversions import (
     twist_to_array,
 )
 from coop_kinematics.streams.counting import InputCounter, SequenceGapCounter, StampGapCounter
+from coop_kinematics.streams.input_report import ERROR, OK
 
 
 def test_counter_totals_and_periods():

@@ -16,7 +16,6 @@ from test_ros_robot_description import arm_urdf
 
 from coop_kinematics import load_robot
 from coop_kinematics.model.urdf import model_to_urdf
-from coop_kinematics.ros.diagnostics import ERROR, OK, WARN
 from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.ros.robot_description import (
     DescriptionState,
@@ -24,6 +23,7 @@ from coop_kinematics.ros.robot_description import (
     robot_or_description,
 )
 from coop_kinematics.ros.sim_node import JointStateSimNode
+from coop_kinematics.streams.input_report import ERROR, OK, WARN
 
 FIRST = model_to_urdf(load_robot("3r").model)
 SAME_JOINTS = arm_urdf("arm_long", ("q1", "q2", "q3"), (0.4, 0.3, 0.2))

@@ -12,7 +12,6 @@ from rclpy.qos import QoSProfile, ReliabilityPolicy
 from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics import load_robot
-from coop_kinematics.ros.diagnostics import ERROR, LOSS_COUNTING_STAMPS, WARN
 from coop_kinematics.ros.message_conversions import (
     accel_to_array,
     matrix_from_multiarray,
@@ -22,6 +21,7 @@ from coop_kinematics.ros.message_conversions import (
 from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.ros.robot_node import OUTPUTS, RobotKinematicsNode
 from coop_kinematics.streams import DerivativeEstimator, EstimatorConfig
+from coop_kinematics.streams.input_report import ERROR, LOSS_COUNTING_STAMPS, WARN
 from coop_kinematics.testing import RosHarness, joint_state
 
 S = 1_000_000_000

@@ -37,29 +37,31 @@ from coop_kinematics.parameters import (
     set_stale_timeout,
     stale_check_period_s,
 )
-from coop_kinematics.ros.diagnostics import (
-    INTERNAL_ERROR,
-    LOSS_COUNTING_SEQUENCE,
-    LOSS_COUNTING_STAMPS,
-    DiagnosticsPublisher,
-    PeriodRate,
-    cooperation_status,
-)
+from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, cooperation_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
+from coop_kinematics.ros.joint_state_input import deserialize_joint_state
 from coop_kinematics.ros.outputs import RowOutputs, output_publishers, relative_outputs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (
-    RoleInput,
-    continued_role_inputs,
     description_report,
     fill_waiting_status,
-    names_last_matched,
     role_descriptions,
     waiting_role_values,
 )
 from coop_kinematics.streams import ROLES, RejectReason, pair_stamp
+from coop_kinematics.streams.input_report import (
+    INTERNAL_ERROR,
+    LOSS_COUNTING_SEQUENCE,
+    LOSS_COUNTING_STAMPS,
+    PeriodRate,
+)
+from coop_kinematics.streams.joint_state_intake import (
+    RoleInput,
+    continued_role_inputs,
+    names_last_matched,
+)
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
@@ -140,7 +142,8 @@ class CooperationNode(Node):
             self._robots = robots
             return
         cooperation = cooperation_from_parameters(robots, self._base_values)
-        inputs = continued_role_inputs(robots, self.inputs, ROLES, self._stream_args)
+        inputs = continued_role_inputs(robots, self.inputs, ROLES, self._stream_args,
+                                       deserialize_joint_state)
         part_frame = self._frames["part"] or robots["part"].tip_frame
         tool_frame = self._frames["tool"] or robots["tool"].tip_frame
         specs = relative_outputs(self.outputs, part_frame, tool_frame, cooperation.n_joints)

@@ -1,36 +1,22 @@
 """``diagnostic_msgs/DiagnosticArray`` building for the package's nodes.
 
-The input counts themselves are ROS-free (``coop_kinematics.streams.counting``:
-``InputCounter``, ``SequenceGapCounter``, ``StampGapCounter``, ``PeriodCounts``); this
-module turns them into statuses. What it offers:
+The input counts and what the nodes say about them are ROS-free
+(``coop_kinematics.streams.counting``, ``coop_kinematics.streams.input_report``: levels,
+``input_problems``, ``count_values``, ...); this module turns them into statuses:
 
-- ``OK``, ``WARN``, ``ERROR``, ``STALE``: DiagnosticStatus levels as ``bytes`` (the
-  Python type of the ``byte`` field), e.g. ``status.level == ERROR``.
-- ``manipulability(jacobian)``: (w, inverse condition number) from the singular values.
 - ``DiagnosticsPublisher(node, name, hardware_id, build, period_s=1.0)``: creates the
   absolute ``/diagnostics`` publisher and a timer; every period it calls
   ``build(status)`` with a reused ``DiagnosticStatus`` (``name``, ``hardware_id`` set)
   which fills ``level``, ``message`` and ``values`` (``status.values = [KeyValue...]``)
   and publishes the array stamped with the node clock.
 - ``key_values(pairs)``: list of ``KeyValue`` from ``(key, value)`` pairs (``str(value)``).
-- ``input_problems(prefix, counter, period, losses_from_stamps)``: the level and problem
-  lines of one input stream's report period (rejections, losses), as both nodes word them;
-  ``count_values(prefix, counter)``: its ``accepted``, ``rejected``, ``rejected.<reason>``
-  and ``last_rejection`` values.
+- ``manipulability(jacobian)``: (w, inverse condition number) from the singular values.
 - ``cooperation_status(node, status, ...)``: the cooperation node's report (with
   ``extra``: another part's level, problem lines and values appended, e.g. the
   robot_description sources' of ``robot_description.description_report``).
 - ``robot_status(node, status, ...)``: the robot_kinematics node's report once it has a
-  model (``velocity_source_text(stream)``, ``acceleration_source_text(config)``: how it
-  says where qd and qdd come from); ``servo_status(node, status, described, pairs)``: the
-  cooperative_servo node's once it has both robots.
-- ``PeriodRate(start_s)``: events counted in a report period (``count += 1``) and their
-  rate (``take_hz(now_s)``, which starts the next period).
-- ``LOSS_COUNTING_SEQUENCE`` / ``LOSS_COUNTING_STAMPS``: the diagnostics texts saying
-  which of the two loss counts a node reports (publisher sequence gaps, exact; header-stamp
-  gaps, estimated).
-- ``stamp_text(stamp_ns)``: ``"<sec>.<nanosec, 9 digits>"`` (``""`` for None), how the nodes
-  report a stamp in diagnostics (e.g. ``first_input_stamp``).
+  model; ``servo_status(node, status, described, pairs)``: the cooperative_servo node's
+  once it has both robots.
 """
 
 from __future__ import annotations
@@ -42,42 +28,28 @@ import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 
 from coop_kinematics.servo import ServoState
-from coop_kinematics.streams.counting import InputCounter, PeriodCounts
+from coop_kinematics.streams.input_report import (
+    ERROR,
+    OK,
+    WAITING_FOR_FIRST,
+    WARN,
+    acceleration_source_text,
+    count_values,
+    input_problems,
+    stamp_text,
+    velocity_source_text,
+)
 from coop_kinematics.streams.staleness import Liveness
-from coop_kinematics.streams.validation import RejectReason
 
 __all__ = [
-    "ERROR",
-    "OK",
-    "STALE",
-    "PeriodRate",
-    "WARN",
-    "LOSS_COUNTING_SEQUENCE",
-    "LOSS_COUNTING_STAMPS",
     "DiagnosticsPublisher",
-    "INTERNAL_ERROR",
-    "REJECT_KEYS",
     "cooperation_status",
-    "output_subscribers",
-    "count_values",
-    "input_problems",
-    "acceleration_source_text",
     "key_values",
     "manipulability",
+    "output_subscribers",
     "robot_status",
     "servo_status",
-    "stamp_text",
-    "velocity_source_text",
 ]
-
-OK = DiagnosticStatus.OK
-WARN = DiagnosticStatus.WARN
-ERROR = DiagnosticStatus.ERROR
-STALE = DiagnosticStatus.STALE
-
-LOSS_COUNTING_SEQUENCE = "publisher sequence numbers"
-LOSS_COUNTING_STAMPS = "estimated from header-stamp gaps"
-
 
 def manipulability(jacobian: np.ndarray) -> tuple[float, float]:
     """Manipulability of an (m, n) Jacobian (or some of its rows): ``(w, inverse condition)``.
@@ -91,14 +63,6 @@ def manipulability(jacobian: np.ndarray) -> tuple[float, float]:
     if sigma.size == 0 or sigma[0] == 0.0:
         return 0.0, 0.0
     return float(np.prod(sigma)), float(sigma[-1] / sigma[0])
-
-
-def stamp_text(stamp_ns: int | None) -> str:
-    """A stamp (ns) as ``"<sec>.<nanosec>"`` with 9 nanosecond digits; ``""`` for None."""
-    if stamp_ns is None:
-        return ""
-    sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-    return f"{sec}.{nanosec:09d}"
 
 
 def key_values(pairs: Iterable[tuple[str, object]]) -> list[KeyValue]:
@@ -140,66 +104,6 @@ class DiagnosticsPublisher:
         """Destroy the timer and the publisher."""
         self._node.destroy_timer(self._timer)
         self._node.destroy_publisher(self._pub)
-
-
-class PeriodRate:
-    """Events per report period: ``count`` them, ``take_hz(now_s)`` gives their rate since
-    the period's start (0 for an empty period) and starts the next one at ``now_s``."""
-
-    def __init__(self, start_s: float) -> None:
-        self.count = 0
-        self.start_s = start_s
-
-    def take_hz(self, now_s: float) -> float:
-        """Events per second of the period ending at ``now_s``; starts the next one."""
-        period_s = now_s - self.start_s
-        rate = self.count / period_s if period_s > 0 else 0.0
-        self.start_s = now_s
-        self.count = 0
-        return rate
-
-
-INTERNAL_ERROR = "internal_error"  # the nodes' count of an input whose processing failed
-WAITING_FOR_FIRST = "waiting for first joint_states"  # a robot not heard yet (not stale)
-REJECT_KEYS = (*(r.value for r in RejectReason), INTERNAL_ERROR)
-
-
-def input_problems(prefix: str, counter: InputCounter, period: PeriodCounts,
-                   losses_from_stamps: bool, rejections: bool = True) -> tuple[bytes, list[str]]:
-    """Level and problem lines of one input's period: all / some rejected (unless not
-    ``rejections``), inputs lost. ``prefix`` starts each line (``""``, or
-    ``"tool robot '3tr': "``).
-    """
-    level = OK
-    problems = []
-    last = f"(last: {counter.last_reason}: {counter.last_detail})"
-    if not rejections:
-        pass
-    elif period.received > 0 and period.accepted == 0:
-        level = ERROR
-        problems.append(f"{prefix}all {period.rejected} joint_states rejected {last}")
-    elif period.rejected > 0:
-        level = WARN
-        problems.append(f"{prefix}{period.rejected} of {period.received} joint_states "
-                        f"rejected {last}")
-    if period.dropped > 0:
-        level = max(level, WARN)
-        estimated = "; estimated from stamp gaps" if losses_from_stamps else ""
-        problems.append(f"{prefix}{period.dropped} joint_states lost (queue overflow or "
-                        f"transport{estimated})")
-    return level, problems
-
-
-def count_values(prefix: str, counter: InputCounter) -> list[tuple[str, object]]:
-    """``<prefix>accepted``, ``rejected``, ``rejected.<reason>`` (every reason, 0 when
-    none), ``last_rejection`` (``"<reason>: <detail>"``, ``""`` before the first)."""
-    values: list[tuple[str, object]] = [(f"{prefix}accepted", counter.accepted),
-                                        (f"{prefix}rejected", counter.rejected)]
-    values += [(f"{prefix}rejected.{r}", counter.rejected_by_reason.get(r, 0))
-               for r in REJECT_KEYS]
-    last = f"{counter.last_reason}: {counter.last_detail}" if counter.last_reason else ""
-    values.append((f"{prefix}last_rejection", last))
-    return values
 
 
 def output_subscribers(publishers: dict[str, Any]) -> int:
@@ -287,25 +191,6 @@ def cooperation_status(node: Any, status: DiagnosticStatus, pair_rate: float, no
     status.level = level
     status.message = "; ".join(problems) if problems else "ok"
     status.values = key_values(pairs)
-
-
-def velocity_source_text(stream: Any) -> str:
-    """How qd is obtained for the last accepted message of a ``RobotStream`` (diagnostics
-    value)."""
-    source = stream.velocity_source
-    if source == "message":
-        return "from JointState.velocity"
-    if source == "positions":
-        return "estimated from positions (3-point backward difference over stamps)"
-    return "no input yet"
-
-
-def acceleration_source_text(config: Any) -> str:
-    """How qdd is obtained with an ``EstimatorConfig`` (diagnostics value)."""
-    if config.acceleration_mode == "zero":
-        return "zero (acceleration_mode=zero)"
-    cutoff = "unfiltered" if config.cutoff_hz == 0 else f"{config.cutoff_hz:g} Hz low-pass"
-    return f"estimated from velocity differences ({cutoff})"
 
 
 def robot_status(node: Any, status: DiagnosticStatus, publishers: int, now_ns: int,

@@ -13,7 +13,7 @@ import numpy as np
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
-from coop_kinematics.streams.joint_state_cdr import JointStateReader, JointStateView
+from coop_kinematics.streams.joint_state_cdr import JointStateView
 from coop_kinematics.streams.joint_state_intake import JointStateIntake
 from coop_kinematics.streams.robot_stream import RobotStream
 
@@ -32,4 +32,4 @@ def deserialize_joint_state(data: bytes) -> JointStateView:
 
 def joint_state_intake(stream: RobotStream) -> JointStateIntake:
     """A node's ``joint_states`` subscription into ``stream`` (see the module docstring)."""
-    return JointStateIntake(stream, JointStateReader(deserialize_joint_state))
+    return JointStateIntake(stream, deserialize_joint_state)

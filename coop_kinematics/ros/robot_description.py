@@ -51,17 +51,6 @@ from there. A node of this package whose parameters name no robot does the same:
 - ``description_parameter_specs(prefix, default_robot, topic)`` (defined in
   ``coop_kinematics.parameters``): the four robot parameters, ``<prefix>robot`` saying
   where an empty one takes the description from.
-- ``names_last_matched(validator)``: the name list a JointState validator
-  (``streams.validation.JointStateValidator``, a ``RobotStream.validator``) matched last,
-  for ``names_in_flight``.
-- ``continued_input(stream, old, keep_state)``: the ``JointStateIntake`` of a
-  ``RobotStream`` just built for a new model, going on from the previous model's ``old``:
-  its counts always; with ``keep_state`` and the same joint names also its validator (the
-  names in flight), estimator and last accepted state.
-- ``RoleInput``: one robot's input side in a two-robot node (role, index, robot, stream,
-  joint input); ``continued_role_inputs(robots, old, roles, stream_args)``: the inputs of a
-  pair just (re)built, each robot's going on from ``old`` (``continued_input``, keeping its
-  state) unless it is the same robot, then kept as it is.
 - ``description_report(sources)``: the diagnostics of a node's sources (keyed by their
   values' prefix): highest level, problem lines, values; ``fill_waiting_status(status,
   sources, pairs)``: the whole status of a node that has no model yet;
@@ -75,7 +64,6 @@ import enum
 import functools
 import hashlib
 from collections.abc import Callable, Mapping, Sequence
-from dataclasses import dataclass
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticStatus
@@ -85,22 +73,16 @@ from std_msgs.msg import String
 from coop_kinematics import Robot, RobotFileError
 from coop_kinematics.model.urdf import model_from_urdf_string
 from coop_kinematics.parameters import robot_from_parameters
-from coop_kinematics.ros.diagnostics import ERROR, OK, WARN, key_values
-from coop_kinematics.ros.joint_state_input import joint_state_intake
+from coop_kinematics.ros.diagnostics import key_values
 from coop_kinematics.ros.params import ConfigurationError
-from coop_kinematics.streams import RobotStream
-from coop_kinematics.streams.joint_state_intake import JointStateIntake
+from coop_kinematics.streams.input_report import ERROR, OK, WARN
 
 __all__ = [
     "DESCRIPTION_QOS",
     "DescriptionState",
     "RobotDescriptionSource",
-    "RoleInput",
-    "continued_input",
-    "continued_role_inputs",
     "description_report",
     "fill_waiting_status",
-    "names_last_matched",
     "robot_or_description",
     "role_descriptions",
     "waiting_role_values",
@@ -131,15 +113,6 @@ _COUNTED = (
     DescriptionState.UNUSABLE,
     DescriptionState.INTERNAL_ERROR,
 )
-
-
-def names_last_matched(validator: Any) -> list[str] | tuple[str, ...] | None:
-    """The joint names of the latest JointState ``validator`` matched (None before any).
-
-    ``streams.validation.JointStateValidator`` keeps the last name list it matched, to skip
-    matching a repeated one.
-    """
-    return getattr(validator, "_cached_names", None)
 
 
 def _digest(text: str) -> bytes:
@@ -331,58 +304,6 @@ def role_descriptions(
         if source is not None:
             sources[role] = source
     return sources
-
-
-def continued_input(stream: RobotStream, old: JointStateIntake | None,
-                    keep_state: bool) -> JointStateIntake:
-    """The joint_states input of ``stream``, just built for a new model, going on from
-    ``old`` (the previous model's; None for the first model). ``stream`` takes over the
-    counts: accepted, rejected and lost inputs, zero stamps and stamp gaps; the input its
-    sequence gaps and first input stamp. With ``keep_state`` and the same joint names it
-    also takes the validator (the names in flight), the estimator (qd/qdd go on) and the
-    last accepted state; otherwise those start over. ``old`` and its stream are not
-    changed (a rebuild that fails later leaves them whole)."""
-    joint_input = joint_state_intake(stream)
-    if old is None:
-        return joint_input
-    previous = old.stream
-    stream.counter, stream.stamps = previous.counter, previous.stamps
-    joint_input.sequence_gaps = old.sequence_gaps
-    joint_input.first_stamp_ns = old.first_stamp_ns
-    if keep_state and previous.validator.joint_names == stream.validator.joint_names:
-        stream.validator, stream.estimator = previous.validator, previous.estimator
-        stream.q, stream.stamp_ns = previous.q, previous.stamp_ns
-        stream.velocity_source = previous.velocity_source
-    return joint_input
-
-
-@dataclass
-class RoleInput:
-    """One robot's input side: its stream and its subscription's reader."""
-
-    role: str
-    index: int  # the robot's number in the pairing and the staleness judge (0 tool, 1 part)
-    robot: Any
-    stream: RobotStream
-    joint_input: JointStateIntake
-
-
-def continued_role_inputs(robots: Mapping[str, Robot], old: Mapping[str, RoleInput],
-                          roles: Sequence[str], stream_args: Mapping[str, Any]
-                          ) -> dict[str, RoleInput]:
-    """The ``RoleInput`` of each of ``roles`` for ``robots``: the one in ``old`` when its
-    robot is the same object, else a new ``RobotStream(robot, **stream_args)`` whose input
-    goes on from the old one (``continued_input(..., keep_state=True)``). ``old`` is not
-    changed."""
-    inputs = dict(old)
-    for index, role in enumerate(roles):
-        previous = old.get(role)
-        if previous is None or previous.robot is not robots[role]:
-            stream = RobotStream(robots[role], **stream_args)
-            joint_input = continued_input(stream, previous and previous.joint_input,
-                                          keep_state=True)
-            inputs[role] = RoleInput(role, index, robots[role], stream, joint_input)
-    return inputs
 
 
 def description_report(

@@ -32,28 +32,27 @@ from coop_kinematics.parameters import (
     robot_output_specs,
     robot_singularity_specs,
 )
-from coop_kinematics.ros.diagnostics import (
-    INTERNAL_ERROR,
-    LOSS_COUNTING_SEQUENCE,
-    LOSS_COUNTING_STAMPS,
-    DiagnosticsPublisher,
-    acceleration_source_text,
-    robot_status,
-    velocity_source_text,
-)
+from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, robot_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
+from coop_kinematics.ros.joint_state_input import deserialize_joint_state
 from coop_kinematics.ros.outputs import RowOutputs, output_publishers, robot_outputs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (
-    continued_input,
     description_report,
     fill_waiting_status,
-    names_last_matched,
     robot_or_description,
 )
 from coop_kinematics.streams import RobotStream
+from coop_kinematics.streams.input_report import (
+    INTERNAL_ERROR,
+    LOSS_COUNTING_SEQUENCE,
+    LOSS_COUNTING_STAMPS,
+    acceleration_source_text,
+    velocity_source_text,
+)
+from coop_kinematics.streams.joint_state_intake import continued_input, names_last_matched
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -136,7 +135,7 @@ class RobotKinematicsNode(Node):
         tip_frame = self._frames[1] or robot.tip_frame
         specs = robot_outputs(self.outputs, base_frame, tip_frame, robot.n_joints)
         output = RowOutputs(self, self._qos, specs, stream.layout, self.output_publishers)
-        joint_input = continued_input(stream, self.joint_input, keep_state=False)
+        joint_input = continued_input(stream, self.joint_input, False, deserialize_joint_state)
         self.stream, self.joint_input, self.output = stream, joint_input, output
         self.base_frame, self.tip_frame = base_frame, tip_frame
         self.diagnostics.status.hardware_id = robot.name

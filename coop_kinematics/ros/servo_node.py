@@ -35,7 +35,7 @@ from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, key_values, se
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.params import declare_parameters
 from coop_kinematics.ros.qos import joint_state_qos
-from coop_kinematics.ros.robot_description import names_last_matched, robot_or_description
+from coop_kinematics.ros.robot_description import robot_or_description
 from coop_kinematics.ros.servo_io import (
     CommandOutputs,
     JointStateSource,
@@ -51,6 +51,7 @@ from coop_kinematics.servo import (
     ServoState,
     ServoStep,
 )
+from coop_kinematics.streams.joint_state_intake import names_last_matched
 
 __all__ = ["PARAMETERS", "CooperativeServoNode", "main"]
 

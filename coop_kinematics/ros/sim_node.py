@@ -56,9 +56,7 @@ from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, key_values
 from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, run_node_main
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec, declare_parameters
 from coop_kinematics.ros.qos import output_qos
-from coop_kinematics.ros.robot_description import (
-    robot_or_description,
-)
+from coop_kinematics.ros.robot_description import robot_or_description
 from coop_kinematics.simulation import SineTrajectory
 
 __all__ = ["MAX_CATCH_UP", "PARAMETERS", "JointStateSimNode", "main"]

@@ -16,11 +16,22 @@ here, ROS-free, and run by the nodes and by analyze_bag alike:
   (test/test_ros_wire.py). It keeps what only a subscription knows: the inputs lost before
   the callback (publisher sequence gaps, ``count_lost_before``) and the stamp of the first
   input taken (``first_stamp_ns``).
+- ``continued_input(stream, old, keep_state, other_encoding)``: the intake of a
+  ``RobotStream`` just built for a new model (a node's robot_description changed), going on
+  from the previous model's ``old``: its counts always; with ``keep_state`` and the same
+  joint names also its validator (the names in flight), estimator and last accepted state.
+- ``RoleInput``: one robot's input side in a two-robot node (role, index, robot, stream,
+  intake); ``continued_role_inputs(robots, old, roles, stream_args, other_encoding)``: the
+  inputs of a pair just (re)built, each robot's going on from ``old`` (``continued_input``,
+  keeping its state) unless it is the same robot, then kept as it is.
+- ``names_last_matched(validator)``: the joint names in flight (a stream's validator's
+  ``last_names``), what a node's ``names_in_flight`` gives its robot_description source.
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable, Mapping
+from collections.abc import Callable, Mapping, Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -34,9 +45,10 @@ from coop_kinematics.streams.joint_state_cdr import (
     read_known_joint_state,
 )
 from coop_kinematics.streams.robot_stream import RobotStream
-from coop_kinematics.streams.validation import Rejection, RejectReason
+from coop_kinematics.streams.validation import JointStateValidator, Rejection, RejectReason
 
-__all__ = ["JointStateIntake", "read_and_take"]
+__all__ = ["JointStateIntake", "RoleInput", "continued_input", "continued_role_inputs",
+           "names_last_matched", "read_and_take"]
 
 _NS_PER_S = 1_000_000_000
 
@@ -61,7 +73,8 @@ def read_and_take(stream: RobotStream, reader: JointStateReader, data: bytes,
 
 
 class JointStateIntake:
-    """One ``joint_states`` subscription into ``stream`` (see the module docstring).
+    """One ``joint_states`` subscription into ``stream`` (see the module docstring);
+    ``other_encoding`` reads what is not little-endian CDR (``JointStateReader``'s argument).
 
     ``take_serialized(data, now_ns)`` / ``take_message(msg, now_ns)`` -> ``(stamp_ns,
     rejection)``: ``stamp_ns`` is the header stamp, or ``now_ns()`` for a zero stamp
@@ -71,9 +84,10 @@ class JointStateIntake:
     (stamp 0).
     """
 
-    def __init__(self, stream: RobotStream, reader: JointStateReader) -> None:
+    def __init__(self, stream: RobotStream,
+                 other_encoding: Callable[[bytes], JointStateView]) -> None:
         self.stream = stream
-        self.reader = reader
+        self.reader = JointStateReader(other_encoding)
         self.sequence_gaps = SequenceGapCounter()
         self.first_stamp_ns: int | None = None
         self._names_key: np.ndarray | None = None  # CDR name bytes of the validated list
@@ -135,3 +149,62 @@ class JointStateIntake:
         stamp_ns = self._first(self.stream.stamps.resolve(
             stamp.sec * _NS_PER_S + stamp.nanosec, now_ns))
         return stamp_ns, self.stream.take(stamp_ns, msg.name, msg.position, msg.velocity)
+
+
+def continued_input(stream: RobotStream, old: JointStateIntake | None, keep_state: bool,
+                    other_encoding: Callable[[bytes], JointStateView]) -> JointStateIntake:
+    """The joint_states input of ``stream``, just built for a new model, going on from
+    ``old`` (the previous model's; None for the first model). ``stream`` takes over the
+    counts: accepted, rejected and lost inputs, zero stamps and stamp gaps; the input its
+    sequence gaps and first input stamp. With ``keep_state`` and the same joint names it
+    also takes the validator (the names in flight), the estimator (qd/qdd go on) and the
+    last accepted state; otherwise those start over. ``old`` and its stream are not
+    changed (a rebuild that fails later leaves them whole). ``other_encoding``: as for
+    :class:`JointStateIntake`."""
+    joint_input = JointStateIntake(stream, other_encoding)
+    if old is None:
+        return joint_input
+    previous = old.stream
+    stream.counter, stream.stamps = previous.counter, previous.stamps
+    joint_input.sequence_gaps = old.sequence_gaps
+    joint_input.first_stamp_ns = old.first_stamp_ns
+    if keep_state and previous.validator.joint_names == stream.validator.joint_names:
+        stream.validator, stream.estimator = previous.validator, previous.estimator
+        stream.q, stream.stamp_ns = previous.q, previous.stamp_ns
+        stream.velocity_source = previous.velocity_source
+    return joint_input
+
+
+@dataclass
+class RoleInput:
+    """One robot's input side: its stream and its subscription's reader."""
+
+    role: str
+    index: int  # the robot's number in the pairing and the staleness judge (0 tool, 1 part)
+    robot: Any
+    stream: RobotStream
+    joint_input: JointStateIntake
+
+
+def continued_role_inputs(robots: Mapping[str, Any], old: Mapping[str, RoleInput],
+                          roles: Sequence[str], stream_args: Mapping[str, Any],
+                          other_encoding: Callable[[bytes], JointStateView]
+                          ) -> dict[str, RoleInput]:
+    """The ``RoleInput`` of each of ``roles`` for ``robots``: the one in ``old`` when its
+    robot is the same object, else a new ``RobotStream(robot, **stream_args)`` whose input
+    goes on from the old one (``continued_input(..., keep_state=True)``). ``old`` is not
+    changed."""
+    inputs = dict(old)
+    for index, role in enumerate(roles):
+        previous = old.get(role)
+        if previous is None or previous.robot is not robots[role]:
+            stream = RobotStream(robots[role], **stream_args)
+            joint_input = continued_input(stream, previous and previous.joint_input,
+                                          True, other_encoding)
+            inputs[role] = RoleInput(role, index, robots[role], stream, joint_input)
+    return inputs
+
+
+def names_last_matched(validator: JointStateValidator) -> list[str] | tuple[str, ...] | None:
+    """The joint names of the latest JointState ``validator`` checked (None before any)."""
+    return validator.last_names

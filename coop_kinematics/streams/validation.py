@@ -242,6 +242,12 @@ class JointStateValidator:
         self._cached_rejection = rejection
         return rejection
 
+    @property
+    def last_names(self) -> list[str] | tuple[str, ...] | None:
+        """The name list of the latest input checked (None before any): the joint names in
+        flight, which a model rebuilt from a new robot_description must find."""
+        return self._cached_names
+
     def matched(self, names: Sequence[str]) -> bool:
         """True when ``names`` is the name list matched last and it was valid (``index`` is
         its index): a compiled reader may then gather inputs with this list itself."""
