@@ -9,7 +9,7 @@ executor (``--executor``). No validation, no kinematics. Two ways:
   once (what a node wired by hand with rclpy does at the least);
 - ``--serialized``: as robot_kinematics does it, the JointState taken serialized
   (``raw=True``, only the stamp read from its bytes) and the outputs published as
-  serialized bytes built once (``coop_kinematics.ros.outputs.SerializedOutputs``).
+  serialized bytes built once (``coop_kinematics.serialized_outputs.SerializedOutputs``).
 
     python bench/relay_node.py --joints 4 --executor events [--serialized] \
         --ros-args -r __ns:=/relay
@@ -26,14 +26,15 @@ import rclpy
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
+from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics.ros.executors import make_executor, spin_until_shutdown
 from coop_kinematics.ros.input_parameters import joint_state_input_specs
 from coop_kinematics.ros.message_conversions import MatrixMessage
-from coop_kinematics.ros.outputs import SerializedOutputs
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
+from coop_kinematics.serialized_outputs import SerializedOutputs
 
 _STAMP = struct.Struct("<iI")  # header.stamp right after the 4-byte CDR encapsulation
 # the robot node's input QoS defaults, from its own parameter declarations
@@ -62,7 +63,8 @@ class RelayNode(Node):
         counts = (7, 6, 6, 6, 6)
         self._wire = SerializedOutputs(
             [(p, type(m)(), count) for (p, m), count in zip(self._outputs, counts, strict=True)]
-            + [(self._pub_jacobian, MatrixMessage(6, n_joints).msg, 6 * n_joints)]
+            + [(self._pub_jacobian, MatrixMessage(6, n_joints).msg, 6 * n_joints)],
+            serialize_message,
         )
         self.create_subscription(
             JointState, "joint_states",

@@ -1,4 +1,4 @@
-"""The output kernels (ros/outputs.py, rotation.py): compiled == uncompiled.
+"""The output kernels (serialized_outputs.py, rotation.py): compiled == uncompiled.
 
 With numba the kernels run compiled; without it (or with COOP_KINEMATICS_NO_NUMBA=1) the same
 Python runs as it is. Both must give the same numbers: here the compiled kernel and its own
@@ -15,8 +15,8 @@ import numpy as np
 import pytest
 
 from coop_kinematics.jit import numba_enabled
-from coop_kinematics.ros.outputs import pack_outputs
 from coop_kinematics.rotation import quaternion_from_rotation, quaternion_to_rotation
+from coop_kinematics.serialized_outputs import pack_outputs
 
 pytestmark = pytest.mark.skipif(not numba_enabled(), reason="numba not in use: one mode only")
 

@@ -1,4 +1,4 @@
-"""Serialized messages on the hot path (ros/outputs.py, ros/joint_state_input.py): rclpy's CDR.
+"""Serialized messages on the hot path (serialized_outputs.py, ros/joint_state_input.py).
 
 What subscribers receive from the nodes must decode to exactly the equivalent message
 objects, from as many bytes as rclpy would serialize, and a JointState read from its bytes
@@ -20,8 +20,8 @@ from std_msgs.msg import Float64MultiArray, MultiArrayDimension
 
 from coop_kinematics import load_robot
 from coop_kinematics.ros.joint_state_input import deserialize_joint_state, joint_state_intake
-from coop_kinematics.ros.outputs import SerializedOutputs, pack_outputs
 from coop_kinematics.rotation import quaternion_from_rotation
+from coop_kinematics.serialized_outputs import SerializedOutputs, pack_outputs
 from coop_kinematics.streams import EstimatorConfig, Rejection, RejectReason, RobotStream
 from coop_kinematics.streams.joint_state_cdr import JointStateReader, MalformedJointStateError
 from coop_kinematics.testing import RosHarness, joint_state
@@ -54,7 +54,7 @@ def test_serialized_outputs_are_the_bytes_rclpy_makes(frame_id):
         msg.header.frame_id = frame_id
     jacobian = _jacobian_message(np.zeros((6, 5)))
     outputs = SerializedOutputs([(sinks[0], pose, 7), (sinks[1], twist, 6), (sinks[2], accel, 6),
-                                 (sinks[3], jacobian, 30)])
+                                 (sinks[3], jacobian, 30)], serialize_message)
     values = [rng.normal(size=k) for k in (7, 6, 6, 30)]
     for index, v in enumerate(values):
         outputs.values(index)[:] = v
@@ -88,7 +88,7 @@ def test_pack_outputs_writes_the_evaluator_buffer_and_refuses_non_finite():
     flat = np.concatenate([state.pose.ravel(), state.twist])
     sink = _Sink()
     pose_msg, twist_msg = PoseStamped(), TwistStamped()
-    outputs = SerializedOutputs([(sink, pose_msg, 7), (sink, twist_msg, 6)])
+    outputs = SerializedOutputs([(sink, pose_msg, 7), (sink, twist_msg, 6)], serialize_message)
     p0, t0 = outputs.value_start(0), outputs.value_start(1)
     source = np.array([3, 7, 11, *range(16, 22)], dtype=np.intp)
     target = np.array([p0, p0 + 1, p0 + 2, *range(t0, t0 + 6)], dtype=np.intp)
@@ -368,7 +368,8 @@ def test_cooperation_node_and_analyze_bag_serialize_the_same_relative_messages(n
     sinks = [_Sink() for _ in topics]
     counts = [7, 6, 6, 6, 6, 6 * n_joints]  # pose: position + quaternion; the 6 x n Jacobian
     node_writer = SerializedOutputs([(sink, prototype, count) for sink, (_, _, prototype, _), count
-                                     in zip(sinks, specs, counts, strict=True)])
+                                     in zip(sinks, specs, counts, strict=True)],
+                                    serialize_message)
     quaternion = quaternions(chunk.pose)
     for index, topic in enumerate(topics):
         node_writer.values(index)[:] = message_values(chunk, topic, quaternion)[0]

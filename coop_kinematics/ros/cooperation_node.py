@@ -57,11 +57,7 @@ from coop_kinematics.streams.input_report import (
     LOSS_COUNTING_STAMPS,
     PeriodRate,
 )
-from coop_kinematics.streams.joint_state_intake import (
-    RoleInput,
-    continued_role_inputs,
-    names_last_matched,
-)
+from coop_kinematics.streams.joint_state_intake import RoleInput, continued_role_inputs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
@@ -128,7 +124,7 @@ class CooperationNode(Node):
 
     def _names_in_flight(self, role: str) -> list[str] | tuple[str, ...] | None:
         entry = self.inputs.get(role)
-        return None if entry is None else names_last_matched(entry.stream.validator)
+        return None if entry is None else entry.stream.validator.last_names
 
     def _use_robot(self, role: str, robot) -> None:
         """Take ``robot`` as the ``role`` robot (from the parameters at start, or a

@@ -52,7 +52,7 @@ from coop_kinematics.streams.input_report import (
     acceleration_source_text,
     velocity_source_text,
 )
-from coop_kinematics.streams.joint_state_intake import continued_input, names_last_matched
+from coop_kinematics.streams.joint_state_intake import continued_input
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -117,7 +117,7 @@ class RobotKinematicsNode(Node):
         self.robot = self.stream = self.joint_input = None
         self.robot_description = robot_or_description(
             self, values, "", "robot_description", self._use_robot,
-            lambda: None if self.stream is None else names_last_matched(self.stream.validator),
+            lambda: None if self.stream is None else self.stream.validator.last_names,
         )
         install_runtime_validation(self, PARAMETERS, self._apply_parameters)
         if self.robot is None:
