@@ -13,6 +13,7 @@ MODULES = [
     "coop_kinematics.model.robot",
     "coop_kinematics.model.robot_file",
     "coop_kinematics.model.expressions",
+    "coop_kinematics.model.xml_reader",
     "coop_kinematics.kinematics.algebra",
     "coop_kinematics.kinematics.sweep",
     "coop_kinematics.kinematics.reference",

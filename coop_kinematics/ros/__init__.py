@@ -1,4 +1,4 @@
-"""The thin ROS 2 layer of coop_kinematics (imports rclpy; the core does not).
+"""The ROS 2 layer of coop_kinematics: the nodes and what needs rclpy (the core does not).
 
 Reusable pieces (each module's docstring lists what it offers):
 
