@@ -27,10 +27,10 @@ from test_ros_robot_description import (
 )
 
 from coop_kinematics import Cooperation, load_robot
+from coop_kinematics.description_rules import DescriptionState
 from coop_kinematics.model.urdf import model_to_urdf
 from coop_kinematics.ros.cooperation_node import CooperationNode
 from coop_kinematics.ros.message_conversions import twist_to_array
-from coop_kinematics.ros.robot_description import DescriptionState
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, PART_BASE, START
 from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.rotation import rotation_from_rpy

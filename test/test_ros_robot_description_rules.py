@@ -15,13 +15,10 @@ from std_msgs.msg import Float64MultiArray
 from test_ros_robot_description import arm_urdf
 
 from coop_kinematics import load_robot
+from coop_kinematics.description_rules import DescriptionState
 from coop_kinematics.model.urdf import model_to_urdf
 from coop_kinematics.ros.params import ConfigurationError
-from coop_kinematics.ros.robot_description import (
-    DescriptionState,
-    RobotDescriptionSource,
-    robot_or_description,
-)
+from coop_kinematics.ros.robot_description import RobotDescriptionSource, robot_or_description
 from coop_kinematics.ros.sim_node import JointStateSimNode
 from coop_kinematics.streams.input_report import ERROR, OK, WARN
 

@@ -60,9 +60,7 @@ from there. A node of this package whose parameters name no robot does the same:
 
 from __future__ import annotations
 
-import enum
 import functools
-import hashlib
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -70,16 +68,14 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from std_msgs.msg import String
 
-from coop_kinematics import Robot, RobotFileError
-from coop_kinematics.model.urdf import model_from_urdf_string
+from coop_kinematics import Robot
+from coop_kinematics.description_rules import DescriptionRules
 from coop_kinematics.parameters import robot_from_parameters
 from coop_kinematics.ros.diagnostics import key_values
-from coop_kinematics.ros.params import ConfigurationError
-from coop_kinematics.streams.input_report import ERROR, OK, WARN
+from coop_kinematics.streams.input_report import OK
 
 __all__ = [
     "DESCRIPTION_QOS",
-    "DescriptionState",
     "RobotDescriptionSource",
     "description_report",
     "fill_waiting_status",
@@ -96,31 +92,9 @@ DESCRIPTION_QOS = QoSProfile(
 )
 
 
-class DescriptionState(enum.StrEnum):
-    """Where the node stands with the latest description received (diagnostics value)."""
-
-    WAITING = "waiting"
-    OK = "ok"
-    MALFORMED = "malformed"
-    JOINT_MISMATCH = "joint_mismatch"
-    UNUSABLE = "unusable"
-    INTERNAL_ERROR = "internal_error"
-
-
-_COUNTED = (
-    DescriptionState.MALFORMED,
-    DescriptionState.JOINT_MISMATCH,
-    DescriptionState.UNUSABLE,
-    DescriptionState.INTERNAL_ERROR,
-)
-
-
-def _digest(text: str) -> bytes:
-    return hashlib.blake2b(text.encode("utf-8", "surrogatepass"), digest_size=16).digest()
-
-
-class RobotDescriptionSource:
-    """The ``robot_description`` topic of one robot; see the module docstring."""
+class RobotDescriptionSource(DescriptionRules):
+    """The ``robot_description`` topic of one robot; see the module docstring (the rules:
+    ``coop_kinematics/description_rules.py``)."""
 
     def __init__(
         self,
@@ -132,136 +106,18 @@ class RobotDescriptionSource:
         names_in_flight: Callable[[], Sequence[str] | None],
     ) -> None:
         self.node = node
-        self.base_link = base_link or None
-        self.tip_link = tip_link or None
-        self.on_robot = on_robot
-        self.names_in_flight = names_in_flight
-        self.robot: Robot | None = None
-        self.state = DescriptionState.WAITING
-        self.received = 0
-        self.models_built = 0
-        self.unchanged = 0
-        self.counts = {state.value: 0 for state in _COUNTED}
-        self.inputs_while_waiting = 0
-        self.last_problem = ""
-        self._known_names: tuple[str, ...] | None = None
-        self._in_use: bytes | None = None  # digest of the description in use
-        self._logged: bytes | None = None  # digest of the last refused description logged
         self.subscription = node.create_subscription(String, topic, self._on_message,
                                                      DESCRIPTION_QOS)
-        self.topic = self.subscription.topic_name  # resolved: namespace and remappings
-
-    # -- input -------------------------------------------------------------------------
+        # the resolved name: namespace and remappings
+        super().__init__(self.subscription.topic_name, base_link, tip_link, on_robot,
+                         names_in_flight, node.get_logger())
 
     def _on_message(self, msg: String) -> None:
         self.take(msg.data)
 
-    def input_while_waiting(self) -> None:
-        """Count one joint_states message dropped because no model exists yet."""
-        self.inputs_while_waiting += 1
-
-    def take(self, text: str) -> DescriptionState:
-        """Apply the module's rules to one description; returns the resulting state."""
-        self.received += 1
-        digest = _digest(text)
-        if digest == self._in_use:
-            self.unchanged += 1
-            self.state = DescriptionState.OK
-            self.last_problem = ""
-            return self.state
-        try:
-            if not text.strip():
-                raise RobotFileError(self.topic, "", "empty description")
-            robot = Robot(model_from_urdf_string(text, self.base_link, self.tip_link,
-                                                 source=self.topic))
-        except RobotFileError as exc:
-            return self._refuse(DescriptionState.MALFORMED, str(exc), digest)
-        except Exception as exc:  # the reader must not take the node down either
-            return self._refuse(DescriptionState.MALFORMED, f"{type(exc).__name__}: {exc}",
-                                digest)
-        missing = self._joints_not_in_flight(robot)
-        if missing:
-            shown = ", ".join(repr(name) for name in missing)
-            in_flight = ", ".join(self._known_names or ())
-            kept = self.robot
-            return self._refuse(
-                DescriptionState.JOINT_MISMATCH,
-                f"joint(s) {shown} of robot {robot.name!r} are not in the joint_states in "
-                f"flight (joints {in_flight}); keeping robot {kept.name!r} "
-                f"(joints {', '.join(kept.joint_names)})",
-                digest,
-            )
-        try:
-            self.on_robot(robot)
-        except (ConfigurationError, ValueError) as exc:
-            return self._refuse(DescriptionState.UNUSABLE, str(exc), digest)
-        except Exception as exc:  # counted and reported, never raised into the executor
-            return self._refuse(DescriptionState.INTERNAL_ERROR,
-                                f"{type(exc).__name__}: {exc}", digest)
-        previous = self.robot
-        self.robot = robot
-        self._in_use = digest
-        self._logged = None
-        self.models_built += 1
-        self.state = DescriptionState.OK
-        self.last_problem = ""
-        what = "rebuilt the model" if previous is not None else "model built"
-        self.node.get_logger().info(
-            f"{self.topic}: {what}: robot {robot.name!r} joints {list(robot.joint_names)}, "
-            f"chain {robot.base_frame} -> {robot.tip_frame}"
-        )
-        return self.state
-
-    def _joints_not_in_flight(self, robot: Robot) -> list[str]:
-        """The new model's joints the joint_states in flight do not name (none: accepted)."""
-        names = self.names_in_flight()
-        if names is not None:
-            self._known_names = tuple(names)
-        if self.robot is None or self._known_names is None:
-            return []  # the first model, or no joint_states seen yet: nothing to match
-        known = set(self._known_names)
-        return [name for name in robot.joint_names if name not in known]
-
-    def _refuse(self, state: DescriptionState, problem: str, digest: bytes) -> DescriptionState:
-        self.counts[state.value] += 1
-        self.state = state
-        kept = (f"keeping robot {self.robot.name!r}" if self.robot is not None
-                else "still waiting for a usable one")
-        self.last_problem = problem if state is DescriptionState.JOINT_MISMATCH else (
-            f"{problem}; {kept}")
-        if digest != self._logged:  # once, not again while the same text repeats
-            self._logged = digest
-            self.node.get_logger().error(
-                f"{self.topic}: description refused ({state.value}): {self.last_problem}")
-        return state
-
-    # -- diagnostics -------------------------------------------------------------------
-
-    def status(self) -> tuple[bytes, str | None]:
-        """(level, problem text or None): WARN while waiting, ERROR while the latest
-        description received is refused, OK otherwise."""
-        if self.state is DescriptionState.OK:
-            return OK, None
-        if self.state is DescriptionState.WAITING:
-            publishers = self.subscription.get_publisher_count()
-            return WARN, (f"waiting for robot_description on {self.topic} "
-                          f"({publishers} publisher{'' if publishers == 1 else 's'})")
-        return ERROR, f"robot_description on {self.topic} refused ({self.state.value}): " \
-                      f"{self.last_problem}"
-
-    def key_values(self, prefix: str = "robot_description") -> list[tuple[str, Any]]:
-        """The diagnostics pairs (see the module docstring)."""
-        return [
-            (f"{prefix}.source", f"topic {self.topic}"),
-            (f"{prefix}.state", self.state.value),
-            (f"{prefix}.received", self.received),
-            (f"{prefix}.models_built", self.models_built),
-            (f"{prefix}.unchanged", self.unchanged),
-            *((f"{prefix}.{state}", count) for state, count in self.counts.items()),
-            (f"{prefix}.inputs_while_waiting", self.inputs_while_waiting),
-            (f"{prefix}.last_problem", self.last_problem),
-            (f"{prefix}.publishers", self.subscription.get_publisher_count()),
-        ]
+    def publishers(self) -> int:
+        """The topic's publisher count."""
+        return self.subscription.get_publisher_count()
 
 
 def robot_or_description(
