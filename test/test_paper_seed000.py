@@ -279,9 +279,6 @@ def test_seed000_eq36_exp_A3(frames, printed_a, printed_exponentials, s):
     row it is exp(A_3 q_3) and the three exponentials give the library's frame {3}."""
     E = printed_exponentials[2]
     assert_is_exponential(E, printed_a[2], s.q3, "e^{A3 q3}")
-    as_printed = E.copy()
-    as_printed[3, 3] = 0
-    assert as_printed.subs(s.q3, 0) != sp.eye(4)  # the printed 0 is not an exponential
     assert_frame_is_product(frames, printed_exponentials, 3, "T_30 = e^{A1 q1} ... T_30^(0)")
 
 
@@ -358,9 +355,9 @@ def test_seed000_eq30_linear_velocity_is_jacobian_times_qd(frames):
     """Sec. 2.2, eq. (30): 0v_i = sum_j (ME{J_j1} ME{J_j2} ME{J_j3} M_jv) qd_j = J qd.
 
     (Eq. (48), the column 0J_2, is blank in the print.) Checked by differentiating the pose:
-    for frame {3} and the tool, the Jacobian's linear rows are d p / dq, so J qd and the
-    twist's linear part are d p/dt; its angular rows times qd are the angular velocity
-    read from dR/dt R^T.
+    for frame {3} and the tool, the Jacobian's linear rows are d p / dq (so J qd is d p/dt)
+    and the twist's linear part is d p/dt; its angular rows times qd are the angular
+    velocity read from dR/dt R^T.
     """
     for key in (3, 4):
         sym = frames[key]
@@ -369,7 +366,6 @@ def test_seed000_eq30_linear_velocity_is_jacobian_times_qd(frames):
         dp_dq = pose[:3, 3].jacobian(q)
         p_dot = dp_dq * qd
         assert_equal_elementwise(sp.Matrix(sym.jacobian)[:3, :], dp_dq, f"J_v = dp/dq, {key}")
-        assert_equal_elementwise(sp.Matrix(sym.jacobian)[:3, :] * qd, p_dot, f"J_v qd, {key}")
         assert_equal_elementwise(sp.Matrix(sym.twist)[:3, 0], p_dot, f"d p/dt of frame {key}")
         rotation = pose[:3, :3]
         r_dot = sum((rotation.diff(a) * b for a, b in zip(q, qd, strict=True)), sp.zeros(3, 3))

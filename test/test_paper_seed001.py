@@ -480,11 +480,12 @@ def test_seed001_eq46_accelerations_from_jacobian_and_derivative(wr, tr):
 
     Everything here comes from differentiating the library's pose, not from its Jacobian,
     twist or acceleration: J = [d p/dq; d omega/d qd] with omega read from dR/dt R^T,
-    J_dot = d/dt J, and X_ddot = (d^2 p/dt^2, d omega/dt). Eq. 46 holds for these, and the
-    library's ``jacobian``, ``jacobian_dot`` and ``accel`` are them.
+    J_dot = d/dt J, and X_ddot = (d^2 p/dt^2, d omega/dt). For these eq. 46 is the chain rule
+    (an identity, so not asserted); what is asserted is that the library's ``jacobian``,
+    ``jacobian_dot`` and ``accel`` are them, so its accel is [J Jdot][qdd; qd].
     """
     for sym in (wr["S"], tr["T"]):
-        q, qd, qdd = sp.Matrix(sym.q), sp.Matrix(sym.qd), sp.Matrix(sym.qdd)
+        q, qd = sp.Matrix(sym.q), sp.Matrix(sym.qd)
         pose = sp.Matrix(sym.pose)
         position, rotation = pose[:3, 3], pose[:3, :3]
         omega_skew = _time_derivative(rotation, sym) * rotation.T
@@ -493,9 +494,7 @@ def test_seed001_eq46_accelerations_from_jacobian_and_derivative(wr, tr):
         jacobian_dot = _time_derivative(jacobian, sym)
         x_ddot = _time_derivative(_time_derivative(position, sym), sym).col_join(
             _time_derivative(omega, sym))
-        rhs = jacobian.row_join(jacobian_dot) * qdd.col_join(qd)
         name = sym.frame_name
-        assert_equal_elementwise(x_ddot, rhs, f"[J Jdot][qdd; qd] of {name} (eq. 46)")
         assert_equal_elementwise(sym.jacobian, jacobian, f"J of {name}")
         assert_equal_elementwise(sym.jacobian_dot, jacobian_dot, f"J_dot of {name}")
         assert_equal_elementwise(sym.accel, x_ddot, f"X_ddot of {name}")

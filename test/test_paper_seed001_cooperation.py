@@ -19,6 +19,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 import sympy as sp
+from pinocchio_reference import pinocchio_kinematics, pinocchio_model_from_robot
 from symbolic_equality import assert_equal_elementwise, is_identically_zero
 
 from coop_kinematics import Cooperation, load_robot
@@ -84,20 +85,18 @@ def _vee(m: sp.Matrix) -> sp.Matrix:
 
 @pytest.fixture(scope="module")
 def rel(states, coop_sym, ddt):
-    """Quantities derived here from poses by differentiation (seed-notes), never from the
-    library's twists or relative formulas: the robots' tip poses (checked against eqs.
-    2-48 in test_paper_seed001.py), the library's relative pose (checked against its
-    defining relation in the eq. 49 test) and its rigid inverse."""
+    """Quantities derived here from the two robots' tip poses (checked against eqs. 2-48 in
+    test_paper_seed001.py) by the papers' defining relations and by differentiation
+    (seed-notes), never from the library's cooperation code (relative pose, twists)."""
     st, ss = states
     R_T, p_T = sp.Matrix(st.pose)[:3, :3], sp.Matrix(st.pose)[:3, 3]
     R_S, p_S = sp.Matrix(ss.pose)[:3, :3], sp.Matrix(ss.pose)[:3, 3]
     w_T, w_S = _vee(ddt(R_T) * R_T.T), _vee(ddt(R_S) * R_S.T)  # dR/dt R^T = {w x}
-    pose = sp.Matrix(coop_sym.pose)
-    R_rel, S_p_TS = pose[:3, :3], pose[:3, 3]
+    R_rel = R_S.T * R_T                                     # {T} in {S}
     return {
         "R_T": R_T, "R_S": R_S, "p_T": p_T, "p_S": p_S, "v_T": ddt(p_T), "v_S": ddt(p_S),
-        "S_p_TS": S_p_TS,                                   # eq. 49 (library, checked)
-        "T_p_ST": -R_rel.T * S_p_TS,                        # eq. 54: the inverse pose
+        "S_p_TS": R_S.T * (p_T - p_S),                      # eq. 49's right side
+        "T_p_ST": R_T.T * (p_S - p_T),                      # eq. 54's right side
         "first_term": R_S.T * (ddt(p_T) - ddt(p_S)),        # eq. 51 as printed
         "S_w_S": R_S.T * w_S,
         "T_w_T": R_T.T * w_T,
@@ -193,16 +192,12 @@ def test_seed001_eq53_tool_angular_velocity_in_part_frame(coop_sym, rel, printed
 
 
 # --------------------------------------------------------------------------- part seen from tool
-def test_seed001_eq54_part_position_in_tool_frame(rel):
-    """Eq. (54): T p_ST, the translation of the inverse relative pose, is the part's origin in
-    {T}: R_T T p_ST + p_T = p_S."""
-    assert_equal_elementwise(rel["R_T"] * rel["T_p_ST"] + rel["p_T"], rel["p_S"], "T p_ST")
-
-
-def test_seed001_eq57_transport_theorem(coop_sym, rel, ddt):
-    """Eqs. (56)-(57), (60): R_T^T d/dt(p_S - p_T) = {Tw_T x} T p_ST + d/dt(T p_ST) (all
-    three from differentiating poses); the library's ``twist_part`` linear part is
-    d/dt(T p_ST) (eq. 56's left side)."""
+def test_seed001_eq54_57_transport_theorem(coop_sym, rel, ddt):
+    """Eqs. (54)-(57), (60): with eq. 54's T p_ST = R_T^T (p_S - p_T) (from the robots' poses),
+    R_T^T d/dt(p_S - p_T) = {Tw_T x} T p_ST + d/dt(T p_ST) (all three from differentiating
+    poses); the library's ``twist_part`` linear part is d/dt(T p_ST) (eq. 56's left side).
+    The library exposes T p_ST only through that derivative (and as the inverse of its
+    relative pose, which the eq. 49 test covers), so this is eq. 54's check."""
     d_T_p_ST = ddt(rel["T_p_ST"])
     assert_equal_elementwise(sp.Matrix(coop_sym.twist_part)[:3, 0], d_T_p_ST, "d/dt T p_ST")
     lhs = rel["R_T"].T * (rel["v_S"] - rel["v_T"])
@@ -226,21 +221,23 @@ def test_seed001_eq62_part_angular_velocity_in_tool_frame(coop_sym, rel, printed
 
 
 # --------------------------------------------------------------------------- numeric library
-def test_seed001_cooperation_equations_numerically(coop, robots, rel, printed, states):
-    """Cooperation.evaluate (the numeric path) agrees with eqs. 49, 51, 53, 54, 62 and the full
-    derivative at random states."""
+def _pinocchio_tip(robot, q, qd):
+    """The tip pose (4x4) and base-frame twist (v, w) by Pinocchio, from the screw axes."""
+    model, frame_id = pinocchio_model_from_robot(robot)
+    ref = pinocchio_kinematics(model, frame_id, q, qd, np.zeros_like(q))
+    return ref["pose"], ref["twist"][:3], ref["twist"][3:]
+
+
+def test_seed001_cooperation_equations_numerically(coop, robots, printed, states):
+    """Cooperation.evaluate (the numeric path) at random states against eqs. 49 and 54-62 written
+    here on Pinocchio's tip poses and twists of the two robots (S p_TS = R_S^T (p_T - p_S) and
+    its full derivative, T p_ST = R_T^T (p_S - p_T) and its derivative by the transport
+    theorem, the relative angular velocities), and against the printed eqs. 51, 53 and 62."""
     tool, part = robots
     st, ss = states
     symbols = (*st.q, *st.qd, *ss.q, *ss.qd)
     lengths = {**st.substitutions(tool), **ss.substitutions(part)}
-    exprs = {
-        "49": rel["S_p_TS"],
-        "51": printed["51"],
-        "53": printed["53"],
-        "54": rel["T_p_ST"],
-        "62": printed["62"],
-        "full": printed["51"] - printed["52"] * rel["S_p_TS"],
-    }
+    exprs = {"51": printed["51"], "53": printed["53"], "62": printed["62"]}
     fns = {k: sp.lambdify(symbols, sp.Matrix(e).subs(lengths), "numpy") for k, e in exprs.items()}
     rng = np.random.default_rng(1)
     for _ in range(20):
@@ -248,14 +245,25 @@ def test_seed001_cooperation_equations_numerically(coop, robots, rel, printed, s
         qs, qds = rng.uniform(-np.pi, np.pi, 2), rng.uniform(-2, 2, 2)
         args = (*qt, *qdt, *qs, *qds)
         out = coop.evaluate(qt, qdt, None, qs, qds, None)
-        T_inv_p = -out.pose[:3, :3].T @ out.pose[:3, 3]
 
         def value(key, args=args):
             return np.asarray(fns[key](*args), dtype=float).ravel()
 
-        np.testing.assert_allclose(out.pose[:3, 3], value("49"), atol=1e-12)
-        np.testing.assert_allclose(out.twist_first_term[:3], value("51"), atol=1e-12)
-        np.testing.assert_allclose(out.twist[:3], value("full"), atol=1e-12)
-        np.testing.assert_allclose(out.twist[3:], value("53"), atol=1e-12)
-        np.testing.assert_allclose(T_inv_p, value("54"), atol=1e-12)
-        np.testing.assert_allclose(out.twist_part[3:], value("62"), atol=1e-12)
+        T_T, v_T, w_T = _pinocchio_tip(tool, qt, qdt)
+        T_S, v_S, w_S = _pinocchio_tip(part, qs, qds)
+        R_T, p_T, R_S, p_S = T_T[:3, :3], T_T[:3, 3], T_S[:3, :3], T_S[:3, 3]
+        S_p_TS = R_S.T @ (p_T - p_S)                                          # eq. 49
+        T_p_ST = R_T.T @ (p_S - p_T)                                          # eq. 54
+        np.testing.assert_allclose(out.pose[:3, 3], S_p_TS, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.pose[:3, :3], R_S.T @ R_T, rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.twist[:3],
+                                   R_S.T @ (v_T - v_S) - np.cross(R_S.T @ w_S, S_p_TS),
+                                   rtol=0, atol=1e-12)                         # d/dt eq. 49
+        np.testing.assert_allclose(out.twist[3:], R_S.T @ (w_T - w_S), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.twist_part[:3],
+                                   R_T.T @ (v_S - v_T) - np.cross(R_T.T @ w_T, T_p_ST),
+                                   rtol=0, atol=1e-12)                         # eqs. 56-60
+        np.testing.assert_allclose(out.twist_part[3:], R_T.T @ (w_S - w_T), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.twist_first_term[:3], value("51"), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.twist[3:], value("53"), rtol=0, atol=1e-12)
+        np.testing.assert_allclose(out.twist_part[3:], value("62"), rtol=0, atol=1e-12)
