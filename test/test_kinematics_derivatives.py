@@ -137,9 +137,13 @@ def test_frame_selection_by_number_and_name() -> None:
     by_name = robot.kinematics(q, frame="q3")
     by_number = robot.kinematics(q, frame=3)
     np.testing.assert_array_equal(by_name.pose, by_number.pose)
-    # frame {3} sits on joint 3's axis point (l1, l2, l0) moved by joints 1 and 2
+    # frame {3} sits on joint 3's axis point (l1, l2, l0) moved by joints 1 and 2: its column 3
+    # has no linear part and the axis Ry(q1) Rx(q2) z0 = (s1 c2, -s2, c1 c2) (seed 000 eq. 49);
+    # measured equal to the last bit here and at 200 random q
     assert by_number.frame == 3
-    assert np.allclose(by_number.jacobian[:, 2], [0, 0, 0, *by_number.rotation[:, 2]])
+    s1, c1, s2, c2 = np.sin(q[0]), np.cos(q[0]), np.sin(q[1]), np.cos(q[1])
+    np.testing.assert_allclose(by_number.jacobian[:, 2], [0, 0, 0, s1 * c2, -s2, c1 * c2],
+                               rtol=0, atol=1e-15)
     for method in ("fast", "reference"):
         frames = robot.frame_kinematics(q, method=method)
         assert [f.frame for f in frames] == [1, 2, 3, 4]

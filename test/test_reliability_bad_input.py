@@ -79,7 +79,10 @@ def test_cooperation_refused_state_does_not_seed_the_next_acceleration():
         coop = coop_kinematics.Cooperation(tool, part)
         expected = coop.evaluate(q_t, qd_t, np.zeros(4), q_p, qd_p, np.zeros(2)).accel
         assert np.all(np.isfinite(got))
-        assert np.allclose(got, expected, atol=1e-6), (
+        # measured: bit-equal (max |got - expected| = 0.0, |expected| up to 0.12); 1e-14 allows
+        # another backend's summation order (numba or plain), while any qdd estimated from the
+        # refused 1e200 rad/s state, or from a zero-length step, is orders of magnitude off
+        assert np.allclose(got, expected, rtol=0, atol=1e-14), (
             f"relative_accel after a refused state is {got.tolist()}: computed from the refused "
             f"state's 1e200 rad/s (expected {expected.tolist()})")
     finally:
