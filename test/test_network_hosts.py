@@ -33,7 +33,7 @@ checks then use only recorded data, so they do not depend on timing:
   joint states that this host received, stamps within ``max_skew`` (1e-9);
 - the tool robot's ``robot_kinematics`` twist, received here, equals the core's kinematics
   of the joint state it was computed from;
-- the ERROR names the part robot and the tool was still heard; no output comes from a
+- the ERROR names the part robot; (stress, below) the tool was still heard; no output comes from a
   part state sent during the outage and stamped more than 2 x ``stale_timeout`` before the
   restore (the kernel delivers what it queued when the link returns; the node refuses
   states more than ``stale_timeout`` older than the other robot's latest, and may lag up to
@@ -42,7 +42,9 @@ checks then use only recorded data, so they do not depend on timing:
 - after the link returns, output resumes from fresh part data with the same process.
 
 The timing bound (ERROR within ``stale_timeout`` + 0.1 s of the last part state, as the
-node itself reports it) is marked ``stress`` (``make stress``), not part of ``make test``.
+node itself reports it) and the checks that depend on the node keeping up during the outage
+(the tool heard throughout it, nothing paired from the part's late burst) are marked
+``stress`` (``make stress``), not part of ``make test``.
 Skips, with the reason, where network namespaces cannot be made (no ``ip``, no privilege).
 """
 
@@ -699,13 +701,23 @@ def test_robot_kinematics_output_crosses_the_network_unchanged(cell_run: CellRun
     assert compared >= 2 * OUTPUTS_EACH_SIDE, (compared, len(twists))
 
 
-def test_part_link_down_error_names_part_robot_and_nothing_stale_published(
-        cell_run: CellRun) -> None:
+def test_part_link_down_error_names_part_robot(cell_run: CellRun) -> None:
+    """The run waits for it (no timing here): after the cut, an ERROR naming the part."""
     run = cell_run
     status = run.error_status
     assert status is not None, f"[{run.mode}] no ERROR after the cut\n{run.tails()}"
     assert "part robot '2r' stale" in status["message"], status["message"]
     assert status["values"]["part.stale"] == "True"
+
+
+@pytest.mark.stress
+def test_part_link_down_tool_still_heard_and_nothing_stale_published(cell_run: CellRun) -> None:
+    """Load-dependent (make stress): how many tool states and statuses fall inside the 2 s
+    outage is wall-clock, and whether the part's queued burst finds the tool's latest state
+    already accepted depends on the node keeping up (the bound allows a lag of
+    stale_timeout, which a loaded machine can exceed)."""
+    run = cell_run
+    assert run.error_status is not None, f"[{run.mode}] no ERROR after the cut"
     # the tool host was still heard during the outage: the node kept accepting its states
     during = [s for s in run.of("/diagnostics") if _in_outage(run, s)]
     accepted = [int(s["values"]["tool.accepted"]) for s in during]

@@ -4,8 +4,13 @@ Each case runs the installed console script (``robot_kinematics`` or ``cooperati
 subprocess with ``--ros-args -p name:=value`` (robot files written to a temporary
 directory) and checks: exit code 2, no traceback, exactly one non-empty line on stderr,
 starting ``<program>: error: parameter '<name>'`` and containing the file's path and the
-offending key where there is one. The cases run concurrently (a few at a time) in a
-module fixture; each test then checks one case.
+offending key where there is one. The cases run one after the other in one child process
+(test/console_mains.py: an interpreter start and the imports paid once), each with its own
+timeout: a start that hangs or kills the child fails its own case, named with its stacks, and
+the cases after it run in a new child. Each test then checks one case.
+
+Malformed ``--ros-args`` (rcl's own parser) are bad configuration too: they are checked,
+for both nodes, in test_ros_robot_node_process.py (MALFORMED_ROS_ARGS).
 
 "No code from data": some values are Python expressions that would run code if they were
 ever evaluated (``__import__('os').system(...)``, attribute access, lambdas, f-strings,
@@ -17,14 +22,11 @@ their code would create must not exist afterwards.
 
 from __future__ import annotations
 
-import subprocess
 from dataclasses import dataclass
 from pathlib import Path
 
 import pytest
 from console_mains import run_mains
-
-VENV_BIN = Path(__file__).resolve().parents[1] / ".venv" / "bin"
 
 ROBOT_OK = """\
 name: ok
@@ -190,7 +192,7 @@ def config_runs(tmp_path_factory):
     """Run every case; ``{name: (case, (exit code, stderr))}``."""
     tmp = tmp_path_factory.mktemp("bad_config")
     cases = _cases(tmp)
-    # main(argv) of each case in one child process (test/console_mains.py)
+    # main(argv) of each case in one child process, each failing alone (test/console_mains.py)
     results = run_mains([(case.program, ["--ros-args", *[a for p in case.params
                                                          for a in ("-p", p)]])
                          for case in cases], cwd=tmp)
@@ -226,21 +228,6 @@ def test_at_least_twenty_malformed_configurations():
     assert len(names) >= 20
     assert sum(n.startswith("file_") for n in names) >= 20
     assert sum(n.startswith("code_") or "code" in n for n in names) >= 10
-
-
-@pytest.mark.parametrize("program", ["robot_kinematics", "cooperation"])
-@pytest.mark.parametrize("args", [["-p", "robot"], ["-p", ":=3r"], ["-r", "joint_states"]],
-                         ids=["param_without_value", "param_without_name", "remap_without_to"])
-def test_malformed_ros_args_stop_with_one_line_and_exit_2(program, args, tmp_path):
-    """Malformed ``--ros-args`` are bad configuration too: one line, exit 2
-    (docs/reliability.md, finding G3)."""
-    result = subprocess.run([str(VENV_BIN / program), "--ros-args", *args],
-                            capture_output=True, text=True, timeout=120, cwd=tmp_path)
-    assert result.returncode == 2, result.stderr
-    assert "Traceback" not in result.stderr
-    lines = [line for line in result.stderr.splitlines() if line.strip()]
-    assert len(lines) == 1, result.stderr
-    assert lines[0].startswith(f"{program}: error: "), lines[0]
 
 
 def test_a_node_whose_constructor_raises_is_destroyed_before_the_error_goes_on(rclpy_context):

@@ -411,28 +411,67 @@ def test_cooperation_error_when_a_source_stops_and_recovery_when_it_restarts(coo
     assert node.alive()
 
 
-def test_cooperation_time_jumps_stop_pairs_then_resume(coop_setup):
-    ns, node, probe, feeder, _ = coop_setup
-    _wait_new_pose_after(probe, ns, 0)
-    # the tool's clock jumps 3 s ahead: its stamps no longer match the part's
-    feeder.offset_ns["tool"] = 3_000_000_000
-    status = _wait_level(probe, ns, lambda s: "no pairs in the last period" in s.message,
-                         "WARN: no pairs while the clocks disagree")
-    assert status.level == DiagnosticStatus.WARN
-    # the part's clock follows: pairs resume, later than the jump
-    jump_stamp = feeder.last_stamp_ns["tool"]
-    feeder.offset_ns["part"] = 3_000_000_000
-    _wait_new_pose_after(probe, ns, jump_stamp)
-    _wait_level(probe, ns, lambda s: s.level == DiagnosticStatus.OK, "OK after both jumped")
-    # both jump back 10 s (restarted simulation clock): pairs resume with earlier stamps
-    count = probe.count(f"{ns}/relative_pose")
-    feeder.offset_ns["tool"] = feeder.offset_ns["part"] = -7_000_000_000
-    poses = probe.received[f"{ns}/relative_pose"]
-    assert probe.wait_for(
-        lambda: len(poses) > count and stamp_ns_of(poses[-1]) < jump_stamp - 5_000_000_000,
-        15.0)
-    values = {kv.key: kv.value for kv in _status(probe, ns).values}
-    assert int(values["tool.rejected"]) == 0 and int(values["part.rejected"]) == 0
-    for m in list(poses):
-        assert np.all(np.isfinite(pose_matrix(m)))
-    assert node.alive()
+def test_cooperation_time_jumps_stop_pairs_then_resume():
+    """Deterministic: the test publishes every state itself (no free-running feeder) and the
+    node's stale_timeout is far longer than any wait, so no stall of this process is a
+    silence. The tool's clock jumps 3 s ahead: no pair, and a WARN naming max_skew; the part's
+    clock follows: pairs resume, OK; both jump back 10 s (a restarted simulation clock):
+    pairs resume with the earlier stamps, nothing is rejected, every pose finite."""
+    ns = "/fault_coop_jump"
+    node = NodeProcess("cooperation", [
+        "-r", f"__ns:={ns}", "-p", "stale_timeout:=600.0", "-p", "max_skew:=0.005",
+        "-p", "diagnostics_period:=0.2", "-p", "joint_states_qos:=reliable",
+        "-p", "joint_states_depth:=50",
+    ])
+    probe = Probe("fault_coop_jump_probe")
+    robots = {"tool": coop_kinematics.load_robot("3tr"), "part": coop_kinematics.load_robot("2r")}
+    try:
+        pubs = {role: probe.add_joint_state_publisher(f"{ns}/{role}/joint_states")
+                for role in robots}
+        probe.record(f"{ns}/relative_pose", PoseStamped)
+        probe.record_diagnostics()
+        assert probe.wait_matched(list(pubs.values()), [f"{ns}/relative_pose"], 30.0), (
+            node.output())
+        poses = probe.received[f"{ns}/relative_pose"]
+        start = 60_000_000_000
+        for k in range(3):
+            _pair(pubs, robots, start + k * STEP_NS)
+        _wait_new_pose_after(probe, ns, start + STEP_NS)
+        # the tool's clock jumps 3 s ahead: its stamps no longer match the part's
+        jump_stamp = start + 3 * STEP_NS + 3_000_000_000
+        t_jump = time.time_ns()
+        for role, stamp in (("tool", jump_stamp), ("part", start + 3 * STEP_NS)):
+            q, qd = trajectory(robots[role].n_joints, stamp * 1e-9)
+            msg = JointState(name=list(robots[role].joint_names), position=q, velocity=qd)
+            set_stamp_ns(msg, stamp)
+            pubs[role].publish(msg)
+        status = _first_status_after(probe, ns, t_jump,
+                                     lambda s: "no pairs in the last period" in s.message,
+                                     "WARN: no pairs while the clocks disagree")
+        assert status.level == DiagnosticStatus.WARN, status
+        assert "max_skew 0.005 s" in status.message
+        assert stamp_ns_of(poses[-1]) <= start + 3 * STEP_NS
+        # the part's clock follows: pairs resume, later than the jump
+        t_follow = time.time_ns()
+        for k in range(1, 3):
+            _pair(pubs, robots, jump_stamp + k * STEP_NS)
+        _wait_new_pose_after(probe, ns, jump_stamp)
+        _first_status_after(probe, ns, t_follow, lambda s: s.level == DiagnosticStatus.OK,
+                            "OK after both jumped")
+        # both jump back 10 s (restarted simulation clock): pairs resume with earlier stamps
+        count = len(poses)
+        back = jump_stamp - 10_000_000_000
+        for k in range(3):
+            _pair(pubs, robots, back + k * STEP_NS)
+        assert probe.wait_for(
+            lambda: len(poses) > count and stamp_ns_of(poses[-1]) < jump_stamp - 5_000_000_000,
+            15.0), [stamp_ns_of(m) for m in list(poses)[count:]]
+        values = _values(_status(probe, ns))
+        assert int(values["tool.rejected"]) == 0 and int(values["part.rejected"]) == 0
+        assert int(values["tool.stale_events"]) == 0 and int(values["part.stale_events"]) == 0
+        for m in list(poses):
+            assert np.all(np.isfinite(pose_matrix(m)))
+        assert node.alive()
+    finally:
+        probe.close()
+        _finish(node)

@@ -78,6 +78,7 @@ BAD_CONFIGURATIONS = [  # (program, arguments after --ros-args, start of the one
 MALFORMED_ROS_ARGS = [  # (arguments after --ros-args, the error after "<program>: error: ")
         (["-p", "robot"], "invalid argument after -p: 'robot' (expected name:=value)"),
         (["--param", ":=3r"], "invalid argument after --param: ':=3r' (expected name:=value)"),
+        (["-p", ":=3r"], "invalid argument after -p: ':=3r' (expected name:=value)"),
         (["-r", "joint_states"], "invalid argument after -r: 'joint_states' (expected from:=to)"),
         (["-r", "a:=", "-p", "x:=1"], "invalid argument after -r: 'a:=' (expected from:=to)"),
         (["-p"], "missing argument after -p (expected name:=value)"),
