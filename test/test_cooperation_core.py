@@ -14,8 +14,9 @@ Checks, for the papers' pair (3TR tool robot, 2R part robot) and a 3R tool robot
   (not the vector formulas the core uses);
 - a common change of world frame leaves every relative quantity unchanged;
 - batch evaluation equals the per-state evaluation; symbolic evaluation equals numeric;
-- each path by name: the generated kernel (numba and plain Python) and the reference (the
-  same relative algebra over floats), and the flat rows the nodes use.
+- the derivatives and Pinocchio are checked on the reference path (the same relative algebra
+  over floats); each generated kernel (numba and plain Python) is compared with it, by name,
+  and so are the flat rows the nodes use.
 """
 
 from __future__ import annotations
@@ -86,17 +87,18 @@ def _cases():
             yield pytest.param(pair, bases, id=f"{pair[0]}-{pair[1]}-{bases}")
 
 
-@pytest.mark.parametrize("use_numba", BACKENDS)
 @pytest.mark.parametrize(("pair", "bases"), list(_cases()))
-def test_derivatives_and_jacobians(robots, pair, bases, use_numba):
-    coop = Cooperation(robots[pair[0]], robots[pair[1]], *BASES[bases], use_numba=use_numba)
+def test_derivatives_and_jacobians(robots, pair, bases):
+    """On the reference path; the generated kernels equal it to 1e-12
+    (test_generated_paths_equal_the_reference)."""
+    coop = Cooperation(robots[pair[0]], robots[pair[1]], *BASES[bases])
     rng = np.random.default_rng(49)
     h = 1e-5
     for _ in range(5):
         motion = _random_motion(rng, coop.n_tool, coop.n_part)
-        mid = coop.evaluate(*_along(motion, 0.0))
-        plus = coop.evaluate(*_along(motion, h))
-        minus = coop.evaluate(*_along(motion, -h))
+        mid = coop.evaluate(*_along(motion, 0.0), method="reference")
+        plus = coop.evaluate(*_along(motion, h), method="reference")
+        minus = coop.evaluate(*_along(motion, -h), method="reference")
         qd = np.concatenate((motion[1], motion[4]))
         qdd = np.concatenate((motion[2], motion[5]))
 
@@ -161,19 +163,13 @@ def _relative_by_lie_algebra(m_a, v_a, a_a, j_a, jd_a, m_b, v_b, a_b, j_b, jd_b)
             np.concatenate((p_ddot, xi_dot.angular)), jac, jac_dot)
 
 
-PATHS = [pytest.param((False, "fast"), id="python"),
-         pytest.param((True, "fast"), id="numba", marks=pytest.mark.skipif(
-             not numba_enabled(), reason="numba not installed or disabled")),
-         pytest.param((False, "reference"), id="reference")]
-
-
-@pytest.mark.parametrize("path", PATHS)
 @pytest.mark.parametrize(("pair", "bases"), list(_cases()))
-def test_agrees_with_pinocchio(robots, pair, bases, path):
-    use_numba, method = path
+def test_reference_agrees_with_pinocchio(robots, pair, bases):
+    """The reference path (method="reference"); the generated kernels are compared with it
+    (test_generated_paths_equal_the_reference)."""
     tool, part = robots[pair[0]], robots[pair[1]]
     tool_base, part_base = BASES[bases]
-    coop = Cooperation(tool, part, tool_base, part_base, use_numba=use_numba)
+    coop = Cooperation(tool, part, tool_base, part_base)
     tool_base = np.eye(4) if tool_base is None else tool_base
     part_base = np.eye(4) if part_base is None else part_base
     model_t, fid_t = pinocchio_model_from_robot(tool)
@@ -181,7 +177,7 @@ def test_agrees_with_pinocchio(robots, pair, bases, path):
     rng = np.random.default_rng(62)
     for _ in range(10):
         q_t, qd_t, qdd_t, q_p, qd_p, qdd_p = _random_motion(rng, tool.n_joints, part.n_joints)
-        ours = coop.evaluate(q_t, qd_t, qdd_t, q_p, qd_p, qdd_p, method=method)
+        ours = coop.evaluate(q_t, qd_t, qdd_t, q_p, qd_p, qdd_p, method="reference")
         tool_w = _pin_world(model_t, fid_t, tool_base, q_t, qd_t, qdd_t)
         part_w = _pin_world(model_p, fid_p, part_base, q_p, qd_p, qdd_p)
         zeros_t, zeros_p = np.zeros((6, part.n_joints)), np.zeros((6, tool.n_joints))
@@ -312,26 +308,26 @@ def test_bad_inputs_refused(robots):
         coop.evaluate_batch(np.zeros((3, 4)), None, None, np.zeros((2, 2)), None, None)
 
 
-@pytest.mark.skipif(not numba_enabled(), reason="numba not installed or disabled")
+@pytest.mark.parametrize("use_numba", BACKENDS)
 @pytest.mark.parametrize("bases", list(BASES))
-def test_numba_and_numpy_paths_agree(robots, bases):
-    """The compiled kernel (evaluate, combine, batch) and the numpy path: same numbers."""
-    fast = Cooperation(robots["3r"], robots["2r"], *BASES[bases], use_numba=True)
-    plain = Cooperation(robots["3r"], robots["2r"], *BASES[bases], use_numba=False)
-    assert (fast.backend, plain.backend) == ("numba", "python")
+def test_kernel_evaluate_combine_and_batch_equal_the_reference(robots, bases, use_numba):
+    """Each generated kernel (numba, plain Python) through evaluate, combine and batch: the
+    reference path's numbers."""
+    coop = Cooperation(robots["3r"], robots["2r"], *BASES[bases], use_numba=use_numba)
+    assert coop.backend == ("numba" if use_numba else "python")
     rng = np.random.default_rng(12)
     n = 20
     args = [rng.uniform(-2, 2, size=(n, 3)) for _ in range(3)] + \
         [rng.uniform(-2, 2, size=(n, 2)) for _ in range(3)]
-    batch_fast, batch_plain = fast.evaluate_batch(*args), plain.evaluate_batch(*args)
+    batch = coop.evaluate_batch(*args)
     for i in range(n):
         one = [a[i] for a in args]
-        a, b = fast.evaluate(*one), plain.evaluate(*one)
-        c = fast.combine(robots["3r"].kinematics(*one[:3]), robots["2r"].kinematics(*one[3:]))
+        reference = coop.evaluate(*one, method="reference")
+        a = coop.evaluate(*one)
+        c = coop.combine(robots["3r"].kinematics(*one[:3]), robots["2r"].kinematics(*one[3:]))
         for name in FIELDS:
-            for got in (getattr(a, name), getattr(c, name), getattr(batch_fast, name)[i],
-                        getattr(batch_plain, name)[i]):
-                np.testing.assert_allclose(got, getattr(b, name), rtol=0, atol=1e-12,
+            for got in (getattr(a, name), getattr(c, name), getattr(batch, name)[i]):
+                np.testing.assert_allclose(got, getattr(reference, name), rtol=0, atol=1e-12,
                                            err_msg=name)
 
 
@@ -388,12 +384,15 @@ def test_combine_from_tip_rows_one_and_batch(robots, use_numba):
         coop.combine_batch(tool_rows, part_rows, out=np.empty((n, 3)))
 
 
-def test_reference_and_generated_paths_agree(robots):
-    """The relative algebra over floats (method="reference") and its generated kernel."""
-    coop = Cooperation(robots["3tr"], robots["2r"], *BASES["moved"])
+@pytest.mark.parametrize("use_numba", BACKENDS)
+@pytest.mark.parametrize(("pair", "bases"), list(_cases()))
+def test_generated_paths_equal_the_reference(robots, pair, bases, use_numba):
+    """The generated kernel (numba and plain Python) and the relative algebra over floats
+    (method="reference", which is compared with Pinocchio), on every pair and base."""
+    coop = Cooperation(robots[pair[0]], robots[pair[1]], *BASES[bases], use_numba=use_numba)
     rng = np.random.default_rng(9)
-    for _ in range(5):
-        args = [rng.normal(size=k) for k in (4, 4, 4, 2, 2, 2)]
+    for _ in range(10):
+        args = _random_motion(rng, coop.n_tool, coop.n_part)
         fast, reference = coop.evaluate(*args), coop.evaluate(*args, method="reference")
         for name in FIELDS:
             np.testing.assert_allclose(getattr(fast, name), getattr(reference, name), rtol=0,

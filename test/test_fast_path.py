@@ -106,13 +106,11 @@ def test_numba_backend_equals_reference(name: str, frame: int) -> None:
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba not installed")
 @pytest.mark.parametrize("name", ["3r", "2r", "ur5"])
-def test_numba_batch_equals_python_backend_and_reference(name: str) -> None:
+def test_numba_batch_equals_reference(name: str) -> None:
     robot = _robot(name)
     q, qd, qdd = random_states(np.random.default_rng(11), robot.n_joints, 500)
     fast = evaluator_for(robot.model, use_numba=True).batch(q, qd, qdd)
-    plain = evaluator_for(robot.model, use_numba=False).batch(q, qd, qdd)
     _assert_same(fast, frame_kinematics_batch(robot.model, q, qd, qdd), f"{name} numba batch")
-    _assert_same(fast, plain, f"{name} numba vs numpy batch")
 
 
 # The front door: each path by name, the generated one by default

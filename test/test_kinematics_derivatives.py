@@ -2,9 +2,11 @@
 
 Along the trajectory q(t) = q0 + qd0 t + qdd t^2 / 2 (so qd(t) = qd0 + qdd t):
 d(position)/dt = twist[:3], (dR/dt) R^T = {omega x}, dJ/dt = jacobian_dot and
-d(twist)/dt = accel, each by a 4th-order central difference. Each path is tested by name
-(test/kinematics_cases.py: ``path_kinematics``): the reference sweep, and the generated
-evaluator (numba on the seed robots, its plain-Python backend on the random chains).
+d(twist)/dt = accel, each by a 4th-order central difference, on the reference sweep (every
+other path equals it to 1e-12: test_fast_path.py). Batch = per-state and symbolic = numeric
+are tested on each path by name (test/kinematics_cases.py: ``path_kinematics``): the
+reference sweep, and the generated evaluator (numba on the seed robots, its plain-Python
+backend on the random chains).
 """
 
 from __future__ import annotations
@@ -45,8 +47,9 @@ def cases():
             yield pytest.param(robot, path, id=f"{robot.name}-{path}")
 
 
-@pytest.mark.parametrize(("robot", "path"), list(cases()))
-def test_derivatives_match_finite_differences(robot, path) -> None:
+@pytest.mark.parametrize("robot", list(robots()), ids=lambda robot: robot.name)
+def test_derivatives_match_finite_differences(robot) -> None:
+    path = "reference"
     rng = np.random.default_rng(17)
     for q0, qd0, qdd in zip(*random_states(rng, robot.n_joints, 25), strict=True):
 
@@ -68,9 +71,12 @@ def test_derivatives_match_finite_differences(robot, path) -> None:
             st.accel, central_difference(lambda t, at=at: at(t).twist), atol=1e-7
         )
         rt = st.rotation.T
-        np.testing.assert_allclose(st.twist_local, np.r_[rt @ st.twist[:3], rt @ st.twist[3:]])
-        np.testing.assert_allclose(st.accel_local, np.r_[rt @ st.accel[:3], rt @ st.accel[3:]])
-        np.testing.assert_allclose(st.twist, st.jacobian @ qd0, atol=1e-14)
+        # local = R^T base: measured bit-equal here; J qd = twist within 1.8e-15
+        np.testing.assert_allclose(st.twist_local, np.r_[rt @ st.twist[:3], rt @ st.twist[3:]],
+                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(st.accel_local, np.r_[rt @ st.accel[:3], rt @ st.accel[3:]],
+                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(st.twist, st.jacobian @ qd0, rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize(("robot", "path"), list(cases()))
