@@ -34,6 +34,13 @@ ENTRY_POINTS = {
     "analyze_bag": "coop_kinematics.cli.analyze_bag:main",
 }
 EXECUTABLES = tuple(ENTRY_POINTS)
+# Each program's --help runs once in the suite (a start costs an interpreter and the package's
+# imports): the ROS programs through the colcon install, as `ros2 run` finds them, the two
+# plain command-line tools through the pip install, as a pip user's PATH finds them. Every
+# program's presence in both installs and its entry point are checked without starting it.
+ROS_EXECUTABLES = tuple(name for name, target in ENTRY_POINTS.items()
+                        if target.startswith("coop_kinematics.ros."))
+CLI_EXECUTABLES = tuple(name for name in EXECUTABLES if name not in ROS_EXECUTABLES)
 
 REQUIRED_EXEC_DEPENDS = {
     "rclpy",
@@ -266,10 +273,12 @@ def test_sourced_colcon_install_sets_ament_prefix_path_and_imports_from_the_inst
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("executable", EXECUTABLES)
+@pytest.mark.parametrize("executable", ROS_EXECUTABLES)
 def test_executable_resolved_like_ros2_run_from_the_colcon_install_runs(
     colcon_install, tmp_path, executable
 ):
+    """The ROS programs, as `ros2 run` finds them (every program's file in that layout:
+    test_colcon_install_tree_has_the_ros2_run_layout; the other two's --help: the pip test)."""
     resolver = tmp_path / "resolve.py"
     resolver.write_text(ROS2_RUN_RESOLVER)
     result = _sourced_bash(
@@ -358,6 +367,12 @@ def test_pip_install_puts_every_console_script_in_bin_and_data_in_share(pip_pref
     site = Path(sysconfig.get_path("purelib", vars={"base": str(pip_prefix)}))
     (dist_info,) = site.glob(f"{PACKAGE}-*.dist-info")
     assert dist_info.name == f"{PACKAGE}-{_package_xml_version()}.dist-info"
+    entry_points = configparser.ConfigParser()
+    entry_points.read(dist_info / "entry_points.txt")
+    assert dict(entry_points["console_scripts"]) == ENTRY_POINTS
+    path = _pip_prefix_env(pip_prefix)["PATH"]
+    for name in EXECUTABLES:  # what a pip user's shell runs (the ROS ones' --help: colcon's)
+        assert shutil.which(name, path=path) == str(pip_prefix / "bin" / name)
 
 
 @pytest.mark.slow
@@ -373,10 +388,9 @@ def test_pip_install_imports_from_its_prefix_and_finds_the_builtin_robots(pip_pr
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize("executable", EXECUTABLES)
+@pytest.mark.parametrize("executable", CLI_EXECUTABLES)
 def test_pip_console_script_on_path_runs_help(pip_prefix, tmp_path, executable):
     env = _pip_prefix_env(pip_prefix)
-    assert shutil.which(executable, path=env["PATH"]) == str(pip_prefix / "bin" / executable)
     result = _run([executable, "--help"], cwd=tmp_path, env=env)
     assert result.returncode == 0, _explain(result)
     assert executable in result.stdout, _explain(result)
