@@ -30,6 +30,7 @@
   <test_depend>python3-hypothesis</test_depend>
   <test_depend>ament_index_python</test_depend>
   <test_depend>pinocchio</test_depend>
+  <test_depend>domain_coordinator</test_depend>
   <test_depend>example-robot-data</test_depend>
   <test_depend>python3-colcon-common-extensions</test_depend>
 

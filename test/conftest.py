@@ -74,7 +74,7 @@ _register_hypothesis_profiles()
 
 @pytest.fixture(scope="session")
 def ros_domain_reservation():
-    """This test process's DomainReservation (``.locked`` is False for an explicit override)."""
+    """This test process's DomainReservation (``.held`` is False for an explicit override)."""
     return ROS_DOMAIN_RESERVATION
 
 

@@ -1,4 +1,4 @@
-"""ROS domain reservation: concurrent test runs on one machine get different domain ids."""
+"""ROS domain reservation (domain_coordinator): concurrent test runs get different domain ids."""
 
 from __future__ import annotations
 
@@ -27,8 +27,14 @@ def _load_isolation():
 
 isolation = _load_isolation()
 
-# A child process that isolates its environment the way test/conftest.py does, prints the
-# domain id it got, and keeps its reservation until its stdin is closed.
+# Ids that the tests below reserve: valid ROS ids outside domain_coordinator's default 1..100,
+# which the suite and every other run on the machine take theirs from, so that these checks
+# of the reservation logic neither disturb nor depend on concurrent runs.
+PRIVATE_IDS = range(200, 233)
+
+# A child process that isolates its environment the way test/conftest.py does (from the
+# given candidate ids), prints the domain id it got, and keeps its reservation until its
+# stdin is closed.
 HOLDER_SCRIPT = textwrap.dedent(
     """
     import importlib.util, os, sys
@@ -36,8 +42,9 @@ HOLDER_SCRIPT = textwrap.dedent(
     iso = importlib.util.module_from_spec(spec)
     sys.modules["iso"] = iso
     spec.loader.exec_module(iso)
-    lock_dir = sys.argv[2] if len(sys.argv) > 2 else None
-    reservation = iso.isolate_ros_environment(lock_dir=lock_dir)
+    ids = [int(k) for k in sys.argv[2].split(",")] if len(sys.argv) > 2 else None
+    reservation = (iso.isolate_ros_environment() if ids is None
+                   else iso.isolate_ros_environment(candidate_ids=ids))
     print(os.environ["ROS_DOMAIN_ID"], os.environ["ROS_AUTOMATIC_DISCOVERY_RANGE"], flush=True)
     sys.stdin.readline()
     """
@@ -51,13 +58,23 @@ def _child_env_without_override() -> dict[str, str]:
     return env
 
 
+def _is_free(domain_id: int) -> bool:
+    """Whether another process could reserve ``domain_id`` now (asked of domain_coordinator
+    itself, which refuses an id that any process holds)."""
+    try:
+        isolation.reserve_domain_id([domain_id]).release()
+    except isolation.DomainReservationError:
+        return False
+    return True
+
+
 class _Holder:
     """A running HOLDER_SCRIPT process and the domain id it reported."""
 
-    def __init__(self, lock_dir: Path | None = None) -> None:
+    def __init__(self, candidate_ids: range | None = None) -> None:
         args = [sys.executable, "-c", HOLDER_SCRIPT, str(ISOLATION_FILE)]
-        if lock_dir is not None:
-            args.append(str(lock_dir))
+        if candidate_ids is not None:
+            args.append(",".join(str(k) for k in candidate_ids))
         self.process = subprocess.Popen(
             args,
             stdin=subprocess.PIPE,
@@ -75,7 +92,7 @@ class _Holder:
         self.domain_id = int(domain_text)
 
     def stop(self) -> None:
-        """Close stdin so the holder exits, and wait for it (its lock is then released)."""
+        """Close stdin so the holder exits, and wait for it (its id is then free)."""
         if self.process.poll() is None:
             self.process.communicate(input="\n", timeout=60)
 
@@ -84,8 +101,8 @@ class _Holder:
 def holders():
     started: list[_Holder] = []
 
-    def start(lock_dir: Path | None = None) -> _Holder:
-        holder = _Holder(lock_dir)
+    def start(candidate_ids: range | None = None) -> _Holder:
+        holder = _Holder(candidate_ids)
         started.append(holder)
         return holder
 
@@ -94,7 +111,7 @@ def holders():
         holder.stop()
 
 
-def test_two_concurrent_runs_get_different_domain_ids_from_the_machine_wide_locks(
+def test_two_concurrent_runs_get_different_domain_ids_held_machine_wide(
     holders, ros_domain_reservation
 ):
     first = holders()
@@ -103,61 +120,58 @@ def test_two_concurrent_runs_get_different_domain_ids_from_the_machine_wide_lock
     for holder in (first, second):
         assert holder.domain_id in isolation.RESERVABLE_DOMAIN_IDS
         assert holder.discovery_range == "LOCALHOST"
+        assert not _is_free(holder.domain_id)
     # This test process holds its own reservation (unless it was given one explicitly), so
-    # neither child may share it; the lock is visible to a fresh open of the same file.
-    if ros_domain_reservation.locked:
+    # neither child may share it, and no other process can take it.
+    if ros_domain_reservation.held:
         assert ros_domain_reservation.domain_id not in (first.domain_id, second.domain_id)
-        assert isolation._try_lock(ros_domain_reservation.lock_path) is None
+        assert not _is_free(ros_domain_reservation.domain_id)
 
 
-def test_reservations_in_a_private_lock_dir_take_the_lowest_free_ids_in_order(
-    holders, tmp_path
-):
-    first = holders(tmp_path)
-    second = holders(tmp_path)
-    assert (first.domain_id, second.domain_id) == (1, 2)
-    assert (tmp_path / "coop_kinematics-domain-1.lock").read_text() == (
-        f"{first.process.pid}\n"
-    )
+def test_reservations_take_the_first_free_candidates_in_order(holders):
+    free = [k for k in PRIVATE_IDS if _is_free(k)][:2]
+    first = holders(range(free[0], 233))
+    second = holders(range(free[0], 233))
+    assert (first.domain_id, second.domain_id) == tuple(free)
 
 
-def test_an_id_is_free_again_once_its_holder_process_has_exited(holders, tmp_path):
-    first = holders(tmp_path)
-    assert first.domain_id == 1
+def test_an_id_is_free_again_once_its_holder_process_has_exited(holders):
+    first = holders(PRIVATE_IDS)
+    assert not _is_free(first.domain_id)
     first.stop()
     assert first.process.returncode == 0
-    reservation = isolation.reserve_domain_id(lock_dir=tmp_path)
+    reservation = isolation.reserve_domain_id([first.domain_id])
     try:
-        assert reservation.domain_id == 1
+        assert reservation.held and reservation.domain_id == first.domain_id
     finally:
         reservation.release()
 
 
-def test_reservation_fails_with_a_clear_message_when_every_candidate_is_held(tmp_path):
-    a = isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
-    b = isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
+def test_reservation_fails_with_a_clear_message_when_every_candidate_is_held():
+    a = isolation.reserve_domain_id(PRIVATE_IDS)
+    b = isolation.reserve_domain_id(PRIVATE_IDS)
+    both = [a.domain_id, b.domain_id]
     try:
-        assert (a.domain_id, b.domain_id) == (5, 6)
+        assert a.domain_id != b.domain_id
         with pytest.raises(isolation.DomainReservationError, match="set COOP_KINEMATICS_TEST"):
-            isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
+            isolation.reserve_domain_id(both)
         a.release()
-        assert not a.locked
-        again = isolation.reserve_domain_id([5, 6], lock_dir=tmp_path)
-        assert again.domain_id == 5
+        assert not a.held
+        a.release()  # idempotent
+        again = isolation.reserve_domain_id(both)
+        assert again.domain_id == both[0]
         again.release()
     finally:
         a.release()
         b.release()
 
 
-def test_reserving_an_id_outside_the_ros_range_is_refused(tmp_path):
+def test_reserving_an_id_outside_the_ros_range_is_refused():
     with pytest.raises(isolation.DomainReservationError, match=r"233 is outside 0\.\.232"):
-        isolation.reserve_domain_id([233], lock_dir=tmp_path)
+        isolation.reserve_domain_id([233])
 
 
-def test_isolate_ros_environment_sets_domain_and_localhost_and_clears_wider_discovery(
-    tmp_path,
-):
+def test_isolate_ros_environment_sets_domain_and_localhost_and_clears_wider_discovery():
     env = {
         "ROS_DOMAIN_ID": "0",
         "ROS_LOCALHOST_ONLY": "0",
@@ -165,14 +179,14 @@ def test_isolate_ros_environment_sets_domain_and_localhost_and_clears_wider_disc
         "ROS_DISCOVERY_SERVER": "127.0.0.1:11811",
         "UNRELATED": "kept",
     }
-    reservation = isolation.isolate_ros_environment(env, lock_dir=tmp_path)
+    reservation = isolation.isolate_ros_environment(env, PRIVATE_IDS)
     try:
-        assert reservation.domain_id == 1
-        assert reservation.locked
+        assert reservation.held and reservation.domain_id in PRIVATE_IDS
+        k = str(reservation.domain_id)
         assert env == {
-            "ROS_DOMAIN_ID": "1",
+            "ROS_DOMAIN_ID": k,
             "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST",
-            "COOP_KINEMATICS_TEST_DOMAIN_ID": "1",
+            "COOP_KINEMATICS_TEST_DOMAIN_ID": k,
             "COOP_KINEMATICS_TEST_DOMAIN_OWNER": str(os.getpid()),
             "UNRELATED": "kept",
         }
@@ -180,46 +194,45 @@ def test_isolate_ros_environment_sets_domain_and_localhost_and_clears_wider_disc
         reservation.release()
 
 
-def test_an_xdist_worker_of_the_reserving_run_reserves_a_domain_of_its_own(tmp_path):
+def test_an_xdist_worker_of_the_reserving_run_reserves_a_domain_of_its_own():
     """make test runs two pytest-xdist workers, children of the run that reserved: each gets
     its own domain (not the inherited one), and its own children join the worker's."""
-    parent = isolation.isolate_ros_environment({}, lock_dir=tmp_path)
+    parent = isolation.isolate_ros_environment({}, PRIVATE_IDS)
     try:
         # what a worker inherits: the parent's override, owned by its parent process
         env = {"COOP_KINEMATICS_TEST_DOMAIN_ID": str(parent.domain_id),
                "COOP_KINEMATICS_TEST_DOMAIN_OWNER": str(os.getppid()),
                "PYTEST_XDIST_WORKER": "gw0"}
-        worker = isolation.isolate_ros_environment(env, lock_dir=tmp_path)
+        worker = isolation.isolate_ros_environment(env, PRIVATE_IDS)
         try:
-            assert worker.locked and worker.domain_id != parent.domain_id
+            assert worker.held and worker.domain_id != parent.domain_id
             assert env["ROS_DOMAIN_ID"] == str(worker.domain_id)
             assert env["COOP_KINEMATICS_TEST_DOMAIN_OWNER"] == f"worker:{os.getpid()}"
             # a process started by that worker (it inherits PYTEST_XDIST_WORKER) joins it
-            child = isolation.isolate_ros_environment(dict(env), lock_dir=tmp_path)
-            assert child.domain_id == worker.domain_id and not child.locked
+            child = isolation.isolate_ros_environment(dict(env), PRIVATE_IDS)
+            assert child.domain_id == worker.domain_id and not child.held
         finally:
             worker.release()
     finally:
         parent.release()
 
 
-def test_an_explicit_override_is_used_as_is_without_a_lock(tmp_path):
+def test_an_explicit_override_is_used_as_is_without_a_reservation():
     env = {"COOP_KINEMATICS_TEST_DOMAIN_ID": " 42 "}
-    reservation = isolation.isolate_ros_environment(env, lock_dir=tmp_path)
+    reservation = isolation.isolate_ros_environment(env)
     assert reservation.domain_id == 42
-    assert not reservation.locked
+    assert not reservation.held
     assert env["ROS_DOMAIN_ID"] == "42"
-    assert list(tmp_path.iterdir()) == []
 
 
 @pytest.mark.parametrize(
     ("value", "message"),
     [("abc", r"'abc' is not an integer"), ("233", r"233 is outside the ROS range 0\.\.232")],
 )
-def test_a_malformed_override_is_refused_naming_the_variable(tmp_path, value, message):
+def test_a_malformed_override_is_refused_naming_the_variable(value, message):
     env = {"COOP_KINEMATICS_TEST_DOMAIN_ID": value}
     with pytest.raises(isolation.DomainReservationError, match=message) as excinfo:
-        isolation.isolate_ros_environment(env, lock_dir=tmp_path)
+        isolation.isolate_ros_environment(env)
     assert "COOP_KINEMATICS_TEST_DOMAIN_ID" in str(excinfo.value)
 
 

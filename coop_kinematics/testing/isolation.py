@@ -1,33 +1,46 @@
 """Keep concurrent test runs on one machine from hearing each other's ROS 2 traffic.
 
-Each test process reserves a ROS domain id by holding an exclusive ``flock`` on
-``<lock_dir>/coop_kinematics-domain-<id>.lock`` for as long as the process lives; the
-kernel releases the lock when the process exits, however it exits, so stale lock files are
-harmless. Discovery is restricted to this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``).
-Subprocesses inherit the environment, and with it the reserved domain -- except the
-workers of a parallel run (pytest-xdist, ``make test`` runs two): each worker reserves a
-domain of its own, since two workers' nodes in one domain would hear each other (both have
-a ``/diagnostics``, many tests use the same topic names).
+The domain id comes from ``domain_coordinator`` (PyPI ``ros-jazzy-domain-coordinator``, the
+coordinator ROS 2 itself uses for launch_testing and ament's isolated tests): its
+``domain_id()`` context holds TCP port 32768 + id bound while it is open, so no other process
+in this network namespace gets the same id, and the kernel frees the port when the process
+exits, however it exits. DDS traffic with localhost discovery cannot leave a network
+namespace either, so that is exactly the scope in which two runs must not share an id.
+
+What this module adds, which the suite relies on:
+
+- the id is held for the life of the process (the context is entered once and left only by
+  ``release()`` or at exit), not for one ``with`` block;
+- discovery is restricted to this host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``; wider
+  discovery variables are cleared);
+- subprocesses inherit the environment and with it the id, so a nested test run joins its
+  parent's domain (``COOP_KINEMATICS_TEST_DOMAIN_ID``) -- except the workers of a parallel
+  run (pytest-xdist, ``make test`` runs two): each reserves a domain of its own, since two
+  workers' nodes in one domain would hear each other (both have a ``/diagnostics``, many
+  tests use the same topic names);
+- a clear error naming the override variable when every id is taken.
 
 Usage (the suite's ``test/conftest.py`` does this before anything imports rclpy)::
 
     from coop_kinematics.testing.isolation import isolate_ros_environment
     reservation = isolate_ros_environment()   # sets os.environ; keep the object alive
 
-This module imports nothing from ROS.
+This module imports nothing from ROS but ``domain_coordinator`` (pure Python, standard
+library only).
 """
 
 from __future__ import annotations
 
-import fcntl
+import contextlib
+import itertools
 import os
-import tempfile
 from collections.abc import Iterable, MutableMapping
-from dataclasses import dataclass
-from pathlib import Path
+from dataclasses import dataclass, field
+
+import domain_coordinator
 
 DOMAIN_ID_OVERRIDE_VARIABLE = "COOP_KINEMATICS_TEST_DOMAIN_ID"
-"""If set, the domain id to use as is (no lock is taken: the caller owns that id).
+"""If set, the domain id to use as is (nothing is reserved: the caller owns that id).
 
 ``isolate_ros_environment`` sets it after reserving, so a nested test run started by a test
 (a subprocess that imports the conftest again) joins the parent's domain instead of
@@ -40,14 +53,12 @@ of the reserving process (``worker:<pid>`` in an xdist worker). A pytest-xdist w
 (``PYTEST_XDIST_WORKER`` set) whose parent process is that owner reserves its own id; any
 other process (a nested run, a worker's own children) joins the inherited one."""
 
-RESERVABLE_DOMAIN_IDS = range(1, 102)
-"""Ids 1..101: valid for Fast DDS's default port mapping on Linux without touching the
-ephemeral port range; 0 is left to whatever else runs on the machine."""
+RESERVABLE_DOMAIN_IDS = range(1, 101)
+"""Ids 1..100, domain_coordinator's own choice: valid for Fast DDS's default port mapping on
+Linux; 0 is left to whatever else runs on the machine."""
 
 VALID_DOMAIN_IDS = range(0, 233)
 """What ROS 2 accepts at all (an explicit override must be in this range)."""
-
-LOCK_FILE_PREFIX = "coop_kinematics-domain-"
 
 # Variables that would widen discovery beyond this host or redirect it elsewhere.
 _DISCOVERY_VARIABLES_TO_CLEAR = ("ROS_LOCALHOST_ONLY", "ROS_STATIC_PEERS", "ROS_DISCOVERY_SERVER")
@@ -59,82 +70,48 @@ class DomainReservationError(RuntimeError):
 
 @dataclass
 class DomainReservation:
-    """A reserved ROS domain id.
+    """A ROS domain id, held by this process until ``release()`` or its exit.
 
-    ``lock_path`` and ``_lock_fd`` are None for an explicit override (nothing is locked).
-    The lock is held until ``release()`` is called or the process exits.
+    ``held`` is False for an explicit override (nothing is reserved) and after ``release()``.
     """
 
     domain_id: int
-    lock_path: Path | None
-    _lock_fd: int | None = None
+    _hold: contextlib.ExitStack | None = field(default=None, repr=False)
 
     @property
-    def locked(self) -> bool:
-        """True while this object holds the lock on ``lock_path``."""
-        return self._lock_fd is not None
+    def held(self) -> bool:
+        """True while this object keeps ``domain_id`` reserved against other processes."""
+        return self._hold is not None
 
     def release(self) -> None:
-        """Release the lock (idempotent). The id may then be reserved by another process."""
-        if self._lock_fd is not None:
-            os.close(self._lock_fd)  # closing the descriptor drops the flock
-            self._lock_fd = None
+        """Give the id back (idempotent): another process may then reserve it."""
+        if self._hold is not None:
+            self._hold.close()
+            self._hold = None
 
 
-def default_lock_dir() -> Path:
-    """Return /tmp (machine-wide, whatever TMPDIR says), or the temp dir if /tmp is missing."""
-    machine_wide = Path("/tmp")
-    return machine_wide if machine_wide.is_dir() else Path(tempfile.gettempdir())
+def reserve_domain_id(candidate_ids: Iterable[int] = RESERVABLE_DOMAIN_IDS) -> DomainReservation:
+    """Reserve the first free domain id among ``candidate_ids`` (by domain_coordinator).
 
-
-def lock_path_for(domain_id: int, lock_dir: Path | str | None = None) -> Path:
-    """Return the lock file path that guards ``domain_id`` (default dir: default_lock_dir())."""
-    directory = Path(lock_dir) if lock_dir is not None else default_lock_dir()
-    return directory / f"{LOCK_FILE_PREFIX}{domain_id}.lock"
-
-
-def _try_lock(path: Path) -> int | None:
-    """Open ``path`` and take a non-blocking exclusive flock; return the fd, or None if busy."""
-    fd = os.open(path, os.O_RDWR | os.O_CREAT | os.O_CLOEXEC, 0o666)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        os.close(fd)
-        return None
-    except BaseException:
-        os.close(fd)
-        raise
-    # Record the holder for humans looking at /tmp; the lock itself is what counts.
-    os.ftruncate(fd, 0)
-    os.write(fd, f"{os.getpid()}\n".encode())
-    return fd
-
-
-def reserve_domain_id(
-    candidate_ids: Iterable[int] = RESERVABLE_DOMAIN_IDS,
-    lock_dir: Path | str | None = None,
-) -> DomainReservation:
-    """Reserve the first free domain id among ``candidate_ids``.
-
-    Inputs: the ids to try, in order, and the directory holding the lock files.
-    Output: a DomainReservation holding the lock; keep it referenced for as long as the id
-    is in use (the lock is dropped when it is released or the process exits).
-    Raises DomainReservationError naming the lock directory when every id is taken.
+    Output: a DomainReservation holding it; keep it referenced for as long as the id is in
+    use. Raises DomainReservationError when an id is outside ROS's range, or, naming the
+    override variable, when every candidate is held by another process.
     """
     ids = list(candidate_ids)
     for domain_id in ids:
         if domain_id not in VALID_DOMAIN_IDS:
             raise DomainReservationError(f"ROS domain id {domain_id} is outside 0..232")
-        path = lock_path_for(domain_id, lock_dir)
-        fd = _try_lock(path)
-        if fd is not None:
-            return DomainReservation(domain_id=domain_id, lock_path=path, _lock_fd=fd)
-    where = lock_path_for(0, lock_dir).parent
-    raise DomainReservationError(
-        f"all {len(ids)} candidate ROS domain ids are held by other test runs "
-        f"(lock files {where}/{LOCK_FILE_PREFIX}<id>.lock); set "
-        f"{DOMAIN_ID_OVERRIDE_VARIABLE} to choose one explicitly"
-    )
+    hold = contextlib.ExitStack()
+    try:
+        # domain_coordinator asks the selector for an id to try, 100 times at most
+        domain_id = hold.enter_context(
+            domain_coordinator.domain_id(selector=itertools.cycle(ids).__next__))
+    except RuntimeError:
+        raise DomainReservationError(
+            f"all {len(ids)} candidate ROS domain ids are held by other processes "
+            f"(domain_coordinator); set {DOMAIN_ID_OVERRIDE_VARIABLE} to choose one explicitly"
+        ) from None
+    return DomainReservation(domain_id, hold)
 
 
 def domain_id_from_override(value: str) -> int:
@@ -154,11 +131,11 @@ def domain_id_from_override(value: str) -> int:
 
 def isolate_ros_environment(
     environ: MutableMapping[str, str] | None = None,
-    lock_dir: Path | str | None = None,
+    candidate_ids: Iterable[int] = RESERVABLE_DOMAIN_IDS,
 ) -> DomainReservation:
     """Reserve a domain id and write the isolating variables into ``environ``.
 
-    Inputs: the environment to modify (default ``os.environ``) and the lock directory.
+    Inputs: the environment to modify (default ``os.environ``) and the ids to reserve from.
     Sets ROS_DOMAIN_ID, ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST and the override variable
     (so nested runs share the id; an xdist worker of this process does not, see
     ``OWNER_VARIABLE``); removes ROS_LOCALHOST_ONLY, ROS_STATIC_PEERS and
@@ -173,9 +150,9 @@ def isolate_ros_environment(
     if worker and env.get(OWNER_VARIABLE) == str(os.getppid()):
         override = None  # an xdist worker of the run that reserved: a domain of its own
     if override is not None and override.strip():
-        reservation = DomainReservation(domain_id_from_override(override), lock_path=None)
+        reservation = DomainReservation(domain_id_from_override(override))
     else:
-        reservation = reserve_domain_id(lock_dir=lock_dir)
+        reservation = reserve_domain_id(candidate_ids)
         env[OWNER_VARIABLE] = f"worker:{os.getpid()}" if worker else str(os.getpid())
     env["ROS_DOMAIN_ID"] = str(reservation.domain_id)
     env["ROS_AUTOMATIC_DISCOVERY_RANGE"] = "LOCALHOST"
