@@ -26,8 +26,10 @@ PIP_ARGS ?= --progress-bar off --quiet --no-compile
 unexport PYTHONDONTWRITEBYTECODE
 PYTEST_ARGS ?=
 # make test: two workers (this machine has 2 cores), whole files per worker (module fixtures
-# run once); each worker reserves its own ROS domain (coop_kinematics/testing/isolation.py)
-PYTEST_PARALLEL ?= -n 2 --dist loadfile
+# run once); each worker reserves its own ROS domain (coop_kinematics/testing/isolation.py).
+# --no-loadscope-reorder: files in the order test/conftest.py gives (the slowest first, so
+# that the run does not end on one worker with a long file while the other waits).
+PYTEST_PARALLEL ?= -n 2 --dist loadfile --no-loadscope-reorder
 DEMO_ARGS ?=
 
 VENV_PYTHON := $(VENV)/bin/python

@@ -97,6 +97,40 @@ def rclpy_context():
         ctx.try_shutdown()
 
 
+# make test's two workers take whole files (`--dist loadfile`), each the next file in the
+# queue when it is nearly done with its own; the run ends when the last file does. So the
+# files that take longest go first and the short ones fill in at the end (the Makefile passes
+# --no-loadscope-reorder, which keeps this order; pytest-xdist's own order, by number of
+# tests, put several of these last). Each took 45-90 s alone, measured one after the other
+# on the shared machine (2026-12-25, issue 21); slowest first.
+SLOWEST_FILES_FIRST = (
+    "test_packaging.py",            # a colcon build and a pip install
+    "test_reliability_faults.py",   # 7 node processes
+    "test_demo.py",                 # coop_demo, then analyze_bag on its recording
+    "test_ros_robot_description_pair.py",
+    "test_kinematics_derivatives.py",
+    "test_network_hosts.py",        # two three-host runs
+    "test_ros_cooperation.py",
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The files of SLOWEST_FILES_FIRST first, in that order; the others after them, most
+    tests first (pytest-xdist's own rule). A file's tests keep their order and stay together
+    (module fixtures run once per file)."""
+    counts: dict[str, int] = {}
+    for item in items:
+        counts[item.path.name] = counts.get(item.path.name, 0) + 1
+
+    def rank(item: pytest.Item) -> tuple[int, int]:
+        name = item.path.name
+        if name in SLOWEST_FILES_FIRST:
+            return SLOWEST_FILES_FIRST.index(name), 0
+        return len(SLOWEST_FILES_FIRST), -counts[name]
+
+    items.sort(key=rank)  # stable: the order within a file and between equals is kept
+
+
 def pytest_report_header(config: pytest.Config) -> str:
     """Show the isolation in pytest's header, so a cross-talk report can be checked."""
     return (
