@@ -101,16 +101,20 @@ def rclpy_context():
 # queue when it is nearly done with its own; the run ends when the last file does. So the
 # files that take longest go first and the short ones fill in at the end (the Makefile passes
 # --no-loadscope-reorder, which keeps this order; pytest-xdist's own order, by number of
-# tests, put several of these last). Each took 45-90 s alone, measured one after the other
-# on the shared machine (2026-12-25, issue 21); slowest first.
+# tests, put the two slowest, 5 tests each, last of all). Seconds are pytest's for the file
+# alone, measured one after the other on the shared machine at load average 9 to 14
+# (2026-12-25, issue 21): only their order matters here.
 SLOWEST_FILES_FIRST = (
-    "test_packaging.py",            # a colcon build and a pip install
-    "test_reliability_faults.py",   # 7 node processes
-    "test_demo.py",                 # coop_demo, then analyze_bag on its recording
-    "test_ros_robot_description_pair.py",
-    "test_kinematics_derivatives.py",
-    "test_network_hosts.py",        # two three-host runs
-    "test_ros_cooperation.py",
+    "test_reliability_fuzz.py",     # 179 s: 5 node processes, 120 generated cases each
+    "test_reliability_overload.py",  # 174 s: 5 node processes, bursts of 3000
+    "test_demo.py",                 # 95 s: coop_demo, then analyze_bag on its recording
+    "test_packaging.py",            # 88 s: a colcon build and a pip install
+    "test_reliability_faults.py",   # 81 s: 7 node processes
+    "test_kinematics_derivatives.py",  # 54 s
+    "test_network_hosts.py",        # 47 s: two three-host runs
+    "test_ros_robot_description_pair.py",  # 43 s
+    "test_ros_robot_node.py",       # 42 s
+    "test_ros_cooperation.py",      # 33 s
 )
 
 
