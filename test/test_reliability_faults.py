@@ -252,9 +252,10 @@ def test_subscribers_coming_and_going_never_disturb_the_publishers():
         _finish(node)
 
 
-def _coop_node(namespace: str) -> NodeProcess:
+def _coop_node(namespace: str, stale_timeout: float = 0.25) -> NodeProcess:
     return NodeProcess("cooperation", [
-        "-r", f"__ns:={namespace}", "-p", "stale_timeout:=0.25", "-p", "max_skew:=0.005",
+        "-r", f"__ns:={namespace}", "-p", f"stale_timeout:={stale_timeout}",
+        "-p", "max_skew:=0.005",
         "-p", "diagnostics_period:=0.2", "-p", "joint_states_qos:=reliable",
         "-p", "joint_states_depth:=50",
     ])
@@ -299,13 +300,31 @@ def _wait_new_pose_after(probe, ns, stamp_ns, timeout=15.0):
         "no relative_pose after", stamp_ns)
 
 
+def _publish_state(publisher, robot, stamp_ns: int) -> None:
+    """The trajectory's state of ``robot`` at ``stamp_ns``."""
+    q, qd = trajectory(robot.n_joints, stamp_ns * 1e-9)
+    msg = JointState(name=list(robot.joint_names), position=q, velocity=qd)
+    set_stamp_ns(msg, stamp_ns)
+    publisher.publish(msg)
+
+
 def _pair(pubs: dict, robots: dict, stamp_ns: int) -> None:
     """One state of each robot with the same stamp, published back to back."""
     for role in ("tool", "part"):
-        q, qd = trajectory(robots[role].n_joints, stamp_ns * 1e-9)
-        msg = JointState(name=list(robots[role].joint_names), position=q, velocity=qd)
-        set_stamp_ns(msg, stamp_ns)
-        pubs[role].publish(msg)
+        _publish_state(pubs[role], robots[role], stamp_ns)
+
+
+def _hand_driven_sources(probe: Probe, ns: str, node: NodeProcess) -> tuple[dict, dict]:
+    """The two robots and a JointState publisher for each, matched with the node, which the
+    test drives itself; the probe records relative_pose and the diagnostics."""
+    robots = {"tool": coop_kinematics.load_robot("3tr"), "part": coop_kinematics.load_robot("2r")}
+    pubs = {role: probe.add_joint_state_publisher(f"{ns}/{role}/joint_states")
+            for role in robots}
+    probe.record(f"{ns}/relative_pose", PoseStamped)
+    probe.record_diagnostics()
+    assert probe.wait_matched(list(pubs.values()), [f"{ns}/relative_pose"], 30.0), (
+        node.output())
+    return robots, pubs
 
 
 def _first_status_after(probe: Probe, ns: str, t_ns: int, predicate, what: str):
@@ -336,14 +355,8 @@ def test_cooperation_error_when_the_sources_stop_and_recovery_when_they_restart(
     ns = "/fault_coop_stop"
     node = _coop_node(ns)
     probe = Probe("fault_coop_stop_probe")
-    robots = {"tool": coop_kinematics.load_robot("3tr"), "part": coop_kinematics.load_robot("2r")}
     try:
-        pubs = {role: probe.add_joint_state_publisher(f"{ns}/{role}/joint_states")
-                for role in robots}
-        probe.record(f"{ns}/relative_pose", PoseStamped)
-        probe.record_diagnostics()
-        assert probe.wait_matched(list(pubs.values()), [f"{ns}/relative_pose"], 30.0), (
-            node.output())
+        robots, pubs = _hand_driven_sources(probe, ns, node)
         t0 = time.time_ns()
         before = _first_status_after(probe, ns, t0, lambda s: True, "a first status")
         assert before.level == DiagnosticStatus.WARN  # nothing received yet: waiting
@@ -418,20 +431,10 @@ def test_cooperation_time_jumps_stop_pairs_then_resume():
     clock follows: pairs resume, OK; both jump back 10 s (a restarted simulation clock):
     pairs resume with the earlier stamps, nothing is rejected, every pose finite."""
     ns = "/fault_coop_jump"
-    node = NodeProcess("cooperation", [
-        "-r", f"__ns:={ns}", "-p", "stale_timeout:=600.0", "-p", "max_skew:=0.005",
-        "-p", "diagnostics_period:=0.2", "-p", "joint_states_qos:=reliable",
-        "-p", "joint_states_depth:=50",
-    ])
+    node = _coop_node(ns, stale_timeout=600.0)
     probe = Probe("fault_coop_jump_probe")
-    robots = {"tool": coop_kinematics.load_robot("3tr"), "part": coop_kinematics.load_robot("2r")}
     try:
-        pubs = {role: probe.add_joint_state_publisher(f"{ns}/{role}/joint_states")
-                for role in robots}
-        probe.record(f"{ns}/relative_pose", PoseStamped)
-        probe.record_diagnostics()
-        assert probe.wait_matched(list(pubs.values()), [f"{ns}/relative_pose"], 30.0), (
-            node.output())
+        robots, pubs = _hand_driven_sources(probe, ns, node)
         poses = probe.received[f"{ns}/relative_pose"]
         start = 60_000_000_000
         for k in range(3):
@@ -440,11 +443,8 @@ def test_cooperation_time_jumps_stop_pairs_then_resume():
         # the tool's clock jumps 3 s ahead: its stamps no longer match the part's
         jump_stamp = start + 3 * STEP_NS + 3_000_000_000
         t_jump = time.time_ns()
-        for role, stamp in (("tool", jump_stamp), ("part", start + 3 * STEP_NS)):
-            q, qd = trajectory(robots[role].n_joints, stamp * 1e-9)
-            msg = JointState(name=list(robots[role].joint_names), position=q, velocity=qd)
-            set_stamp_ns(msg, stamp)
-            pubs[role].publish(msg)
+        _publish_state(pubs["tool"], robots["tool"], jump_stamp)
+        _publish_state(pubs["part"], robots["part"], start + 3 * STEP_NS)
         status = _first_status_after(probe, ns, t_jump,
                                      lambda s: "no pairs in the last period" in s.message,
                                      "WARN: no pairs while the clocks disagree")
