@@ -74,7 +74,7 @@ _register_hypothesis_profiles()
 
 @pytest.fixture(scope="session")
 def ros_domain_reservation():
-    """This test process's DomainReservation (``.locked`` is False for an explicit override)."""
+    """This test process's DomainReservation (``.held`` is False for an explicit override)."""
     return ROS_DOMAIN_RESERVATION
 
 
@@ -95,6 +95,44 @@ def rclpy_context():
         yield ctx
     finally:
         ctx.try_shutdown()
+
+
+# make test's two workers take whole files (`--dist loadfile`), each the next file in the
+# queue when it is nearly done with its own; the run ends when the last file does. So the
+# files that take longest go first and the short ones fill in at the end (the Makefile passes
+# --no-loadscope-reorder, which keeps this order; pytest-xdist's own order, by number of
+# tests, put the two slowest, 5 tests each, last of all). Seconds are pytest's for the file
+# alone, measured one after the other on the shared machine at load average 9 to 14
+# (2026-12-25, issue 21): only their order matters here.
+SLOWEST_FILES_FIRST = (
+    "test_reliability_fuzz.py",     # 179 s: 5 node processes, 120 generated cases each
+    "test_reliability_overload.py",  # 174 s: 5 node processes, bursts of 3000
+    "test_demo.py",                 # 95 s: coop_demo, then analyze_bag on its recording
+    "test_packaging.py",            # 88 s: a colcon build and a pip install
+    "test_reliability_faults.py",   # 81 s: 7 node processes
+    "test_kinematics_derivatives.py",  # 54 s
+    "test_network_hosts.py",        # 47 s: two three-host runs
+    "test_ros_robot_description_pair.py",  # 43 s
+    "test_ros_robot_node.py",       # 42 s
+    "test_ros_cooperation.py",      # 33 s
+)
+
+
+def pytest_collection_modifyitems(config: pytest.Config, items: list[pytest.Item]) -> None:
+    """The files of SLOWEST_FILES_FIRST first, in that order; the others after them, most
+    tests first (pytest-xdist's own rule). A file's tests keep their order and stay together
+    (module fixtures run once per file)."""
+    counts: dict[str, int] = {}
+    for item in items:
+        counts[item.path.name] = counts.get(item.path.name, 0) + 1
+
+    def rank(item: pytest.Item) -> tuple[int, int]:
+        name = item.path.name
+        if name in SLOWEST_FILES_FIRST:
+            return SLOWEST_FILES_FIRST.index(name), 0
+        return len(SLOWEST_FILES_FIRST), -counts[name]
+
+    items.sort(key=rank)  # stable: the order within a file and between equals is kept
 
 
 def pytest_report_header(config: pytest.Config) -> str:

@@ -2,9 +2,11 @@
 
 Along the trajectory q(t) = q0 + qd0 t + qdd t^2 / 2 (so qd(t) = qd0 + qdd t):
 d(position)/dt = twist[:3], (dR/dt) R^T = {omega x}, dJ/dt = jacobian_dot and
-d(twist)/dt = accel, each by a 4th-order central difference. Each path is tested by name
-(test/kinematics_cases.py: ``path_kinematics``): the reference sweep, and the generated
-evaluator (numba on the seed robots, its plain-Python backend on the random chains).
+d(twist)/dt = accel, each by a 4th-order central difference, on the reference sweep (every
+other path equals it to 1e-12: test_fast_path.py). Batch = per-state and symbolic = numeric
+are tested on each path by name (test/kinematics_cases.py: ``path_kinematics``): the
+reference sweep, and the generated evaluator (numba on the seed robots, its plain-Python
+backend on the random chains).
 """
 
 from __future__ import annotations
@@ -45,8 +47,9 @@ def cases():
             yield pytest.param(robot, path, id=f"{robot.name}-{path}")
 
 
-@pytest.mark.parametrize(("robot", "path"), list(cases()))
-def test_derivatives_match_finite_differences(robot, path) -> None:
+@pytest.mark.parametrize("robot", list(robots()), ids=lambda robot: robot.name)
+def test_derivatives_match_finite_differences(robot) -> None:
+    path = "reference"
     rng = np.random.default_rng(17)
     for q0, qd0, qdd in zip(*random_states(rng, robot.n_joints, 25), strict=True):
 
@@ -68,9 +71,12 @@ def test_derivatives_match_finite_differences(robot, path) -> None:
             st.accel, central_difference(lambda t, at=at: at(t).twist), atol=1e-7
         )
         rt = st.rotation.T
-        np.testing.assert_allclose(st.twist_local, np.r_[rt @ st.twist[:3], rt @ st.twist[3:]])
-        np.testing.assert_allclose(st.accel_local, np.r_[rt @ st.accel[:3], rt @ st.accel[3:]])
-        np.testing.assert_allclose(st.twist, st.jacobian @ qd0, atol=1e-14)
+        # local = R^T base: measured bit-equal here; J qd = twist within 1.8e-15
+        np.testing.assert_allclose(st.twist_local, np.r_[rt @ st.twist[:3], rt @ st.twist[3:]],
+                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(st.accel_local, np.r_[rt @ st.accel[:3], rt @ st.accel[3:]],
+                                   rtol=0, atol=1e-14)
+        np.testing.assert_allclose(st.twist, st.jacobian @ qd0, rtol=0, atol=1e-14)
 
 
 @pytest.mark.parametrize(("robot", "path"), list(cases()))
@@ -137,9 +143,13 @@ def test_frame_selection_by_number_and_name() -> None:
     by_name = robot.kinematics(q, frame="q3")
     by_number = robot.kinematics(q, frame=3)
     np.testing.assert_array_equal(by_name.pose, by_number.pose)
-    # frame {3} sits on joint 3's axis point (l1, l2, l0) moved by joints 1 and 2
+    # frame {3} sits on joint 3's axis point (l1, l2, l0) moved by joints 1 and 2: its column 3
+    # has no linear part and the axis Ry(q1) Rx(q2) z0 = (s1 c2, -s2, c1 c2) (seed 000 eq. 49);
+    # measured equal to the last bit here and at 200 random q
     assert by_number.frame == 3
-    assert np.allclose(by_number.jacobian[:, 2], [0, 0, 0, *by_number.rotation[:, 2]])
+    s1, c1, s2, c2 = np.sin(q[0]), np.cos(q[0]), np.sin(q[1]), np.cos(q[1])
+    np.testing.assert_allclose(by_number.jacobian[:, 2], [0, 0, 0, s1 * c2, -s2, c1 * c2],
+                               rtol=0, atol=1e-15)
     for method in ("fast", "reference"):
         frames = robot.frame_kinematics(q, method=method)
         assert [f.frame for f in frames] == [1, 2, 3, 4]
