@@ -54,13 +54,30 @@ setup(
         (f"share/{PACKAGE_NAME}", ["package.xml"]),
         *config_data_files(),
     ],
-    # The pinned versions live in requirements/; these are the run-time needs for pip users.
-    # ROS itself (rclpy, message packages) comes from a sourced ROS 2 Jazzy install or the
-    # "ros" extra (PyPI wheels), so a system install's rclpy is never shadowed.
-    install_requires=["numpy", "sympy", "PyYAML", "rosbags", "matplotlib", "tqdm"],
+    # Compatible ranges of every run-time dependency; the exact versions tested are pinned in
+    # requirements/ (each pin inside its range: test/test_packaging.py). Lower bounds are the
+    # pinned versions, except numpy, which may be a sourced ROS 2 Jazzy's (Ubuntu 24.04:
+    # 1.26). analyze_bag checks the installed versions against these ranges at start
+    # (coop_kinematics/analysis/dependencies.py). ROS itself (rclpy, message packages) comes
+    # from a sourced ROS 2 Jazzy install or the "ros" extra (PyPI wheels), so a system
+    # install's rclpy is never shadowed.
+    install_requires=[
+        "numpy>=1.26,<3",
+        "sympy>=1.14,<2",
+        "PyYAML>=6.0.2,<7",
+        # rosbags: sqlite3 and ROS 1 bags, the type store (0.10 lacks what is used; 0.x
+        # minor releases change the API)
+        "rosbags>=0.11.9,<0.12",
+        # mcap: MCAP read and written; zstandard and lz4: the codecs of MCAP chunks
+        "mcap>=1.6,<2",
+        "zstandard>=0.26,<1",
+        "lz4>=4.4,<5",
+        "matplotlib>=3.11,<4",
+        "tqdm>=4.70,<5",
+    ],
     extras_require={
         # compiled fast path for the generated evaluators (optional: plain numpy without it)
-        "fast": ["numba"],
+        "fast": ["numba>=0.68.1,<0.69", "llvmlite>=0.50,<0.51"],
         "ros": [
             "ros-jazzy-rclpy[fastrtps]",
             "ros-jazzy-common-interfaces",

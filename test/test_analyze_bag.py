@@ -24,11 +24,8 @@ from test_reliability_fuzz import PairingOracle, _base
 
 import coop_kinematics
 from coop_kinematics.analysis.messages import OutputTemplates, serialize_with_rosbags
-from coop_kinematics.analysis.pipeline import (
-    CooperationPipeline,
-    message_batches,
-    pipeline_parameters,
-)
+from coop_kinematics.analysis.pipeline import CooperationPipeline, pipeline_parameters
+from coop_kinematics.analysis.recording import batched
 from coop_kinematics.cli.analyze_bag import build_parser, main
 from coop_kinematics.testing.recordings import (
     joint_state_cdr,
@@ -400,7 +397,7 @@ def test_fast_serialization_gives_rosbags_bytes():
     pipeline = CooperationPipeline({"tool_robot": "3tr", "part_robot": "2r"})
     messages, _ = mixed_messages()
     roles = {"/tool/joint_states": 0, "/part/joint_states": 1}
-    chunks = list(pipeline.run(message_batches((roles[t], log, d) for t, log, d in messages)))
+    chunks = list(pipeline.run(batched(((roles[t], log, d) for t, log, d in messages), 4096)))
     chunk = next(c for c in chunks if len(c))
     templates = OutputTemplates("part frame", "tool", pipeline.n_joints)
     for i in (0, 1, len(chunk) - 1):
@@ -748,7 +745,7 @@ def test_the_pairs_do_not_depend_on_how_the_messages_are_batched(values):
     for size in (4096, 1, 2, 7, 64):
         pipeline = CooperationPipeline({"tool_robot": "3tr", "part_robot": "2r", **values},
                                        batch_size=max(size, 64))
-        chunks = [c for c in pipeline.run(message_batches(records, size)) if len(c)]
+        chunks = [c for c in pipeline.run(batched(records, size)) if len(c)]
         fields = {name: np.concatenate([getattr(c, name) for c in chunks])
                   for name in ("stamp_ns", "tool_stamp_ns", "part_stamp_ns", "log_ns",
                                "pose", "twist", "twist_part", "accel", "jacobian")}

@@ -1,11 +1,12 @@
-"""One recording in, the analysis' files out: ``analyse(recording, out_dir, values, ...)``.
+"""One recording in, the analysis' files out:
+``analyze_recording(recording, pipeline, out_dir)``.
 
-Order of work, so that a bad input leaves nothing behind: the recording is opened and
-checked (:func:`~coop_kinematics.analysis.recording.open_recording`), the configuration
-was checked by building the pipeline, then everything is written into a staging directory
-beside ``out_dir`` (``.<name>.partial-<pid>``), which becomes ``out_dir`` only when the
-analysis has finished (an existing ``out_dir`` is replaced only with ``force``). A
-recording in which no message could be read, or only one robot's, leaves nothing.
+Order of work, so that a bad input leaves nothing behind: the caller (``analyze_bag``) has
+opened and checked the recording (:func:`~coop_kinematics.analysis.recording.open_recording`),
+checked the configuration by building the pipeline and decided that ``out_dir`` may be
+written; everything is written into a staging directory beside ``out_dir``
+(``.<name>.partial-<pid>``), which becomes ``out_dir`` only when the analysis has finished.
+A recording in which no message could be read, or only one robot's, leaves nothing.
 
 Files: ``relative.mcap`` + ``metadata.yaml`` (:mod:`.bag_writer`), ``relative.csv``
 (:mod:`.csv_out`, columns in :func:`csv_columns`), ``summary.json`` (:func:`summary_text`
@@ -28,7 +29,7 @@ from collections.abc import Callable, Iterator
 from concurrent.futures import ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, TextIO
+from typing import Any
 
 import numpy as np
 
@@ -38,16 +39,14 @@ from coop_kinematics.analysis.messages import OutputTemplates, quaternions
 from coop_kinematics.analysis.pipeline import (
     REJECT_REASONS,
     CooperationPipeline,
-    MessageBatch,
     PairChunk,
     pipeline_parameters,
 )
 from coop_kinematics.analysis.plots import PlotProcess, write_plots
-from coop_kinematics.analysis.prefetch import available, prefetched_batches
-from coop_kinematics.analysis.recording import Recording, RecordingError, open_recording
+from coop_kinematics.analysis.recording import MessageBatch, Recording, RecordingError
 from coop_kinematics.analysis.report import SERIES, Statistics, pair_series
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_PARTIAL", "AnalysisResult", "analyse",
+__all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_PARTIAL", "AnalysisResult", "analyze_recording",
            "csv_columns", "summary_text"]
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_PARTIAL = 0, 2, 3
@@ -180,49 +179,30 @@ class _Prepared:
     csv: np.ndarray | None
 
 
-def analyse(recording_path: Path | str, out_dir: Path | str, values: dict[str, Any],
-            tool_topic: str, part_topic: str, force: bool = False,
-            progress: bool | None = None, label: str | None = None,
-            prefetch: bool | None = None, plots: bool = True,
-            plotter: PlotProcess | None = None) -> AnalysisResult:
-    """Analyse one recording into ``out_dir`` (see the module docstring).
+def analyze_recording(recording: Recording, pipeline: CooperationPipeline,
+                      out_dir: Path | str, progress: bool | None = None,
+                      label: str | None = None, plots: bool = True,
+                      plotter: PlotProcess | None = None) -> AnalysisResult:
+    """Analyse the opened, checked ``recording`` with ``pipeline`` (built from the checked
+    parameters) into ``out_dir``, replacing it if it exists (the caller decided that; see
+    the module docstring).
 
-    ``prefetch``: read the recording in a second process (:mod:`.prefetch`); None = when
-    the machine has more than one core. ``plots``: False leaves ``plots/`` out (the PNGs
-    cost about a second to draw, whatever the recording's length). ``plotter``: the
-    plotting processes to draw them, started earlier by the caller (closed here); None:
-    started here when reading in a second process, else the plots are drawn in-process.
+    ``plots``: False leaves ``plots/`` out (the PNGs cost about a second to draw, whatever
+    the recording's length). ``plotter``: the plotting processes to draw them, started
+    earlier by the caller (closed here); None: drawn in this process.
     """
-    try:
-        return _analyse(recording_path, Path(out_dir), values, tool_topic, part_topic, force,
-                        progress, label, prefetch, plots, plotter)
-    finally:
-        if plotter is not None:
-            plotter.close()
-
-
-def _analyse(recording_path: Path | str, out_dir: Path, values: dict[str, Any],
-             tool_topic: str, part_topic: str, force: bool, progress: bool | None,
-             label: str | None, prefetch: bool | None, plots: bool,
-             plotter: PlotProcess | None) -> AnalysisResult:
     started = time.perf_counter()
-    if out_dir.exists() and not force:
-        return AnalysisResult(EXIT_BAD_INPUT, out_dir,
-                              error=f"{out_dir}: exists already (give --force to replace it)")
+    out_dir = Path(out_dir)
+    staging = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
     try:
-        recording = open_recording(recording_path, tool_topic, part_topic)
-    except RecordingError as exc:
-        return AnalysisResult(EXIT_BAD_INPUT, out_dir, error=str(exc))
-    try:
-        pipeline = CooperationPipeline(values)
-        staging = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
+        if plotter is not None and not plots:
+            plotter.close()
+            plotter = None
         shutil.rmtree(staging, ignore_errors=True)
         staging.mkdir(parents=True)
         try:
-            if prefetch is None:
-                prefetch = (os.cpu_count() or 1) > 1
-            summary = _run(recording, pipeline, staging, progress, label, started, prefetch,
-                           plots, plotter)
+            summary = _analyze_into(recording, pipeline, staging, progress, label, started,
+                                    plots, plotter)
         except RecordingError as exc:
             shutil.rmtree(staging, ignore_errors=True)
             return AnalysisResult(EXIT_BAD_INPUT, out_dir, error=str(exc))
@@ -230,7 +210,8 @@ def _analyse(recording_path: Path | str, out_dir: Path, values: dict[str, Any],
             shutil.rmtree(staging, ignore_errors=True)
             raise
     finally:
-        recording.close()
+        if plotter is not None:
+            plotter.close()
     if out_dir.exists():
         shutil.rmtree(out_dir)
     staging.replace(out_dir)
@@ -239,25 +220,14 @@ def _analyse(recording_path: Path | str, out_dir: Path, values: dict[str, Any],
                           problems=problems)
 
 
-def _run(recording: Recording, pipeline: CooperationPipeline, staging: Path,
-         progress: bool | None, label: str | None, started: float, prefetch: bool,
-         with_plots: bool = True, plotter: PlotProcess | None = None) -> dict:
-    # with a core to spare, matplotlib is imported and the plots drawn in child processes
-    if plotter is not None and not with_plots:
-        plotter.close()
-        plotter = None
-    if plotter is None and with_plots and prefetch and available():
-        plotter = PlotProcess()
-    try:
-        return _analyse_into(recording, pipeline, staging, progress, label, started,
-                             prefetch, with_plots, plotter)
-    finally:
-        if plotter is not None:
-            plotter.close()
+def _no_message(recording: Recording) -> RecordingError:
+    return RecordingError(f"{recording.path}: no readable message on {recording.tool_topic} "
+                          f"or {recording.part_topic}"
+                          + (f": {recording.problems[0]}" if recording.problems else ""))
 
 
-def _analyse_into(recording: Recording, pipeline: CooperationPipeline, staging: Path,
-                  progress: bool | None, label: str | None, started: float, prefetch: bool,
+def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: Path,
+                  progress: bool | None, label: str | None, started: float,
                   with_plots: bool, plotter: PlotProcess | None) -> dict:
     listed = [c for c in recording.index_counts.values() if c is not None]
     total = sum(listed) if len(listed) == 2 else None
@@ -268,15 +238,11 @@ def _analyse_into(recording: Recording, pipeline: CooperationPipeline, staging: 
     bag = RelativeBagWriter(staging, templates)
     csv_out.prepare()
     ints, floats = csv_columns(pipeline)
-    stats: Statistics | None = None
-    batches = (prefetched_batches(recording, pipeline.batch_size) if prefetch
-               else (MessageBatch(*item) for item in recording.batches(pipeline.batch_size)))
-    first = next((b for b in batches if len(b)), None)
+    batches = recording.batches(pipeline.batch_size)
+    first = next(batches, None)
     if first is None:
         bag.abort()
-        raise RecordingError(f"{recording.path}: no readable message on {recording.tool_topic} "
-                             f"or {recording.part_topic}"
-                             + (f": {recording.problems[0]}" if recording.problems else ""))
+        raise _no_message(recording)
     origin_ns = int(first.log_ns[0])
     stats = Statistics(pipeline.max_skew_ns * 1e-9, origin_ns, span)
     enabled = sys.stdout.isatty() if progress is None else progress
@@ -321,9 +287,7 @@ def _analyse_into(recording: Recording, pipeline: CooperationPipeline, staging: 
     if min(read) == 0:
         bag.abort()
         if max(read) == 0:
-            raise RecordingError(f"{recording.path}: no readable message on "
-                                 f"{recording.tool_topic} or {recording.part_topic}"
-                                 + (f": {recording.problems[0]}" if recording.problems else ""))
+            raise _no_message(recording)
         missing = recording.tool_topic if read[0] == 0 else recording.part_topic
         raise RecordingError(f"{recording.path}: only one robot recorded: no readable message "
                              f"on {missing}")
@@ -454,9 +418,3 @@ def summary_text(summary: dict, out_dir: Path | None = None) -> str:
         lines.append(f"  written: {out_dir}/ ({BAG_FILE}, metadata.yaml, {CSV_FILE}, "
                      f"{SUMMARY_FILE}" + (f", plots/: {', '.join(plots)})" if plots else ")"))
     return "\n".join(lines)
-
-
-def print_summary(result: AnalysisResult, stream: TextIO = sys.stdout) -> None:
-    """Print the summary text of a finished analysis."""
-    if result.summary is not None:
-        print(summary_text(result.summary, result.out_dir), file=stream, flush=True)

@@ -4,14 +4,20 @@
 ``out_dir/metadata.yaml``, so both ``ros2 bag play out_dir/relative.mcap`` (a single
 storage file, whose own ``rosbag2`` metadata record and summary describe it) and
 ``ros2 bag play out_dir`` (a bag directory whose one storage file is ``relative.mcap``)
-work. The file is what rosbags' own rosbag2 writer makes (``rosbags.rosbag2.Writer`` with
-MCAP storage: profile ``ros2``, ``ros2msg`` schemas from the Jazzy type store, channel
-metadata ``offered_qos_profiles``, summary with chunk indexes, statistics and the
-metadata record), with one difference in how messages get into it: rosbags writes one
-message per call (a few microseconds each, seconds for the 3.6 million messages of ten
-minutes at 1 kHz), here a chunk of pairs is laid out by numpy in one go
-(:meth:`RelativeBagWriter.write`): the six records of each pair, message indexes per
-channel, one MCAP chunk per ``pairs_per_chunk`` pairs, uncompressed.
+work. The file is what rosbag2's MCAP storage writes: profile ``ros2``, ``ros2msg`` schemas
+from the Jazzy type store (rosbags' ``Typestore.generate_msgdef``), channel metadata
+``offered_qos_profiles``, one uncompressed chunk per ``pairs_per_chunk`` pairs with its
+message indexes, and a summary (schemas, channels, statistics, chunk indexes, the metadata
+index, summary offsets) and footer.
+
+Every record is written by the ``mcap`` library's own record classes
+(``mcap.records``, framed by ``mcap.data_stream.RecordBuilder``), with one difference in
+how messages get into a chunk: the library's ``Writer.add_message`` costs about 5 µs per
+message, 18 s for the 3.6 million messages of ten minutes at 1 kHz (more than the whole
+analysis may take, docs/analysis.md); here the message records of a chunk of pairs are laid
+out by numpy in one go (:meth:`RelativeBagWriter.prepare`), from a record of each topic
+written once by ``mcap.records.Message.write`` with its template bytes, the places of the
+log and publish times found by sentinel values.
 
 Topics are the node's output names in the root namespace (``/relative_pose``, ...), as
 ``ros2 bag record`` would have recorded the node. Each message is logged at the log time
@@ -21,42 +27,59 @@ of the input that completed its pair (when the live node would have published it
 
 from __future__ import annotations
 
-import shutil
+import struct
 from dataclasses import dataclass
-from io import BytesIO
 from pathlib import Path
-from typing import ClassVar
+from typing import Any, BinaryIO
 
 import numpy as np
-from rosbags.interfaces import (
-    Qos,
-    QosDurability,
-    QosHistory,
-    QosLiveliness,
-    QosReliability,
-    QosTime,
-)
-from rosbags.rosbag2 import StoragePlugin, Writer
-from rosbags.rosbag2.storage_mcap import McapWriter, write_string
+import yaml
 
-from coop_kinematics.analysis.messages import OutputTemplates, message_values
+from coop_kinematics.analysis.messages import OutputTemplates
 from coop_kinematics.analysis.pipeline import PairChunk
 from coop_kinematics.output_messages import RELATIVE_OUTPUT_MESSAGES
 
-__all__ = ["BAG_FILE", "RelativeBagWriter", "output_qos"]
+__all__ = ["BAG_FILE", "RelativeBagWriter"]
 
 BAG_FILE = "relative.mcap"
-_RECORD_HEAD = 31  # opcode, length, channel id, sequence, log time, publish time
+_MAGIC = b"\x89MCAP0\r\n"  # the MCAP magic, before the header and after the footer
+_LOG_SENTINEL, _PUBLISH_SENTINEL = 0x0123456789ABCDEF, 0x0FEDCBA987654321
 
 
-def output_qos(depth: int = 10) -> Qos:
-    """The node's output QoS (``coop_kinematics.ros.qos.output_qos``: reliable, volatile,
-    keep last ``depth``) as rosbags records it in ``offered_qos_profiles``."""
-    infinite = QosTime(sec=0, nsec=0)  # 0: the rmw default (infinite), as rclpy records it
-    return Qos(history=QosHistory.KEEP_LAST, depth=depth,
-               reliability=QosReliability.RELIABLE, durability=QosDurability.VOLATILE,
-               deadline=infinite, lifespan=infinite, liveliness=QosLiveliness.AUTOMATIC,
-               liveliness_lease_duration=infinite, avoid_ros_namespace_conventions=False)
+def recorded_qos(depth: int = 10) -> list[dict[str, Any]]:
+    """The node's output QoS (reliable, volatile, keep last ``depth``; the rmw's infinite
+    durations as 0) as rosbag2 records it in ``offered_qos_profiles``."""
+    infinite = {"sec": 0, "nsec": 0}
+    return [{"avoid_ros_namespace_conventions": False, "deadline": infinite, "depth": depth,
+             "durability": "volatile", "history": "keep_last", "lifespan": infinite,
+             "liveliness": "automatic", "liveliness_lease_duration": infinite,
+             "reliability": "reliable"}]
+
+
+def _record(record: Any) -> bytes:
+    """One MCAP record's bytes, as the mcap library writes it."""
+    from mcap.data_stream import RecordBuilder
+
+    builder = RecordBuilder()
+    record.write(builder)
+    return bytes(builder.end())
+
+
+def _message_index(channel: int, entries: np.ndarray) -> bytes:
+    """A message index record (``mcap.records.MessageIndex``: channel id, then its (log
+    time, offset) entries), framed by the library's ``RecordBuilder``, the entries written
+    as one array instead of two calls per entry."""
+    from mcap.data_stream import RecordBuilder
+    from mcap.opcode import Opcode
+
+    builder = RecordBuilder()
+    builder.start_record(Opcode.MESSAGE_INDEX)
+    builder.write2(channel)
+    data = np.ascontiguousarray(entries, dtype="<u8").tobytes()
+    builder.write4(len(data))
+    builder.write(data)
+    builder.finish_record()
+    return bytes(builder.end())
 
 
 @dataclass
@@ -70,102 +93,69 @@ class _Block:
     count: int
 
 
-class _BulkMcapWriter(McapWriter):
-    """rosbags' MCAP storage writer plus a call that writes a whole prepared chunk."""
-
-    def write_chunk(self, records: memoryview, index: dict[int, np.ndarray], start_ns: int,
-                    end_ns: int) -> None:
-        """One chunk: ``records`` (message records, uncompressed), ``index[channel]`` its
-        (log time, offset in ``records``) pairs (uint64, (m, 2)); what rosbags' own
-        ``close_chunk`` writes for messages it buffered one by one."""
-        prefix = self.chunk.bio.getvalue()  # schemas/channels rosbags put in its chunk
-        self.chunk.bio = BytesIO()
-        size = len(prefix) + len(records)
-        head = BytesIO()
-        for value, width in ((start_ns, 8), (end_ns, 8), (size, 8), (0, 4)):
-            head.write(int(value).to_bytes(width, "little"))
-        write_string(head, "")
-        head.write(size.to_bytes(8, "little"))
-        chunk_start = self.bio.tell()
-        self.bio.write(b"\x06")
-        self.bio.write((head.tell() + size).to_bytes(8, "little"))
-        self.bio.write(head.getbuffer())
-        self.bio.write(prefix)
-        self.bio.write(records)
-        chunk_end = self.bio.tell()
-        offsets = []
-        for channel, entries in index.items():
-            offsets.append((channel, self.bio.tell()))
-            shifted = entries.copy()
-            shifted[:, 1] += len(prefix)
-            body = (int(channel).to_bytes(2, "little")
-                    + (shifted.nbytes).to_bytes(4, "little") + shifted.astype("<u8").tobytes())
-            self.bio.write(b"\x07")
-            self.bio.write(len(body).to_bytes(8, "little"))
-            self.bio.write(body)
-            self.channel_stats[channel] += int(entries.shape[0])
-        entry = BytesIO()
-        for value in (start_ns, end_ns, chunk_start, chunk_end - chunk_start):
-            entry.write(int(value).to_bytes(8, "little"))
-        entry.write((len(offsets) * 10).to_bytes(4, "little"))
-        for channel, offset in offsets:
-            entry.write(int(channel).to_bytes(2, "little"))
-            entry.write(int(offset).to_bytes(8, "little"))
-        entry.write((self.bio.tell() - chunk_end).to_bytes(8, "little"))
-        write_string(entry, "")
-        entry.write(size.to_bytes(8, "little"))
-        entry.write(size.to_bytes(8, "little"))
-        self.chunks.append(entry)
-        self.message_start_time = min(self.message_start_time, start_ns)
-        self.message_end_time = max(self.message_end_time, end_ns)
-
-
-class _BulkWriter(Writer):
-    STORAGE_PLUGINS: ClassVar[dict] = {StoragePlugin.MCAP: _BulkMcapWriter}
-
-
 class RelativeBagWriter:
     """Writes the six outputs of every pair (see the module docstring)."""
 
     def __init__(self, out_dir: Path, templates: OutputTemplates, qos_depth: int = 10,
                  pairs_per_chunk: int = 1024) -> None:
+        from mcap.records import Channel, Header, Message, Schema
+
         self.out_dir = Path(out_dir)
         self.templates = templates
         self.pairs_per_chunk = int(pairs_per_chunk)
-        self._staging = self.out_dir / Path(BAG_FILE).stem  # rosbags names the file after it
-        self._writer = _BulkWriter(self._staging, version=9, storage_plugin=StoragePlugin.MCAP)
-        self._writer.open()
-        qos = [output_qos(qos_depth)]
-        self._connections = [
-            self._writer.add_connection(f"/{name}", message.type_name,
-                                        typestore=templates.store, offered_qos_profiles=qos)
-            for name, message in RELATIVE_OUTPUT_MESSAGES.items()
-        ]
-        # one pair = the six records back to back; where each starts
-        self._bases = []
-        head = []
+        self._qos = recorded_qos(qos_depth)
+        self._file: BinaryIO = (self.out_dir / BAG_FILE).open("wb")
+        self._file.write(_MAGIC)
+        self._file.write(_record(Header(profile="ros2", library="coop_kinematics analyze_bag")))
+        store = templates.store
+        self._schemas: list[Any] = []
+        self._channels: list[Any] = []
+        self._types: dict[str, str] = {}  # topic -> type
+        schema_ids: dict[str, int] = {}
+        qos_text = yaml.safe_dump(self._qos, default_flow_style=False).rstrip("\n")
+        for name, spec in RELATIVE_OUTPUT_MESSAGES.items():
+            if spec.type_name not in schema_ids:
+                text, _ = store.generate_msgdef(spec.type_name, ros_version=2)
+                encoding = "ros2idl" if text.startswith("=" * 80 + "\nIDL: ") else "ros2msg"
+                schema_ids[spec.type_name] = len(schema_ids) + 1
+                self._schemas.append(Schema(id=schema_ids[spec.type_name], name=spec.type_name,
+                                            encoding=encoding, data=text.encode()))
+            self._channels.append(Channel(id=len(self._channels) + 1, topic=f"/{name}",
+                                          message_encoding="cdr",
+                                          schema_id=schema_ids[spec.type_name],
+                                          metadata={"offered_qos_profiles": qos_text}))
+            self._types[f"/{name}"] = spec.type_name
+        for record in (*self._schemas, *self._channels):
+            self._file.write(_record(record))
+        # one pair = the six message records back to back, each the library's record of its
+        # template; where each starts, and where its times and stamp sit
+        self._bases: list[int] = []
+        self._times_at: list[tuple[int, int]] = []
+        records = []
         position = 0
-        for connection in self._connections:
-            size = templates.size(connection.topic[1:])
+        for channel in self._channels:
+            layout = templates.layouts[channel.topic[1:]]
+            record = _record(Message(channel_id=channel.id, sequence=0,
+                                     log_time=_LOG_SENTINEL, publish_time=_PUBLISH_SENTINEL,
+                                     data=layout.data))
             self._bases.append(position)
-            record = np.zeros(_RECORD_HEAD, dtype=np.uint8)
-            record[0] = 0x05
-            record[1:9] = np.frombuffer((22 + size).to_bytes(8, "little"), dtype=np.uint8)
-            record[9:11] = np.frombuffer(int(connection.id).to_bytes(2, "little"), np.uint8)
-            head.append(record)
-            position += _RECORD_HEAD + size
-        self._heads = head
+            self._times_at.append((record.index(struct.pack("<Q", _LOG_SENTINEL)),
+                                   record.index(struct.pack("<Q", _PUBLISH_SENTINEL))))
+            records.append(np.frombuffer(record, dtype=np.uint8))
+            position += len(record)
+        self._data_at = [len(r) - len(templates.layouts[c.topic[1:]].data)
+                         for r, c in zip(records, self._channels, strict=True)]
         self.pair_size = position
-        # the six records of a pair with their templates, log times and stamps still zero
-        self._pair_template = np.concatenate([
-            np.concatenate((record, np.frombuffer(templates.layouts[c.topic[1:]].data,
-                                                  dtype=np.uint8)))
-            for record, c in zip(head, self._connections, strict=True)])
-        self.messages = 0
+        self._pair_template = np.concatenate(records)
+        self._chunk_indexes: list[Any] = []
+        self._start_ns: int | None = None
+        self._end_ns = 0
+        self.pairs = 0
 
-    def write(self, chunk: PairChunk, quaternion: np.ndarray) -> None:
-        """The six messages of every pair of ``chunk`` (``quaternion``: of its poses)."""
-        self.commit(self.prepare(chunk, quaternion))
+    @property
+    def messages(self) -> int:
+        """Messages written so far."""
+        return self.pairs * len(self._channels)
 
     def prepare(self, chunk: PairChunk, quaternion: np.ndarray) -> list[_Block]:
         """The MCAP chunks of ``chunk``'s messages, laid out but not written: no state is
@@ -181,11 +171,11 @@ class RelativeBagWriter:
             log_ns = chunk.log_ns[first:last]
             n = last - first
             index = {}
-            for connection, base in zip(self._connections, self._bases, strict=True):
+            for channel, base in zip(self._channels, self._bases, strict=True):
                 entries = np.empty((n, 2), dtype=np.uint64)
                 entries[:, 0] = log_ns
                 entries[:, 1] = np.arange(n, dtype=np.uint64) * self.pair_size + base
-                index[connection.id] = entries
+                index[channel.id] = entries
             blocks.append(_Block(rows[first:last], index, int(log_ns.min()), int(log_ns.max()),
                                  n))
         return blocks
@@ -196,44 +186,119 @@ class RelativeBagWriter:
         block = np.empty((count, self.pair_size), dtype=np.uint8)
         block[:] = self._pair_template
         log = np.ascontiguousarray(chunk.log_ns, dtype="<u8").view(np.uint8).reshape(count, 8)
-        stamp = np.empty((count, 2), dtype="<u4")
-        np.floor_divide(chunk.stamp_ns, 1_000_000_000, out=stamp[:, 0], casting="unsafe")
-        np.remainder(chunk.stamp_ns, 1_000_000_000, out=stamp[:, 1], casting="unsafe")
-        stamp_bytes = stamp.view(np.uint8)
-        for connection, base in zip(self._connections, self._bases, strict=True):
-            topic = connection.topic[1:]
-            layout = self.templates.layouts[topic]
-            block[:, base + 15:base + 23] = log
-            block[:, base + 23:base + 31] = log
-            body = base + _RECORD_HEAD
-            if layout.stamp_at >= 0:
-                block[:, body + layout.stamp_at:body + layout.stamp_at + 8] = stamp_bytes
-            values = np.ascontiguousarray(message_values(chunk, topic, quaternion),
-                                          dtype="<f8")
-            at = body + layout.values_at
-            block[:, at:at + 8 * layout.count] = values.view(np.uint8)
+        for channel, base, (log_at, publish_at), data_at in zip(
+                self._channels, self._bases, self._times_at, self._data_at, strict=True):
+            topic = channel.topic[1:]
+            block[:, base + log_at:base + log_at + 8] = log
+            block[:, base + publish_at:base + publish_at + 8] = log
+            self.templates.fill_into(block[:, base + data_at:base + data_at
+                                           + self.templates.size(topic)],
+                                     topic, chunk, quaternion)
         return block
 
     def commit(self, blocks: list[_Block]) -> None:
         """Write prepared chunks (:meth:`prepare`) into the file, in order."""
-        writer = self._writer
+        from mcap.records import Chunk, ChunkIndex
+
         for item in blocks:
-            writer.storage.write_chunk(memoryview(item.records).cast("B"), item.index,
-                                       item.start_ns, item.end_ns)
-            for connection in self._connections:
-                writer.counts[connection.id] += item.count
-            writer.min_timestamp = min(writer.min_timestamp, item.start_ns)
-            writer.max_timestamp = max(writer.max_timestamp, item.end_ns)
-            self.messages += item.count * len(self._connections)
+            data = memoryview(np.ascontiguousarray(item.records)).cast("B")
+            start = self._file.tell()
+            self._file.write(_record(Chunk(compression="", data=data,
+                                           message_start_time=item.start_ns,
+                                           message_end_time=item.end_ns,
+                                           uncompressed_crc=0,  # (optional: 0)
+                                           uncompressed_size=len(data))))
+            chunk_end = self._file.tell()
+            offsets = {}
+            for channel_id, entries in item.index.items():
+                offsets[channel_id] = self._file.tell()
+                self._file.write(_message_index(channel_id, entries))
+            self._chunk_indexes.append(ChunkIndex(
+                message_start_time=item.start_ns, message_end_time=item.end_ns,
+                chunk_start_offset=start, chunk_length=chunk_end - start,
+                message_index_offsets=offsets, message_index_length=self._file.tell()
+                - chunk_end, compression="", compressed_size=len(data),
+                uncompressed_size=len(data)))
+            if self._start_ns is None:
+                self._start_ns = item.start_ns
+            self._start_ns = min(self._start_ns, item.start_ns)
+            self._end_ns = max(self._end_ns, item.end_ns)
+            self.pairs += item.count
+
+    def _bag_information(self) -> dict[str, Any]:
+        """``rosbag2_bagfile_information`` of the bag (rosbag2's metadata, version 9)."""
+        start = self._start_ns or 0
+        duration = {"nanoseconds": self._end_ns - start if self.pairs else 0}
+        started = {"nanoseconds_since_epoch": start}
+        store = self.templates.store
+        return {
+            "compression_format": "", "compression_mode": "", "custom_data": None,
+            "duration": duration,
+            "files": [{"duration": duration, "message_count": self.messages,
+                       "path": BAG_FILE, "starting_time": started}],
+            "message_count": self.messages, "relative_file_paths": [BAG_FILE],
+            "ros_distro": "jazzy", "starting_time": started, "storage_identifier": "mcap",
+            "topics_with_message_count": [
+                {"message_count": self.pairs,
+                 "topic_metadata": {"name": topic, "offered_qos_profiles": self._qos,
+                                    "serialization_format": "cdr", "type": msgtype,
+                                    "type_description_hash": store.hash_rihs01(msgtype)}}
+                for topic, msgtype in self._types.items()],
+            "version": 9,
+        }
 
     def close(self) -> None:
-        """Finish the file (summary, footer) and put it and metadata.yaml in ``out_dir``."""
-        self._writer.close()
-        (self._staging / BAG_FILE).replace(self.out_dir / BAG_FILE)
-        (self._staging / "metadata.yaml").replace(self.out_dir / "metadata.yaml")
-        self._staging.rmdir()
+        """Finish the file (metadata record, summary, footer) and write metadata.yaml."""
+        from mcap.opcode import Opcode
+        from mcap.records import (
+            DataEnd,
+            Footer,
+            Metadata,
+            MetadataIndex,
+            Statistics,
+            SummaryOffset,
+        )
+
+        information = {"rosbag2_bagfile_information": self._bag_information()}
+        text = yaml.safe_dump(information, default_flow_style=False)
+        file = self._file
+        metadata_at = file.tell()
+        file.write(_record(Metadata(name="rosbag2",
+                                    metadata={"serialized_metadata": text})))
+        metadata_length = file.tell() - metadata_at
+        file.write(_record(DataEnd(data_section_crc=0)))
+        summary_start = file.tell()
+        statistics = Statistics(
+            message_count=self.messages, schema_count=len(self._schemas),
+            channel_count=len(self._channels), attachment_count=0, metadata_count=1,
+            chunk_count=len(self._chunk_indexes), message_start_time=self._start_ns or 0,
+            message_end_time=self._end_ns,
+            channel_message_counts={c.id: self.pairs for c in self._channels})
+        groups = [(Opcode.SCHEMA, self._schemas), (Opcode.CHANNEL, self._channels),
+                  (Opcode.STATISTICS, [statistics]), (Opcode.CHUNK_INDEX, self._chunk_indexes),
+                  (Opcode.METADATA_INDEX, [MetadataIndex(offset=metadata_at,
+                                                         length=metadata_length,
+                                                         name="rosbag2")])]
+        summary = bytearray()
+        offsets = []
+        for opcode, records in groups:
+            group_start = summary_start + len(summary)
+            for record in records:
+                summary += _record(record)
+            offsets.append(SummaryOffset(group_opcode=opcode, group_start=group_start,
+                                         group_length=summary_start + len(summary)
+                                         - group_start))
+        offsets_start = summary_start + len(summary)
+        for offset in offsets:
+            summary += _record(offset)
+        file.write(summary)
+        file.write(_record(Footer(summary_start=summary_start,
+                                  summary_offset_start=offsets_start, summary_crc=0)))
+        file.write(_MAGIC)
+        file.close()
+        (self.out_dir / "metadata.yaml").write_text(text)
 
     def abort(self) -> None:
         """Drop what was written."""
-        self._writer.abort()
-        shutil.rmtree(self._staging, ignore_errors=True)
+        self._file.close()
+        (self.out_dir / BAG_FILE).unlink(missing_ok=True)

@@ -50,8 +50,32 @@ from coop_kinematics.output_messages import (
     matrix_dimensions,
 )
 
-__all__ = ["OutputTemplates", "message_values", "quaternions",
-           "serialize_with_rosbags"]
+__all__ = ["OutputTemplates", "fill_template", "message_values", "quaternions",
+           "serialize_with_rosbags", "stamp_words"]
+
+
+def stamp_words(stamp_ns: np.ndarray) -> np.ndarray:
+    """(K, 8) uint8: each stamp as a ``builtin_interfaces/Time`` in CDR (``sec``,
+    ``nanosec``: two little-endian uint32)."""
+    words = np.empty((stamp_ns.shape[0], 2), dtype="<u4")
+    np.floor_divide(stamp_ns, 1_000_000_000, out=words[:, 0], casting="unsafe")
+    np.remainder(stamp_ns, 1_000_000_000, out=words[:, 1], casting="unsafe")
+    return words.view(np.uint8)
+
+
+def fill_template(out: np.ndarray, template: bytes, stamp_at: int, stamp_ns: np.ndarray,
+                  numbers: list[tuple[int, np.ndarray]]) -> None:
+    """``out`` ((K, len(template)) uint8, any row stride): a copy of the serialized
+    ``template`` per row, with row k's stamp (``stamp_ns[k]``, at byte ``stamp_at``; none if
+    negative) and numbers (each ``(at, values)``: ``values[k]`` as little-endian doubles
+    from byte ``at``) written in: the one way serialized messages are made from a template,
+    for the outputs here and the recordings of ``coop_kinematics.testing.recordings``."""
+    out[:] = np.frombuffer(template, dtype=np.uint8)
+    if stamp_at >= 0:
+        out[:, stamp_at:stamp_at + 8] = stamp_words(stamp_ns)
+    for at, values in numbers:
+        doubles = np.ascontiguousarray(values, dtype="<f8").reshape(out.shape[0], -1)
+        out[:, at:at + 8 * doubles.shape[1]] = doubles.view(np.uint8)
 
 @compiled
 def _quaternions_into(rotations, out):  # pragma: no cover - numba or plain
@@ -151,14 +175,8 @@ class OutputTemplates:
         """Write ``topic``'s message of every pair of ``chunk`` into ``out`` ((K, size)
         uint8, any row stride)."""
         layout = self.layouts[topic]
-        out[:] = np.frombuffer(layout.data, dtype=np.uint8)
-        if layout.stamp_at >= 0:
-            stamp = np.empty((len(chunk), 2), dtype="<u4")
-            np.floor_divide(chunk.stamp_ns, 1_000_000_000, out=stamp[:, 0], casting="unsafe")
-            np.remainder(chunk.stamp_ns, 1_000_000_000, out=stamp[:, 1], casting="unsafe")
-            out[:, layout.stamp_at:layout.stamp_at + 8] = stamp.view(np.uint8)
-        values = np.ascontiguousarray(message_values(chunk, topic, quaternion), dtype="<f8")
-        out[:, layout.values_at:layout.values_at + 8 * layout.count] = values.view(np.uint8)
+        fill_template(out, layout.data, layout.stamp_at, chunk.stamp_ns,
+                      [(layout.values_at, message_values(chunk, topic, quaternion))])
 
     def fill(self, topic: str, chunk: PairChunk, quaternion: np.ndarray | None = None
              ) -> np.ndarray:

@@ -5,8 +5,9 @@ staleness on the recorded messages, then the relative kinematics in chunks. Ever
 ``CooperationPipeline(values)`` takes the node's parameter values (names and defaults of
 ``coop_kinematics.parameters``; :func:`pipeline_parameters` lists the ones used offline) and
 is fed the recorded messages in the order they were recorded, a batch at a time
-(:class:`MessageBatch`: serialized ``sensor_msgs/JointState`` bytes, as the node receives
-them with ``raw=True``, and their log times). For each batch it yields a :class:`PairChunk`
+(:class:`~coop_kinematics.analysis.recording.MessageBatch`: serialized
+``sensor_msgs/JointState`` bytes, as the node receives them with ``raw=True``, and their
+log times). For each batch it yields a :class:`PairChunk`
 of the pairs made: their stamps, skews and relative quantities.
 
 The same ROS-free classes the nodes run (``coop_kinematics.streams``), not a copy of them:
@@ -49,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from coop_kinematics.analysis.recording import joint_state_reader
+from coop_kinematics.analysis.recording import MessageBatch, joint_state_reader
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.parameters import (
     ConfigurationError,
@@ -80,7 +81,6 @@ from coop_kinematics.streams.kernels import finite_rows
 __all__ = [
     "REJECT_REASONS",
     "CooperationPipeline",
-    "MessageBatch",
     "PairChunk",
     "RejectionLog",
     "pipeline_parameters",
@@ -120,47 +120,6 @@ def pipeline_parameters() -> tuple[ParameterSpec, ...]:
 def parameter_defaults() -> dict[str, Any]:
     """``{name: default}`` of the node's ROS-free parameters (offline ones and the rest)."""
     return {spec.name: spec.default for spec in _specs()}
-
-
-@dataclass
-class MessageBatch:
-    """Recorded messages in log-time order: message i is ``blob[ends[i-1]:ends[i]]``
-    (``ends[-1]`` taken as 0), of robot ``roles[i]`` (0 tool, 1 part), logged at
-    ``log_ns[i]``."""
-
-    roles: np.ndarray  # (N,) uint8
-    log_ns: np.ndarray  # (N,) int64
-    ends: np.ndarray  # (N,) int64
-    blob: bytes
-
-    def __len__(self) -> int:
-        return int(self.roles.shape[0])
-
-    def message(self, i: int) -> bytes:
-        """The bytes of message ``i``."""
-        start = int(self.ends[i - 1]) if i else 0
-        return self.blob[start:int(self.ends[i])]
-
-
-def message_batches(messages: Iterable[tuple[int, int, bytes]],
-                    size: int = DEFAULT_BATCH) -> Iterator[MessageBatch]:
-    """``(role, log_ns, data)`` tuples grouped into :class:`MessageBatch` es of ``size``."""
-    roles, logs, ends = bytearray(), [], []
-    blob = bytearray()
-    for role, log_ns, data in messages:
-        roles.append(role)
-        logs.append(log_ns)
-        blob += data
-        ends.append(len(blob))
-        if len(roles) >= size:
-            yield MessageBatch(np.frombuffer(bytes(roles), dtype=np.uint8),
-                               np.array(logs, dtype=np.int64), np.array(ends, dtype=np.int64),
-                               bytes(blob))
-            roles, logs, ends, blob = bytearray(), [], [], bytearray()
-    if roles:
-        yield MessageBatch(np.frombuffer(bytes(roles), dtype=np.uint8),
-                           np.array(logs, dtype=np.int64), np.array(ends, dtype=np.int64),
-                           bytes(blob))
 
 
 @dataclass
@@ -319,9 +278,15 @@ class CooperationPipeline:
     # -- one batch ------------------------------------------------------------------------
 
     def run(self, batches: Iterable[MessageBatch]) -> Iterator[PairChunk]:
-        """:meth:`feed` every batch; yields each one's chunk, the last from :meth:`finish`."""
+        """:meth:`feed` every batch (``batch_size`` messages at a time); yields each part's
+        chunk, the last from :meth:`finish`."""
+        size = self.batch_size
         for batch in batches:
-            yield self.feed(batch)
+            if len(batch) <= size:
+                yield self.feed(batch)
+                continue
+            for first in range(0, len(batch), size):
+                yield self.feed(batch.part(first, min(len(batch), first + size)))
         yield self.finish()
 
     def feed(self, batch: MessageBatch) -> PairChunk:
@@ -336,9 +301,7 @@ class CooperationPipeline:
             self._start_ns = int(batch.log_ns[0])  # the node's start: the first message
             self._clock[0] = self._start_ns
         ends = np.ascontiguousarray(batch.ends, dtype=np.int64)
-        starts = np.empty_like(ends)
-        starts[0] = 0
-        starts[1:] = ends[:-1]
+        starts = batch.starts()
         roles = np.ascontiguousarray(batch.roles, dtype=np.uint8)
         blob = np.frombuffer(batch.blob, dtype=np.uint8)
         n_max = max(entry.stream.n for entry in self.inputs)
@@ -437,7 +400,7 @@ class CooperationPipeline:
         """The compiled pass over messages ``which`` (batch indices) of robot ``role``, its
         results written into the batch's arrays at those indices."""
         ends = np.ascontiguousarray(batch.ends, dtype=np.int64)
-        starts = np.concatenate((np.zeros(1, dtype=np.int64), ends[:-1]))[which]
+        starts = batch.starts()[which]
         entry = self.inputs[role]
         roles = np.full(which.size, role, dtype=np.uint8)
         got = gather_known(np.frombuffer(batch.blob, dtype=np.uint8), starts, ends[which],

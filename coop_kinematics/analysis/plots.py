@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import contextlib
 import multiprocessing
+import threading
 import traceback
 from collections.abc import Sequence
 from multiprocessing.connection import Connection
@@ -40,7 +41,7 @@ import numpy as np
 from coop_kinematics.analysis.pipeline import REJECT_REASONS
 from coop_kinematics.analysis.report import SERIES, Statistics
 
-__all__ = ["PLOTS", "PlotProcess", "write_plots"]
+__all__ = ["PLOTS", "PlotProcess", "available", "write_plots"]
 
 PLOTS = ("relative_twist.png", "relative_speed.png", "smallest_singular_value.png",
          "skew_histogram.png", "rejected_inputs.png")
@@ -226,11 +227,19 @@ def _plot_child(connection: Connection, names: tuple[str, ...]) -> None:
         connection.close()
 
 
+def available() -> bool:
+    """True when plotting processes can be forked safely: fork exists here and this process
+    runs no other thread (a thread holding a lock at the fork would leave it held in the
+    child). Starting a fresh interpreter instead (``spawn``) would re-import the caller's
+    main module, which a script without a ``__main__`` guard cannot survive."""
+    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
+
+
 class PlotProcess:
     """:func:`write_plots` in child processes forked now (see the module docstring): one
     per group of :data:`GROUPS`, drawn side by side.
 
-    Fork only while this process runs no other thread (``prefetch.available`` says so).
+    Fork only while this process runs no other thread (:func:`available` says so).
     ``start(...)`` takes :func:`write_plots`' arguments, ``result()`` returns its paths
     (raising what went wrong in a child); ``close()`` ends the children.
     """
@@ -264,9 +273,9 @@ class PlotProcess:
                 except EOFError as exc:
                     raise RuntimeError(f"a plotting process ended without a result (exit "
                                        f"code {child.exitcode})") from exc
-                if kind != "done":
-                    raise RuntimeError(f"drawing the plots failed in a plotting process:\n"
-                                       f"{result}")
+                if kind != "done":  # the traceback's last line: the error
+                    raise RuntimeError("drawing the plots failed in a plotting process: "
+                                       + result.strip().splitlines()[-1])
                 paths += [Path(p) for p in result]
         finally:
             self.close()

@@ -22,9 +22,10 @@ summary is printed on stdout. See docs/analysis.md.
 Exit status: 0 when every recording was analysed whole; 2 with one line per problem on
 stderr and nothing written for a missing file, something that is not a recording, a wrong
 message type or a missing topic, a recording of one robot or without a readable message,
-a bad option, or an existing ``DIR`` without ``--force``; 3 when a recording was analysed
-only as far as it could be read (damaged or truncated: stderr and the summary say what was
-skipped).
+a bad option, an existing ``DIR`` without ``--force``, a run-time dependency missing or of
+a version outside setup.py's range, or any other failure of the analysis; 3 when a
+recording was analysed only as far as it could be read (damaged or truncated: stderr and
+the summary say what was skipped).
 """
 
 from __future__ import annotations
@@ -168,24 +169,40 @@ def _output_dirs(recordings: Sequence[Path], out: Path) -> list[Path]:
     return dirs
 
 
-def _work(job: tuple, plotter: Any = None) -> tuple[int, str, str, list[str], str]:
-    """One recording (in a worker process): exit code, summary text, error, problems, dir."""
-    from coop_kinematics.analysis.analyze import analyse, summary_text
+def _one_line(exc: BaseException) -> str:
+    text = str(exc).strip().splitlines()
+    return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
-    recording, out_dir, values, tool_topic, part_topic, progress, plots = job
-    # one recording: read in a second process beside the analysis; several: one per core
-    result = analyse(recording, out_dir, values, tool_topic, part_topic, force=True,
-                     progress=progress, prefetch=None if progress is None else False,
-                     plots=plots, plotter=plotter)
+
+def _result(recording: Any, pipeline: Any, out_dir: Path, progress: bool | None, plots: bool,
+            plotter: Any = None) -> tuple[int, str, str, list[str]]:
+    """One opened recording analysed: exit code, summary text, error, skipped parts. Any
+    failure is one line and exit 2 (never a traceback, never a hang)."""
+    from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT, analyze_recording, summary_text
+
+    try:
+        result = analyze_recording(recording, pipeline, out_dir, progress=progress,
+                                   plots=plots, plotter=plotter)
+    except Exception as exc:  # whatever fails: one line naming the recording, exit 2
+        return EXIT_BAD_INPUT, "", f"{recording.path}: analysis failed ({_one_line(exc)})", []
+    finally:
+        recording.close()
     text = summary_text(result.summary, result.out_dir) if result.summary else ""
-    return result.exit_code, text, result.error, list(result.problems), str(out_dir)
+    return result.exit_code, text, result.error, list(result.problems)
+
+
+_FORKED: list[tuple] = []  # the jobs the forked workers of several recordings take
+
+
+def _forked_result(index: int) -> tuple[int, str, str, list[str]]:
+    return _result(*_FORKED[index])
 
 
 def _plotter(options: argparse.Namespace) -> Any:
     """For one recording on a machine with a core to spare: the plotting processes,
     forked now so that they import matplotlib while this process loads its kernels and
     checks the inputs (``analysis.plots.PlotProcess``); else None."""
-    from coop_kinematics.analysis.prefetch import available
+    from coop_kinematics.analysis.plots import available
 
     if options.no_plots or len(options.recordings) != 1 or (os.cpu_count() or 1) < 2:
         return None
@@ -197,6 +214,11 @@ def _plotter(options: argparse.Namespace) -> Any:
 
 
 def _run(options: argparse.Namespace) -> int:
+    from coop_kinematics.analysis.dependencies import check_dependencies
+
+    problems = check_dependencies()
+    if problems:  # a wrong version first on the path: stop before reading anything
+        raise UsageError(problems[0])
     plotter = _plotter(options)
     try:
         return _checked_run(options, plotter)
@@ -214,8 +236,11 @@ def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
     values = _values(options)
     if options.jobs is not None and options.jobs < 1:
         raise UsageError(f"--jobs: must be at least 1, got {options.jobs}")
-    try:
-        CooperationPipeline(values)  # robots, bases, estimator: checked (and compiled) once
+    recordings = [Path(r) for r in options.recordings]
+    pipelines = []
+    try:  # robots, bases, estimator: checked (and compiled) once; one pipeline per recording
+        for _ in recordings:
+            pipelines.append(CooperationPipeline(values))
     except ConfigurationError as exc:
         raise UsageError(_as_options(str(exc))) from exc
     out = Path(options.out)
@@ -225,37 +250,44 @@ def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
         if not out.is_dir() or not _holds_analysis(out):
             raise UsageError(f"{out}: exists and does not hold an analyze_bag output; not "
                              "replacing it")
-    recordings = [Path(r) for r in options.recordings]
-    problems = []
-    for recording in recordings:  # every input checked before anything is written
+    opened, problems = [], []
+    for recording in recordings:  # every input opened and checked before anything is written
         try:
-            open_recording(recording, options.tool_topic, options.part_topic).close()
+            opened.append(open_recording(recording, options.tool_topic, options.part_topic))
         except RecordingError as exc:
             problems.append(str(exc))
     if problems:
+        for recording in opened:
+            recording.close()
         for problem in problems:
             print(f"{PROG}: error: {problem}", file=sys.stderr)
         return EXIT_BAD_INPUT
     dirs = _output_dirs(recordings, out)
-    parallel = len(recordings) > 1
-    progress = None if not parallel else False
-    jobs = [(str(r), d, values, options.tool_topic, options.part_topic, progress,
-             not options.no_plots)
-            for r, d in zip(recordings, dirs, strict=True)]
-    if parallel:
+    plots = not options.no_plots
+    if len(opened) == 1:
+        results = [_result(opened[0], pipelines[0], dirs[0], None, plots, plotter)]
+    else:
         if out.exists():  # checked above: an earlier analysis
             import shutil
 
             shutil.rmtree(out)
         out.mkdir(parents=True)
-        workers = min(options.jobs or os.cpu_count() or 1, len(jobs))
-        method = "fork" if "fork" in multiprocessing.get_all_start_methods() else "spawn"
-        with multiprocessing.get_context(method).Pool(workers) as pool:
-            results = pool.map(_work, jobs, chunksize=1)
-    else:
-        results = [_work(jobs[0], plotter)]
+        _FORKED[:] = [(r, p, d, False, plots)
+                      for r, p, d in zip(opened, pipelines, dirs, strict=True)]
+        workers = min(options.jobs or os.cpu_count() or 1, len(opened))
+        try:
+            if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
+                # the workers inherit the opened recordings and built pipelines (fork)
+                with multiprocessing.get_context("fork").Pool(workers) as pool:
+                    results = pool.map(_forked_result, range(len(opened)), chunksize=1)
+            else:
+                results = [_forked_result(k) for k in range(len(opened))]
+        finally:
+            for recording, *_ in _FORKED:
+                recording.close()
+            _FORKED.clear()
     code = EXIT_OK
-    for exit_code, text, error, skipped, _ in results:
+    for exit_code, text, error, skipped in results:
         if text:
             print(text, flush=True)
         for line in skipped:
@@ -284,6 +316,9 @@ def main(argv: list[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"{PROG}: interrupted", file=sys.stderr)
         return 130
+    except Exception as exc:  # whatever else fails (a dependency, the machine): one line
+        print(f"{PROG}: error: {_one_line(exc)}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

@@ -12,7 +12,8 @@
   ``(topic, log_ns, cdr)`` of two robots publishing at ``rate_hz`` for ``duration_s``, in
   log-time order; the part's stamps lag the tool's by ``part_offset_ns``, each message is
   logged ``latency_ns`` after its stamp. Messages of one name list are serialized from one
-  template (rosbags' bytes, numbers rewritten with numpy), so a million cost seconds.
+  template (rosbags' bytes, stamp and numbers written in by
+  ``coop_kinematics.analysis.messages.fill_template``), so a million cost seconds.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
+from coop_kinematics.analysis.messages import fill_template
 from coop_kinematics.analysis.recording import JOINT_STATE, jazzy_typestore, joint_state_cdr
 
 __all__ = [
@@ -82,23 +84,16 @@ class _Template:
         data = joint_state_cdr(sec * 1_000_000_000 + nanosec, names, sentinel_q, sentinel_qd,
                                store=store)
         self.size = len(data)
-        self.template = np.frombuffer(data, dtype=np.uint8)
+        self.template = data
         self.stamp_at = data.index(np.array([sec, nanosec], dtype="<u4").tobytes())
         self.q_at = data.index(sentinel_q.astype("<f8").tobytes())
         self.qd_at = data.index(sentinel_qd.astype("<f8").tobytes())
         self.n = n
 
     def fill(self, stamps_ns: np.ndarray, q: np.ndarray, qd: np.ndarray) -> np.ndarray:
-        count = stamps_ns.shape[0]
-        out = np.empty((count, self.size), dtype=np.uint8)
-        out[:] = self.template
-        words = np.empty((count, 2), dtype="<u4")
-        words[:, 0] = stamps_ns // 1_000_000_000
-        words[:, 1] = stamps_ns % 1_000_000_000
-        out[:, self.stamp_at:self.stamp_at + 8] = words.view(np.uint8)
-        out[:, self.q_at:self.q_at + 8 * self.n] = np.ascontiguousarray(q, "<f8").view(np.uint8)
-        out[:, self.qd_at:self.qd_at + 8 * self.n] = np.ascontiguousarray(qd,
-                                                                          "<f8").view(np.uint8)
+        out = np.empty((stamps_ns.shape[0], self.size), dtype=np.uint8)
+        fill_template(out, self.template, self.stamp_at, stamps_ns,
+                      [(self.q_at, q), (self.qd_at, qd)])
         return out
 
 
