@@ -6,23 +6,23 @@
 - reference: rosbags reading every JointState of the two topics and deserializing it
   (``AnyReader.messages`` + ``AnyReader.deserialize``): what the bag library needs just to
   get the messages;
-- ours: the whole analysis (``coop_kinematics.analysis.analyze.analyse``: node input code,
-  pairing, batch evaluation, relative.mcap, CSV, summary, plots; the recording read by a
-  second process and the plots drawn by two more, as ``analyze_bag`` does on a machine
-  with two cores or more) into a temporary folder, timed inside the process after the
-  imports (as the reference is), with the CPU time of all processes, plus the peak RSS
+- ours: the whole analysis (``coop_kinematics.analysis.analyze.analyze_recording``: the
+  recording opened and read, node input code, pairing, batch evaluation, relative.mcap,
+  CSV, summary, plots drawn in this process) into a temporary folder, timed inside the
+  process after the imports (as the reference is), with its CPU time, plus the peak RSS
   growth over the process's baseline (``resource.getrusage`` max RSS after the imports and
-  the one-time preparation, against the peak at the end; the child processes' largest peak
-  against the same baseline); the same at half the recording's length shows whether
-  memory grows with the length;
+  the one-time preparation, against the peak at the end); the same at half the
+  recording's length shows whether memory grows with the length;
 - the per-pair serialization of the six outputs: the numpy template path against rosbags'
   own message objects and serializer (the same bytes, test/test_analyze_bag.py).
 
 - the command a user types, ``analyze_bag RECORDING --out DIR``, timed from outside (its
-  start-up, imports and loading of compiled code included): the real-time ratio.
+  start-up, imports and loading of compiled code included; the plots drawn by two child
+  processes forked at its start): the real-time ratio, and its wall time against the
+  reference's.
 
-Targets (issue 15): analysis <= 2x the reference's wall time; >= 50x faster than real time
-(on the command); peak memory growth < 300 MB however long the recording.
+Targets (issue 21): the command >= 40x faster than real time and <= 1x the reference's
+wall time; peak memory growth < 300 MB however long the recording.
 
     .venv/bin/python bench/analysis.py [DURATION_S]     # the rows alone
 """
@@ -64,25 +64,23 @@ print(json.dumps({"wall": time.perf_counter() - wall, "cpu": time.process_time()
 _OURS = """
 import json, resource, sys, time
 from pathlib import Path
-from coop_kinematics.analysis.analyze import analyse
+from coop_kinematics.analysis.analyze import analyze_recording
 from coop_kinematics.analysis.pipeline import CooperationPipeline
+from coop_kinematics.analysis.recording import open_recording
 from coop_kinematics.analysis import csv_out, plots
 from coop_kinematics.analysis.messages import OutputTemplates
 values = {"tool_robot": "3tr", "part_robot": "2r"}
-pipeline = CooperationPipeline(values)  # compiled kernels loaded, as analyse will use them
+pipeline = CooperationPipeline(values)  # compiled kernels loaded, as the analysis uses them
 OutputTemplates(pipeline.part_frame, pipeline.tool_frame, pipeline.n_joints)
 csv_out.prepare()
 plots._pyplot()
 baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
 wall, cpu = time.perf_counter(), time.process_time()
-result = analyse(sys.argv[1], Path(sys.argv[2]), values, "/tool/joint_states",
-                 "/part/joint_states", force=True, progress=False)
+recording = open_recording(sys.argv[1], "/tool/joint_states", "/part/joint_states")
+result = analyze_recording(recording, pipeline, Path(sys.argv[2]), progress=False)
 seconds = time.perf_counter() - wall
 peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
-reader = resource.getrusage(resource.RUSAGE_CHILDREN)
 print(json.dumps({"wall": seconds, "cpu": time.process_time() - cpu,
-                  "reader_cpu": reader.ru_utime + reader.ru_stime,
-                  "reader_growth_mb": max(reader.ru_maxrss - baseline, 0) / 1024,
                   "exit": result.exit_code, "pairs": result.summary["pairs"]["made"],
                   "baseline_mb": baseline / 1024, "growth_mb": (peak - baseline) / 1024}))
 """
@@ -161,19 +159,20 @@ def bench_analysis(duration_s: float = 600.0) -> list[Row]:
     messages = reference["messages"]
     label = f"{messages:,} JointStates ({duration_s:g} s at 1 kHz x 2), {ours['pairs']:,} pairs"
     return [
-        Row(section, f"whole analysis vs rosbags read + deserialize, wall ({label})",
-            ours["wall"], reference["wall"], "s", "<= 2x",
-            note=f"CPU {ours['cpu']:.1f} s + child processes {ours['reader_cpu']:.1f} s vs "
-                 f"{reference['cpu']:.1f} s"),
+        Row(section, f"`analyze_bag RECORDING --out DIR` vs rosbags read + deserialize, wall "
+            f"({label})", command["wall"], reference["wall"], "s", "<= 1x",
+            note=f"CPU {command['cpu']:.1f} s (all processes) vs {reference['cpu']:.1f} s"),
         Row(section, "real time / `analyze_bag RECORDING --out DIR` wall time (start-up "
-            "included)", duration_s / command["wall"], None, "x", ">= 50x",
+            "included)", duration_s / command["wall"], None, "x", ">= 40x",
             note=f"{command['wall']:.1f} s wall, {command['cpu']:.1f} s CPU (all processes)"),
+        Row(section, f"whole analysis in-process vs rosbags read + deserialize, wall "
+            f"({label})", ours["wall"], reference["wall"], "s",
+            note=f"CPU {ours['cpu']:.1f} s vs {reference['cpu']:.1f} s"),
         Row(section, "real time / analysis wall time (in-process, after the imports)",
             duration_s / ours["wall"], None, "x"),
         Row(section, f"peak RSS growth over the baseline, {duration_s:g} s recording",
             ours["growth_mb"], None, "MB", "< 300",
-            note=f"baseline {ours['baseline_mb']:.0f} MB; child processes (reading, "
-                 f"plots): {ours['reader_growth_mb']:.0f} MB over it"),
+            note=f"baseline {ours['baseline_mb']:.0f} MB"),
         Row(section, f"peak RSS growth over the baseline, {duration_s / 2:g} s recording",
             ours_half["growth_mb"], None, "MB", "< 300 (no growth with length)"),
         Row(section, "serialize the six outputs of a pair: numpy templates vs rosbags objects",

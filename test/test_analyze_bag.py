@@ -442,7 +442,7 @@ def bad_recordings(tmp_path_factory) -> dict[str, Path]:
     store = typestore()
     string = bytes(store.serialize_cdr(store.types["std_msgs/msg/String"](data="x"),
                                        "std_msgs/msg/String"))
-    paths = {"good": good, "missing": base / "missing.mcap"}
+    paths = {"good": good, "several": several, "missing": base / "missing.mcap"}
     (base / "notes.mcap").write_text("not a recording\n" * 10)
     paths["not_a_recording"] = base / "notes.mcap"
     (base / "empty_dir").mkdir()
@@ -508,7 +508,7 @@ def test_bad_recording_stops_with_one_line_exit_2_and_writes_nothing(
 
 
 @pytest.mark.parametrize(("case", "said"), [
-    ("damaged_chunk", "(ReaderError: Chunk checksum mismatch.); skipped"),
+    ("damaged_chunk", "(ValueError: chunk checksum mismatch); skipped"),
     ("truncated", "(truncated recording); analysed up to there"),
 ])
 def test_damaged_recording_is_analysed_as_far_as_readable_exit_3(
@@ -529,22 +529,53 @@ def test_damaged_recording_is_analysed_as_far_as_readable_exit_3(
     assert "PARTIAL" in stdout
 
 
+def _library_messages(path: Path, lost: tuple[int, int] | None = None
+                      ) -> list[tuple[int, int, bytes]]:
+    """The robots' messages of an intact MCAP file as the mcap library's own per-message
+    reader gives them (log-time order), without those logged in ``lost`` ([first, last])."""
+    from mcap.reader import make_reader
+
+    roles = {"/tool/joint_states": 0, "/part/joint_states": 1}
+    with path.open("rb") as stream:
+        return [(roles[c.topic], m.log_time, bytes(m.data))
+                for _, c, m in make_reader(stream).iter_messages(log_time_order=True)
+                if c.topic in roles and not (lost and lost[0] <= m.log_time <= lost[1])]
+
+
 @pytest.mark.parametrize("case", ["good", "damaged_chunk", "truncated"])
-def test_reading_in_a_second_process_gives_the_same_messages_and_notes(bad_recordings, case):
-    from coop_kinematics.analysis.prefetch import available, prefetched
+def test_damaged_recordings_give_the_readable_messages_of_the_intact_file(bad_recordings,
+                                                                         case):
+    """What analyze_bag reads from a damaged file: every message of the intact file (read by
+    the mcap library) except those of the chunk that fails its checksum, or after the
+    last whole chunk of a truncated file; in order, with the notes that say so."""
+    from mcap.reader import make_reader
+
     from coop_kinematics.analysis.recording import open_recording
 
-    if not available():
-        pytest.skip("this test process runs threads: no reading process is forked")
     topics = ("/tool/joint_states", "/part/joint_states")
-    direct = open_recording(bad_recordings[case], *topics)
-    expected = list(direct.messages())
-    child = open_recording(bad_recordings[case], *topics)
-    got = list(prefetched(child, batch=500))
+    intact = bad_recordings["several"] / "several.mcap"
+    with intact.open("rb") as stream:
+        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
+    path = {"good": intact, "damaged_chunk": bad_recordings["damaged_chunk"],
+            "truncated": bad_recordings["truncated"]}[case]
+    if case == "good":
+        lost = None
+    elif case == "damaged_chunk":
+        lost = (chunks[1].message_start_time, chunks[1].message_end_time)
+    else:  # the chunks that end past the cut are lost
+        cut = path.stat().st_size
+        first_lost = next(c for c in chunks if c.chunk_start_offset + c.chunk_length > cut)
+        lost = (first_lost.message_start_time, 2**63)
+    recording = open_recording(path, *topics)
+    got = list(recording.messages())
+    recording.close()
+    expected = _library_messages(intact, lost)
+    assert len(expected) > 300
     assert got == expected
-    assert child.problems == direct.problems
-    assert child.read_counts == direct.read_counts
-    assert bool(child.problems) == (case != "good")
+    assert recording.read_counts == [sum(1 for r, _, _ in expected if r == role)
+                                     for role in (0, 1)]
+    assert bool(recording.problems) == (case != "good")
 
 
 def test_single_mcap_and_db3_files_and_sqlite_bags_are_read(bad_recordings, tmp_path, capsys):
@@ -704,11 +735,11 @@ def test_bad_option_stops_with_one_line_exit_2(bad_recordings, tmp_path, capsys,
     assert not (tmp_path / "o").exists()
 
 
-def test_the_command_reads_and_draws_in_child_processes_with_the_same_outputs(
+def test_the_command_draws_in_child_processes_with_the_same_outputs(
         mixed_recording, mixed_analysis, tmp_path):
     """`analyze_bag` as a user runs it, in a process of its own without other threads: the
-    recording is read by a child process and the plots drawn by another (this test process
-    runs threads, so the fixture's analysis did both in-process). Same bytes, same pixels."""
+    plots are drawn by two child processes (this test process runs threads, so the
+    fixture's analysis drew them in-process). Same bytes, same pixels."""
     import subprocess
     import sys
 

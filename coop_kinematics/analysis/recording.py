@@ -257,10 +257,10 @@ class Recording:
 
     def _mcap_batches(self) -> Iterator[MessageBatch]:
         for file in self._mcap:
-            if file.summary is None:
-                yield from _unindexed_batches(file, self.problems)
-            else:
+            if file.summary is not None and file.summary.chunk_indexes:
                 yield from _indexed_batches(file, self.problems)
+            else:
+                yield from _unindexed_batches(file, self.problems)
 
     # -- rosbags ---------------------------------------------------------------------------
 
@@ -511,8 +511,27 @@ def _indexed_batches(file: _McapFile, problems: list[str]) -> Iterator[MessageBa
         yield _in_log_order(group)
 
 
-def _unindexed_records(file: _McapFile, problems: list[str]) -> Iterator[Any]:
-    """The records of an MCAP file without a summary, in file order, chunks broken up (a
+def _chunk_records(data: bytes) -> list[Any]:
+    """The records in a chunk's (decompressed) ``data``, read by the mcap library's
+    ``StreamReader`` up to the end of the data."""
+    from mcap.exceptions import EndOfFile
+    from mcap.stream_reader import StreamReader
+
+    stream = io.BytesIO(data)
+    records = iter(StreamReader(stream, skip_magic=True).records)
+    out = []
+    while stream.tell() < len(data):
+        try:
+            out.append(next(records))
+        except EndOfFile:
+            if stream.tell() < len(data):
+                raise
+            break  # (a record the library skips was the last)
+    return out
+
+
+def _unindexed_records(file: _McapFile, problems: list[str]) -> Iterator[list[Any]]:
+    """The records of an MCAP file without a summary, in file order, a chunk's together (a
     damaged chunk skipped and said), up to where the file ends."""
     from mcap.records import Chunk
     from mcap.stream_reader import StreamReader
@@ -525,43 +544,44 @@ def _unindexed_records(file: _McapFile, problems: list[str]) -> Iterator[Any]:
             record = next(records)
         except StopIteration:
             return
-        except Exception as exc:  # the file ends inside a record
+        except Exception:  # the file ends inside a record
             size = file.path.stat().st_size
-            problems.append(f"{file.path}: ends inside a record after byte {offset} of {size} "
-                            f"(truncated recording: {_one_line(exc)}); analysed up to there")
+            problems.append(f"{file.path}: ends inside a record at byte {offset} of {size} "
+                            f"(truncated recording); analysed up to there")
             return
         if not isinstance(record, Chunk):
-            yield record
+            yield [record]
             continue
         try:
-            inner = list(StreamReader(io.BytesIO(chunk_data(record)), skip_magic=True).records)
+            inner = _chunk_records(chunk_data(record))
         except Exception as exc:  # a damaged chunk: skipped, said
             problems.append(f"{file.path}: chunk at byte {offset} (log times "
                             f"{_seconds(record.message_start_time)} to "
                             f"{_seconds(record.message_end_time)}) unreadable "
                             f"({_one_line(exc)}); skipped")
             continue
-        yield from inner
+        yield inner
 
 
 def _unindexed_batches(file: _McapFile, problems: list[str]) -> Iterator[MessageBatch]:
+    """The messages of a file without a summary: each chunk's in log-time order."""
     from mcap.records import Message
 
-    messages = ((file.roles[r.channel_id], r.log_time, r.data)
-                for r in _unindexed_records(file, problems)
-                if isinstance(r, Message) and r.channel_id in file.roles)
-    yield from batched(messages, _PER_MESSAGE_BATCH)
+    for records in _unindexed_records(file, problems):
+        messages = [(file.roles[r.channel_id], r.log_time, r.data) for r in records
+                    if isinstance(r, Message) and r.channel_id in file.roles]
+        if messages:
+            yield _in_log_order([MessageBatch.of(messages)])
 
 
-def _unindexed_channels(file: _McapFile, problems: list[str]
-                        ) -> tuple[dict[int, str], dict[str, str]]:
+def _unindexed_channels(file: _McapFile) -> tuple[dict[int, str], dict[str, str]]:
     """Channel id -> topic and topic -> schema name, from the schema and channel records of
     a file without a summary."""
     from mcap.records import Channel, Schema
 
     schemas: dict[int, str] = {}
     channels: dict[int, tuple[str, int]] = {}
-    for record in _unindexed_records(file, []):
+    for record in (r for records in _unindexed_records(file, []) for r in records):
         if isinstance(record, Schema):
             schemas[record.id] = record.name
         elif isinstance(record, Channel):
@@ -658,10 +678,10 @@ def _open_mcap(path: Path, kind: str, files: list[Path], tool_topic: str, part_t
             try:
                 file.summary = make_reader(stream).get_summary()
             except Exception as exc:  # no footer: the recorder did not close the file
-                problems.append(f"{name}: {_one_line(exc)} (no summary: the recorder did not "
-                                "close the file); read record by record")
+                problems.append(f"{name}: no summary or footer (the recorder did not close "
+                                f"the file; {_one_line(exc)}); read record by record")
             if file.summary is None:
-                channel_topics, schema_names = _unindexed_channels(file, problems)
+                channel_topics, schema_names = _unindexed_channels(file)
                 if not channel_topics:
                     raise RecordingError(f"{path}: not a readable recording (no channel found "
                                          "in its data)")
