@@ -102,20 +102,55 @@ def mixed_messages() -> tuple[list[tuple[str, int, bytes]], list[tuple[str, int,
     return messages, plan
 
 
+class FilteredReference(ReferenceEstimator):
+    """The documented estimator with its acceleration filter (streams/estimator.py's
+    docstring), written from its defining difference equation: the unfiltered difference
+    ``r_k`` of :class:`ReferenceEstimator`, then ``qdd_k = qdd_{k-1} + a_k (r_k -
+    qdd_{k-1})``, ``a_k = 1 - exp(-2 pi f_c dt_k)``, starting at the first difference
+    (``qdd_1 = r_1``); a restart starts it again."""
+
+    def __init__(self, max_gap_s: float, cutoff_hz: float) -> None:
+        super().__init__(max_gap_s)
+        self.cutoff_hz = cutoff_hz
+        self.samples = 0
+        self.filtered: np.ndarray | None = None
+        self.stamp = 0
+
+    def estimate(self, stamp_ns, q, qd_in):
+        qd, raw, history = super().estimate(stamp_ns, q, qd_in)
+        samples = 1 if len(history) == 1 else self.samples + 1  # since the restart
+        if samples == 1:
+            qdd = np.zeros_like(q)
+        elif samples == 2 or self.cutoff_hz == 0.0:
+            qdd = raw
+        else:
+            a = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * (stamp_ns - self.stamp) * 1e-9)
+            qdd = self.filtered + a * (raw - self.filtered)
+        return qd, qdd, (history, samples, qdd, stamp_ns)
+
+    def commit(self, new_history, has_velocity: bool) -> None:
+        history, self.samples, self.filtered, self.stamp = new_history
+        super().commit(history, has_velocity)
+
+
 @functools.cache
-def mixed_expectation() -> tuple[list[tuple[int, int, int, object]], Counter]:
-    """``expected_pairs`` of ``mixed_messages`` (computed once)."""
-    return expected_pairs(mixed_messages()[1])
+def mixed_expectation(cutoff_hz: float = 0.0
+                      ) -> tuple[list[tuple[int, int, int, object]], Counter]:
+    """``expected_pairs`` of ``mixed_messages`` (computed once per cutoff)."""
+    return expected_pairs(mixed_messages()[1], cutoff_hz)
 
 
-def expected_pairs(plan) -> tuple[list[tuple[int, int, int, object]], Counter]:
+def expected_pairs(plan, cutoff_hz: float = 0.0
+                   ) -> tuple[list[tuple[int, int, int, object]], Counter]:
     """(newer stamp, tool stamp, part stamp, CooperationState) of every pair, from the
-    documented estimator and pairing rule and the core's reference chain; rejections."""
+    documented estimator (acceleration filter at ``cutoff_hz``) and pairing rule and the
+    core's reference chain; rejections."""
     tool, part = coop_kinematics.load_robot("3tr"), coop_kinematics.load_robot("2r")
     robots = {"tool": tool, "part": part}
     coop = coop_kinematics.Cooperation(tool, part, tool_base=_base(TOOL_BASE),
                                        part_base=_base(PART_BASE))
-    estimators = {"tool": ReferenceEstimator(0.5), "part": ReferenceEstimator(0.5)}
+    estimators = {"tool": FilteredReference(0.5, cutoff_hz),
+                  "part": FilteredReference(0.5, cutoff_hz)}
     pairing = PairingOracle(5_000_000, 64)
     rejected: Counter = Counter()
     pairs = []
@@ -160,6 +195,20 @@ def mixed_analysis(mixed_recording, tmp_path_factory) -> tuple[Path, int, str, s
     return out, code, stdout.getvalue(), stderr.getvalue()
 
 
+@pytest.fixture(scope="module")
+def filtered_analysis(mixed_recording, tmp_path_factory) -> tuple[Path, int, str, str]:
+    """The mixed recording analysed with the default 20 Hz acceleration filter."""
+    out = tmp_path_factory.mktemp("filtered") / "out"
+    import contextlib
+    import io
+
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main([str(mixed_recording), "--out", str(out), "--no-plots",
+                     *OPTIONS[:OPTIONS.index("--acceleration-cutoff-hz")]])
+    return out, code, stdout.getvalue(), stderr.getvalue()
+
+
 def _read_bag(path: Path) -> dict[str, list]:
     from rosbags.highlevel import AnyReader
 
@@ -187,15 +236,22 @@ def _vec(v) -> list[float]:
 
 
 def _close(got, expected) -> bool:
+    """Within 1e-12 of the oracle, relative to the largest entry (or 1): what the pipeline
+    achieves (the live test reaches the same)."""
     expected = np.asarray(expected, dtype=float)
     scale = max(1.0, float(np.max(np.abs(expected))))
-    return bool(np.allclose(got, expected, rtol=1e-9, atol=1e-9 * scale))
+    return bool(np.allclose(got, expected, rtol=0.0, atol=1e-12 * scale))
 
 
-def test_mixed_recording_outputs_the_documented_pairs_and_numbers(mixed_analysis):
-    out, code, stdout, _ = mixed_analysis
+@pytest.mark.parametrize(("analysis", "cutoff_hz"), [("mixed_analysis", 0.0),
+                                                     ("filtered_analysis", 20.0)])
+def test_mixed_recording_outputs_the_documented_pairs_and_numbers(request, analysis,
+                                                                  cutoff_hz):
+    """Every output of every pair against the oracle, unfiltered and with the default
+    20 Hz acceleration filter."""
+    out, code, stdout, _ = request.getfixturevalue(analysis)
     assert code == 0, stdout
-    pairs, _ = mixed_expectation()
+    pairs, _ = mixed_expectation(cutoff_hz)
     topics = _read_bag(out / "relative.mcap")
     assert sorted(topics) == sorted(f"/{t}" for t in (
         "relative_pose", "relative_twist", "relative_velocity", "relative_twist_part",

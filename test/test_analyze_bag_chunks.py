@@ -1,14 +1,14 @@
-"""MCAP recordings read a chunk at a time (analysis/mcap_chunks.py) give exactly what rosbags'
-own message stream gives: the same messages in the same order, the same errors at the same
-places, hence the same notes and counts.
+"""MCAP recordings read a chunk at a time (analysis/recording.py) give exactly what the mcap
+library's own per-message reader gives (``McapReader.iter_messages(log_time_order=True)``,
+an independent reading of the same file): the same messages in the same order; a chunk that
+cannot be read is skipped, and exactly its messages are missing (found from its own message
+index in the file), with a note; rosbags' reader agrees on the intact recordings.
 
-Each recording is read twice by ``Recording``: as ``analyze_bag`` reads it, and with the
-chunk path switched off (every message from rosbags' ``Reader.messages``, the reference).
 Recordings: chunks in time order with a third topic interleaved, chunks whose time ranges
 overlap (with ties in log time across and within chunks), messages out of log-time order
-within a chunk, zstd-compressed chunks, per-message compression (not a chunk path: rosbags
-reads it), a single ``.mcap`` file, a chunk failing its checksum, every chunk failing it,
-and a chunk whose records do not walk (read by rosbags' chunk reader: its error).
+within a chunk, zstd-compressed chunks, per-message compression (read by rosbags), a single
+``.mcap`` file, a chunk failing its checksum, every chunk failing it, and a chunk whose
+records do not walk.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from coop_kinematics.analysis import mcap_chunks
 from coop_kinematics.analysis.recording import open_recording
 from coop_kinematics.testing.recordings import joint_state_cdr, typestore
 
@@ -143,63 +142,103 @@ def recordings(tmp_path_factory) -> dict[str, Path]:
     return paths
 
 
-def _read(path: Path, chunked: bool, monkeypatch) -> tuple:
-    with monkeypatch.context() as patch:
-        if not chunked:
-            patch.setattr(mcap_chunks, "supports", lambda reader: False)
-        recording = open_recording(path, *TOPICS)
-        try:
-            messages = list(recording.messages())
-        finally:
-            recording.close()
-        batched = open_recording(path, *TOPICS)
-        try:
-            batches = list(batched.batches(1000))
-        finally:
-            batched.close()
-    return messages, recording.problems, recording.read_counts, batches, batched.problems
+def _read(path: Path, size: int = 1000) -> tuple:
+    recording = open_recording(path, *TOPICS)
+    try:
+        batches = list(recording.batches(size))
+    finally:
+        recording.close()
+    messages = [m for batch in batches for m in batch.messages()]
+    return messages, recording.problems, recording.read_counts
 
 
+def _lost(path: Path, damaged: list[int]) -> set[tuple[int, int]]:
+    """(channel id, log time) of the messages in the chunks at byte offsets ``damaged``,
+    from their message index records (read by the mcap library)."""
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+
+    lost = set()
+    with path.open("rb") as stream:
+        indexes = make_reader(stream).get_summary().chunk_indexes
+        for index in indexes:
+            if index.chunk_start_offset not in damaged:
+                continue
+            for channel, offset in index.message_index_offsets.items():
+                stream.seek(offset)
+                record = next(iter(StreamReader(stream, skip_magic=True).records))
+                lost |= {(channel, log_ns) for log_ns, _ in record.records}
+    return lost
+
+
+def _library(path: Path, intact: Path | None = None, damaged: list[int] = ()) -> list:
+    """The robots' messages as the mcap library reads them (from ``intact``, the file before
+    it was damaged), without those of the chunks at ``damaged``."""
+    from mcap.reader import make_reader
+
+    source = intact or path
+    files = sorted(source.glob("*.mcap")) if source.is_dir() else [source]
+    roles = {TOPICS[0]: 0, TOPICS[1]: 1}
+    lost = _lost(files[0], list(damaged)) if damaged else set()
+    out = []
+    for file in files:
+        with file.open("rb") as stream:
+            out += [(roles[c.topic], m.log_time, bytes(m.data))
+                    for _, c, m in make_reader(stream).iter_messages(log_time_order=True)
+                    if c.topic in roles and (c.id, m.log_time) not in lost]
+    return out
+
+
+def _rosbags(path: Path) -> list:
+    from rosbags.highlevel import AnyReader
+
+    roles = {TOPICS[0]: 0, TOPICS[1]: 1}
+    with AnyReader([path], default_typestore=typestore()) as reader:
+        wanted = [c for c in reader.connections if c.topic in roles]
+        return [(roles[c.topic], log_ns, bytes(raw))
+                for c, log_ns, raw in reader.messages(connections=wanted)]
+
+
+DAMAGED = {"checksum": ("ties", [1]), "all_checksums": ("ties", None),
+           "broken_record": ("in_order", [2])}
 CASES = ["in_order", "ties", "overlapping", "shuffled", "zstd_chunks", "zstd_messages",
-         "single_file", "checksum", "all_checksums", "broken_record"]
+         "single_file", *DAMAGED]
 
 
 @pytest.mark.parametrize("case", CASES)
-def test_chunks_give_rosbags_messages_order_and_notes(recordings, case, monkeypatch):
-    messages, problems, counts, batches, batch_problems = _read(recordings[case], True,
-                                                                monkeypatch)
-    reference, reference_problems, reference_counts, _, _ = _read(recordings[case], False,
-                                                                  monkeypatch)
-    assert messages == reference
-    assert problems == reference_problems
-    assert batch_problems == reference_problems
-    assert counts == reference_counts
-    assert bool(problems) == (case in ("checksum", "all_checksums", "broken_record"))
-    # the batches hold the same messages: 1000 each but the last
-    assert all(len(b[0]) == 1000 for b in batches[:-1])
-    flat = []
-    for roles, logs, ends, blob in batches:
-        starts = np.concatenate(([0], ends[:-1]))
-        flat += [(int(r), int(t), blob[s:e]) for r, t, s, e in zip(roles, logs, starts, ends,
-                                                                   strict=True)]
-    assert flat == reference
+def test_chunks_give_the_mcap_librarys_messages_in_its_order(recordings, case):
+    messages, problems, counts = _read(recordings[case])
+    if case in DAMAGED:
+        source, which = DAMAGED[case]
+        intact = _mcap(recordings[source])
+        chunks = _chunk_offsets(intact.read_bytes())
+        damaged = chunks if which is None else [chunks[k] for k in which]
+        expected = _library(recordings[case], intact, damaged)
+        assert len(problems) >= len(damaged), problems
+        assert all("unreadable" in p or "could not be read" in p for p in problems), problems
+    elif case == "zstd_messages":  # compressed per message: rosbags reads it
+        expected = _rosbags(recordings[case])
+        assert problems == []
+    else:
+        expected = _library(recordings[case])
+        assert expected == _rosbags(recordings[case])
+        assert problems == []
+    assert messages == expected
+    assert counts == [sum(1 for r, _, _ in expected if r == role) for role in (0, 1)]
+    assert (case == "all_checksums") == (not expected)
 
 
-def test_the_chunk_path_is_taken_for_mcap_and_not_for_message_compression(recordings):
-    for case, expected in (("in_order", True), ("single_file", True),
-                           ("zstd_chunks", True), ("zstd_messages", False)):
-        recording = open_recording(recordings[case], *TOPICS)
-        try:
-            assert mcap_chunks.supports(recording._reader.readers[0]) is expected, case
-        finally:
-            recording.close()
+def test_batches_of_any_size_hold_the_same_messages(recordings):
+    reference, _, _ = _read(recordings["overlapping"])
+    for size in (1, 7, 1000, 10**6):
+        assert _read(recordings["overlapping"], size)[0] == reference
 
 
 def test_overlapping_recording_really_has_overlapping_chunks(recordings):
-    recording = open_recording(recordings["overlapping"], *TOPICS)
-    try:
-        chunks = sorted(recording._reader.readers[0].storage.storages[0].chunks)
-    finally:
-        recording.close()
+    from mcap.reader import make_reader
+
+    with _mcap(recordings["overlapping"]).open("rb") as stream:
+        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                        key=lambda c: c.message_start_time)
     assert any(b.message_start_time <= a.message_end_time
                for a, b in itertools.pairwise(chunks))

@@ -485,16 +485,17 @@ def _read_chunk(stream: IO[bytes], offset: int) -> Any:
 
 def _indexed_batches(file: _McapFile, problems: list[str]) -> Iterator[MessageBatch]:
     """The messages of an MCAP file with a summary, chunk by chunk in time order; chunks
-    whose time ranges overlap are merged (stably by log time)."""
+    whose time ranges overlap are merged stably by log time, ties in file order (as the
+    mcap library's ``iter_messages(log_time_order=True)`` orders them)."""
     wanted = set(file.roles)
     indexes = sorted((x for x in file.summary.chunk_indexes
                       if not x.message_index_offsets or wanted & set(x.message_index_offsets)),
                      key=lambda x: (x.message_start_time, x.chunk_start_offset))
-    group: list[MessageBatch] = []
+    group: list[tuple[int, MessageBatch]] = []  # (file offset, its messages)
     group_end = -1
     for index in indexes:
         if group and index.message_start_time > group_end:
-            yield _in_log_order(group)
+            yield _in_log_order([batch for _, batch in sorted(group, key=lambda g: g[0])])
             group = []
         try:
             batch = _chunk_batch(chunk_data(_read_chunk(file.stream, index.chunk_start_offset)),
@@ -505,10 +506,10 @@ def _indexed_batches(file: _McapFile, problems: list[str]) -> Iterator[MessageBa
                             f"{_seconds(index.message_end_time)}) unreadable "
                             f"({_one_line(exc)}); skipped")
             continue
-        group.append(batch)
+        group.append((index.chunk_start_offset, batch))
         group_end = max(group_end, index.message_end_time)
     if group:
-        yield _in_log_order(group)
+        yield _in_log_order([batch for _, batch in sorted(group, key=lambda g: g[0])])
 
 
 def _chunk_records(data: bytes) -> list[Any]:
