@@ -844,3 +844,47 @@ def test_the_pairs_do_not_depend_on_how_the_messages_are_batched(values):
         assert counts == reference[1] and stale == reference[2]
         for name, array in fields.items():
             assert array.tobytes() == reference[0][name].tobytes(), name
+
+
+def test_a_dependency_of_a_wrong_version_stops_with_one_line_exit_2(bad_recordings, tmp_path):
+    """rosbags 0.10.11 found first on the path (the case that hung before): the command
+    a user types stops at once, one line naming the version and the range, nothing
+    written."""
+    import subprocess
+    import sys
+
+    fake = tmp_path / "site" / "rosbags-0.10.11.dist-info"
+    fake.mkdir(parents=True)
+    (fake / "METADATA").write_text("Metadata-Version: 2.1\nName: rosbags\nVersion: 0.10.11\n")
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "coop_kinematics.cli.analyze_bag",
+                             str(bad_recordings["good"]), "--out", str(out)],
+                            capture_output=True, text=True, check=False, timeout=120,
+                            env={**__import__("os").environ,
+                                 "PYTHONPATH": str(tmp_path / "site")})
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("analyze_bag: error: rosbags 0.10.11 is installed, but "
+                               "coop_kinematics needs rosbags"), lines[0]
+    assert ">=0.11.9" in lines[0] and "<0.12" in lines[0], lines[0]
+    assert result.stdout == "" and not out.exists()
+
+
+def test_a_failure_inside_the_analysis_is_one_line_exit_2(bad_recordings, tmp_path, capsys,
+                                                          monkeypatch):
+    """Whatever fails while analysing (here the MCAP writer) ends the command with one
+    line naming the recording and the error, exit 2, and leaves nothing behind."""
+    from coop_kinematics.analysis import bag_writer
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full\nsecond line")
+
+    monkeypatch.setattr(bag_writer.RelativeBagWriter, "commit", broken)
+    out = tmp_path / "out"
+    code, stdout, stderr = _run([str(bad_recordings["good"]), "--out", str(out),
+                                 "--no-plots"], capsys)
+    assert code == 2
+    assert stderr.splitlines() == [f"analyze_bag: error: {bad_recordings['good']}: analysis "
+                                   "failed (OSError: disk full)"]
+    assert stdout == "" and list(tmp_path.iterdir()) == []

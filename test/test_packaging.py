@@ -421,3 +421,47 @@ def test_make_set_up_reinstalls_when_an_install_input_changes(changed):
     assert result.returncode == 1, f"a change of {changed} would not reinstall\n" + _explain(
         result
     )
+
+
+def _setup_requirements() -> tuple[list[str], dict[str, list[str]]]:
+    """setup.py's install_requires and extras_require, read from its source (ast)."""
+    import ast
+
+    call = next(node for node in ast.walk(ast.parse((REPO / "setup.py").read_text()))
+                if isinstance(node, ast.Call) and getattr(node.func, "id", "") == "setup")
+    keywords = {k.arg: ast.literal_eval(k.value) for k in call.keywords
+                if k.arg in ("install_requires", "extras_require")}
+    return keywords["install_requires"], keywords["extras_require"]
+
+
+def _pins() -> dict[str, str]:
+    pins = {}
+    for name in ("base.txt", "ros-wheels.txt"):
+        for line in (REPO / "requirements" / name).read_text().splitlines():
+            line = line.split("#")[0].strip()
+            if "==" in line and not line.startswith("-"):
+                package, version = line.split("==")
+                pins[package.split("[")[0].strip().lower()] = version.strip()
+    return pins
+
+
+def test_install_requires_ranges_contain_the_pins_and_every_run_time_pin_has_a_range():
+    """A plain `pip install .` gets versions compatible with the tested pins: every
+    run-time requirement has a bounded range containing its pin in requirements/, and
+    every run-time pin (base.txt, and numpy) is a requirement of setup.py."""
+    from packaging.requirements import Requirement
+
+    install, extras = _setup_requirements()
+    pins = _pins()
+    declared = {}
+    for text in [*install, *extras["fast"]]:
+        requirement = Requirement(text)
+        name = requirement.name.lower()
+        declared[name] = requirement
+        assert name in pins, f"{name}: no pin in requirements/"
+        assert requirement.specifier.contains(pins[name]), (text, pins[name])
+        operators = {spec.operator for spec in requirement.specifier}
+        assert ">=" in operators and "<" in operators, f"{text}: not a bounded range"
+    run_time = {name for name in pins if not name.startswith("ros-jazzy")}
+    assert run_time <= set(declared), run_time - set(declared)
+
