@@ -483,6 +483,13 @@ def _read_chunk(stream: IO[bytes], offset: int) -> Any:
     return next(iter(StreamReader(stream, skip_magic=True, emit_chunks=True).records))
 
 
+def _skipped_chunk(file: _McapFile, offset: int, chunk: Any, exc: Exception) -> str:
+    """The note on a chunk (or chunk index) at ``offset`` that could not be read."""
+    return (f"{file.path}: chunk at byte {offset} (log times "
+            f"{_seconds(chunk.message_start_time)} to {_seconds(chunk.message_end_time)}) "
+            f"unreadable ({_one_line(exc)}); skipped")
+
+
 def _indexed_batches(file: _McapFile, problems: list[str]) -> Iterator[MessageBatch]:
     """The messages of an MCAP file with a summary, chunk by chunk in time order; chunks
     whose time ranges overlap are merged stably by log time, ties in file order (as the
@@ -501,10 +508,7 @@ def _indexed_batches(file: _McapFile, problems: list[str]) -> Iterator[MessageBa
             batch = _chunk_batch(chunk_data(_read_chunk(file.stream, index.chunk_start_offset)),
                                  file.roles)
         except Exception as exc:  # a damaged chunk: skipped, said
-            problems.append(f"{file.path}: chunk at byte {index.chunk_start_offset} (log "
-                            f"times {_seconds(index.message_start_time)} to "
-                            f"{_seconds(index.message_end_time)}) unreadable "
-                            f"({_one_line(exc)}); skipped")
+            problems.append(_skipped_chunk(file, index.chunk_start_offset, index, exc))
             continue
         group.append((index.chunk_start_offset, batch))
         group_end = max(group_end, index.message_end_time)
@@ -556,10 +560,7 @@ def _unindexed_records(file: _McapFile, problems: list[str]) -> Iterator[list[An
         try:
             inner = _chunk_records(chunk_data(record))
         except Exception as exc:  # a damaged chunk: skipped, said
-            problems.append(f"{file.path}: chunk at byte {offset} (log times "
-                            f"{_seconds(record.message_start_time)} to "
-                            f"{_seconds(record.message_end_time)}) unreadable "
-                            f"({_one_line(exc)}); skipped")
+            problems.append(_skipped_chunk(file, offset, record, exc))
             continue
         yield inner
 
