@@ -366,10 +366,6 @@ def _summary(recording: Recording, pipeline: CooperationPipeline, stats: Statist
     }
 
 
-def _fmt_s(value: float | None, unit: str = "s", digits: int = 6) -> str:
-    return "-" if value is None else f"{value:.{digits}f} {unit}"
-
-
 def summary_text(summary: dict, out_dir: Path | None = None) -> str:
     """The summary as readable lines (what ``analyze_bag`` prints)."""
     rec = summary["recording"]
