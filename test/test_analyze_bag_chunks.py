@@ -242,3 +242,23 @@ def test_overlapping_recording_really_has_overlapping_chunks(recordings):
                         key=lambda c: c.message_start_time)
     assert any(b.message_start_time <= a.message_end_time
                for a, b in itertools.pairwise(chunks))
+
+
+def test_without_numba_the_chunks_give_the_same_messages(recordings):
+    """The plain-Python walk of a chunk (COOP_KINEMATICS_NO_NUMBA=1) reads what the compiled
+    one reads (bytes indexed as numpy uint8: no shift may overflow)."""
+    import hashlib
+    import os
+    import subprocess
+    import sys
+
+    path = recordings["overlapping"]
+    code = ("import hashlib, sys; from coop_kinematics.analysis.recording import "
+            "open_recording; r = open_recording(sys.argv[1], *sys.argv[2:]); "
+            "print(hashlib.sha256(repr(list(r.messages())).encode()).hexdigest())")
+    result = subprocess.run([sys.executable, "-c", code, str(path), *TOPICS],
+                            capture_output=True, text=True, check=False, timeout=300,
+                            env={**os.environ, "COOP_KINEMATICS_NO_NUMBA": "1"})
+    assert result.returncode == 0, result.stderr
+    expected = hashlib.sha256(repr(_read(path)[0]).encode()).hexdigest()
+    assert result.stdout.strip() == expected

@@ -396,7 +396,7 @@ def _u64(data, pos):  # pragma: no cover - numba or plain
         return -1
     value = 0
     for k in range(7, -1, -1):
-        value = (value << 8) | data[pos + k]
+        value = (value << 8) | int(data[pos + k])
     return value
 
 
@@ -424,7 +424,7 @@ def _walk(data, roles, layout, found, out):  # pragma: no cover - numba or plain
         if data[pos] == opcode:
             if 9 + length < head:
                 return -1
-            role = roles[data[pos + channel_at] | (data[pos + channel_at + 1] << 8)]
+            role = roles[int(data[pos + channel_at]) | (int(data[pos + channel_at + 1]) << 8)]
             log_ns = _u64(data, pos + log_at)
             if log_ns < 0:
                 return -1
