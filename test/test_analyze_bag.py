@@ -24,11 +24,8 @@ from test_reliability_fuzz import PairingOracle, _base
 
 import coop_kinematics
 from coop_kinematics.analysis.messages import OutputTemplates, serialize_with_rosbags
-from coop_kinematics.analysis.pipeline import (
-    CooperationPipeline,
-    message_batches,
-    pipeline_parameters,
-)
+from coop_kinematics.analysis.pipeline import CooperationPipeline, pipeline_parameters
+from coop_kinematics.analysis.recording import batched
 from coop_kinematics.cli.analyze_bag import build_parser, main
 from coop_kinematics.testing.recordings import (
     joint_state_cdr,
@@ -105,20 +102,55 @@ def mixed_messages() -> tuple[list[tuple[str, int, bytes]], list[tuple[str, int,
     return messages, plan
 
 
+class FilteredReference(ReferenceEstimator):
+    """The documented estimator with its acceleration filter (streams/estimator.py's
+    docstring), written from its defining difference equation: the unfiltered difference
+    ``r_k`` of :class:`ReferenceEstimator`, then ``qdd_k = qdd_{k-1} + a_k (r_k -
+    qdd_{k-1})``, ``a_k = 1 - exp(-2 pi f_c dt_k)``, starting at the first difference
+    (``qdd_1 = r_1``); a restart starts it again."""
+
+    def __init__(self, max_gap_s: float, cutoff_hz: float) -> None:
+        super().__init__(max_gap_s)
+        self.cutoff_hz = cutoff_hz
+        self.samples = 0
+        self.filtered: np.ndarray | None = None
+        self.stamp = 0
+
+    def estimate(self, stamp_ns, q, qd_in):
+        qd, raw, history = super().estimate(stamp_ns, q, qd_in)
+        samples = 1 if len(history) == 1 else self.samples + 1  # since the restart
+        if samples == 1:
+            qdd = np.zeros_like(q)
+        elif samples == 2 or self.cutoff_hz == 0.0:
+            qdd = raw
+        else:
+            a = 1.0 - math.exp(-2.0 * math.pi * self.cutoff_hz * (stamp_ns - self.stamp) * 1e-9)
+            qdd = self.filtered + a * (raw - self.filtered)
+        return qd, qdd, (history, samples, qdd, stamp_ns)
+
+    def commit(self, new_history, has_velocity: bool) -> None:
+        history, self.samples, self.filtered, self.stamp = new_history
+        super().commit(history, has_velocity)
+
+
 @functools.cache
-def mixed_expectation() -> tuple[list[tuple[int, int, int, object]], Counter]:
-    """``expected_pairs`` of ``mixed_messages`` (computed once)."""
-    return expected_pairs(mixed_messages()[1])
+def mixed_expectation(cutoff_hz: float = 0.0
+                      ) -> tuple[list[tuple[int, int, int, object]], Counter]:
+    """``expected_pairs`` of ``mixed_messages`` (computed once per cutoff)."""
+    return expected_pairs(mixed_messages()[1], cutoff_hz)
 
 
-def expected_pairs(plan) -> tuple[list[tuple[int, int, int, object]], Counter]:
+def expected_pairs(plan, cutoff_hz: float = 0.0
+                   ) -> tuple[list[tuple[int, int, int, object]], Counter]:
     """(newer stamp, tool stamp, part stamp, CooperationState) of every pair, from the
-    documented estimator and pairing rule and the core's reference chain; rejections."""
+    documented estimator (acceleration filter at ``cutoff_hz``) and pairing rule and the
+    core's reference chain; rejections."""
     tool, part = coop_kinematics.load_robot("3tr"), coop_kinematics.load_robot("2r")
     robots = {"tool": tool, "part": part}
     coop = coop_kinematics.Cooperation(tool, part, tool_base=_base(TOOL_BASE),
                                        part_base=_base(PART_BASE))
-    estimators = {"tool": ReferenceEstimator(0.5), "part": ReferenceEstimator(0.5)}
+    estimators = {"tool": FilteredReference(0.5, cutoff_hz),
+                  "part": FilteredReference(0.5, cutoff_hz)}
     pairing = PairingOracle(5_000_000, 64)
     rejected: Counter = Counter()
     pairs = []
@@ -163,6 +195,20 @@ def mixed_analysis(mixed_recording, tmp_path_factory) -> tuple[Path, int, str, s
     return out, code, stdout.getvalue(), stderr.getvalue()
 
 
+@pytest.fixture(scope="module")
+def filtered_analysis(mixed_recording, tmp_path_factory) -> tuple[Path, int, str, str]:
+    """The mixed recording analysed with the default 20 Hz acceleration filter."""
+    out = tmp_path_factory.mktemp("filtered") / "out"
+    import contextlib
+    import io
+
+    stdout, stderr = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+        code = main([str(mixed_recording), "--out", str(out), "--no-plots",
+                     *OPTIONS[:OPTIONS.index("--acceleration-cutoff-hz")]])
+    return out, code, stdout.getvalue(), stderr.getvalue()
+
+
 def _read_bag(path: Path) -> dict[str, list]:
     from rosbags.highlevel import AnyReader
 
@@ -190,15 +236,22 @@ def _vec(v) -> list[float]:
 
 
 def _close(got, expected) -> bool:
+    """Within 1e-12 of the oracle, relative to the largest entry (or 1): what the pipeline
+    achieves (the live test reaches the same)."""
     expected = np.asarray(expected, dtype=float)
     scale = max(1.0, float(np.max(np.abs(expected))))
-    return bool(np.allclose(got, expected, rtol=1e-9, atol=1e-9 * scale))
+    return bool(np.allclose(got, expected, rtol=0.0, atol=1e-12 * scale))
 
 
-def test_mixed_recording_outputs_the_documented_pairs_and_numbers(mixed_analysis):
-    out, code, stdout, _ = mixed_analysis
+@pytest.mark.parametrize(("analysis", "cutoff_hz"), [("mixed_analysis", 0.0),
+                                                     ("filtered_analysis", 20.0)])
+def test_mixed_recording_outputs_the_documented_pairs_and_numbers(request, analysis,
+                                                                  cutoff_hz):
+    """Every output of every pair against the oracle, unfiltered and with the default
+    20 Hz acceleration filter."""
+    out, code, stdout, _ = request.getfixturevalue(analysis)
     assert code == 0, stdout
-    pairs, _ = mixed_expectation()
+    pairs, _ = mixed_expectation(cutoff_hz)
     topics = _read_bag(out / "relative.mcap")
     assert sorted(topics) == sorted(f"/{t}" for t in (
         "relative_pose", "relative_twist", "relative_velocity", "relative_twist_part",
@@ -400,7 +453,7 @@ def test_fast_serialization_gives_rosbags_bytes():
     pipeline = CooperationPipeline({"tool_robot": "3tr", "part_robot": "2r"})
     messages, _ = mixed_messages()
     roles = {"/tool/joint_states": 0, "/part/joint_states": 1}
-    chunks = list(pipeline.run(message_batches((roles[t], log, d) for t, log, d in messages)))
+    chunks = list(pipeline.run(batched(((roles[t], log, d) for t, log, d in messages), 4096)))
     chunk = next(c for c in chunks if len(c))
     templates = OutputTemplates("part frame", "tool", pipeline.n_joints)
     for i in (0, 1, len(chunk) - 1):
@@ -445,7 +498,7 @@ def bad_recordings(tmp_path_factory) -> dict[str, Path]:
     store = typestore()
     string = bytes(store.serialize_cdr(store.types["std_msgs/msg/String"](data="x"),
                                        "std_msgs/msg/String"))
-    paths = {"good": good, "missing": base / "missing.mcap"}
+    paths = {"good": good, "several": several, "missing": base / "missing.mcap"}
     (base / "notes.mcap").write_text("not a recording\n" * 10)
     paths["not_a_recording"] = base / "notes.mcap"
     (base / "empty_dir").mkdir()
@@ -511,7 +564,7 @@ def test_bad_recording_stops_with_one_line_exit_2_and_writes_nothing(
 
 
 @pytest.mark.parametrize(("case", "said"), [
-    ("damaged_chunk", "(ReaderError: Chunk checksum mismatch.); skipped"),
+    ("damaged_chunk", "(ValueError: chunk checksum mismatch); skipped"),
     ("truncated", "(truncated recording); analysed up to there"),
 ])
 def test_damaged_recording_is_analysed_as_far_as_readable_exit_3(
@@ -532,22 +585,53 @@ def test_damaged_recording_is_analysed_as_far_as_readable_exit_3(
     assert "PARTIAL" in stdout
 
 
+def _library_messages(path: Path, lost: tuple[int, int] | None = None
+                      ) -> list[tuple[int, int, bytes]]:
+    """The robots' messages of an intact MCAP file as the mcap library's own per-message
+    reader gives them (log-time order), without those logged in ``lost`` ([first, last])."""
+    from mcap.reader import make_reader
+
+    roles = {"/tool/joint_states": 0, "/part/joint_states": 1}
+    with path.open("rb") as stream:
+        return [(roles[c.topic], m.log_time, bytes(m.data))
+                for _, c, m in make_reader(stream).iter_messages(log_time_order=True)
+                if c.topic in roles and not (lost and lost[0] <= m.log_time <= lost[1])]
+
+
 @pytest.mark.parametrize("case", ["good", "damaged_chunk", "truncated"])
-def test_reading_in_a_second_process_gives_the_same_messages_and_notes(bad_recordings, case):
-    from coop_kinematics.analysis.prefetch import available, prefetched
+def test_damaged_recordings_give_the_readable_messages_of_the_intact_file(bad_recordings,
+                                                                         case):
+    """What analyze_bag reads from a damaged file: every message of the intact file (read by
+    the mcap library) except those of the chunk that fails its checksum, or after the
+    last whole chunk of a truncated file; in order, with the notes that say so."""
+    from mcap.reader import make_reader
+
     from coop_kinematics.analysis.recording import open_recording
 
-    if not available():
-        pytest.skip("this test process runs threads: no reading process is forked")
     topics = ("/tool/joint_states", "/part/joint_states")
-    direct = open_recording(bad_recordings[case], *topics)
-    expected = list(direct.messages())
-    child = open_recording(bad_recordings[case], *topics)
-    got = list(prefetched(child, batch=500))
+    intact = bad_recordings["several"] / "several.mcap"
+    with intact.open("rb") as stream:
+        chunks = sorted(make_reader(stream).get_summary().chunk_indexes,
+                        key=lambda c: c.chunk_start_offset)
+    path = {"good": intact, "damaged_chunk": bad_recordings["damaged_chunk"],
+            "truncated": bad_recordings["truncated"]}[case]
+    if case == "good":
+        lost = None
+    elif case == "damaged_chunk":
+        lost = (chunks[1].message_start_time, chunks[1].message_end_time)
+    else:  # the chunks that end past the cut are lost
+        cut = path.stat().st_size
+        first_lost = next(c for c in chunks if c.chunk_start_offset + c.chunk_length > cut)
+        lost = (first_lost.message_start_time, 2**63)
+    recording = open_recording(path, *topics)
+    got = list(recording.messages())
+    recording.close()
+    expected = _library_messages(intact, lost)
+    assert len(expected) > 300
     assert got == expected
-    assert child.problems == direct.problems
-    assert child.read_counts == direct.read_counts
-    assert bool(child.problems) == (case != "good")
+    assert recording.read_counts == [sum(1 for r, _, _ in expected if r == role)
+                                     for role in (0, 1)]
+    assert bool(recording.problems) == (case != "good")
 
 
 def test_single_mcap_and_db3_files_and_sqlite_bags_are_read(bad_recordings, tmp_path, capsys):
@@ -707,11 +791,11 @@ def test_bad_option_stops_with_one_line_exit_2(bad_recordings, tmp_path, capsys,
     assert not (tmp_path / "o").exists()
 
 
-def test_the_command_reads_and_draws_in_child_processes_with_the_same_outputs(
+def test_the_command_draws_in_child_processes_with_the_same_outputs(
         mixed_recording, mixed_analysis, tmp_path):
     """`analyze_bag` as a user runs it, in a process of its own without other threads: the
-    recording is read by a child process and the plots drawn by another (this test process
-    runs threads, so the fixture's analysis did both in-process). Same bytes, same pixels."""
+    plots are drawn by two child processes (this test process runs threads, so the
+    fixture's analysis drew them in-process). Same bytes, same pixels."""
     import subprocess
     import sys
 
@@ -748,7 +832,7 @@ def test_the_pairs_do_not_depend_on_how_the_messages_are_batched(values):
     for size in (4096, 1, 2, 7, 64):
         pipeline = CooperationPipeline({"tool_robot": "3tr", "part_robot": "2r", **values},
                                        batch_size=max(size, 64))
-        chunks = [c for c in pipeline.run(message_batches(records, size)) if len(c)]
+        chunks = [c for c in pipeline.run(batched(records, size)) if len(c)]
         fields = {name: np.concatenate([getattr(c, name) for c in chunks])
                   for name in ("stamp_ns", "tool_stamp_ns", "part_stamp_ns", "log_ns",
                                "pose", "twist", "twist_part", "accel", "jacobian")}
@@ -760,3 +844,47 @@ def test_the_pairs_do_not_depend_on_how_the_messages_are_batched(values):
         assert counts == reference[1] and stale == reference[2]
         for name, array in fields.items():
             assert array.tobytes() == reference[0][name].tobytes(), name
+
+
+def test_a_dependency_of_a_wrong_version_stops_with_one_line_exit_2(bad_recordings, tmp_path):
+    """rosbags 0.10.11 found first on the path (the case that hung before): the command
+    a user types stops at once, one line naming the version and the range, nothing
+    written."""
+    import subprocess
+    import sys
+
+    fake = tmp_path / "site" / "rosbags-0.10.11.dist-info"
+    fake.mkdir(parents=True)
+    (fake / "METADATA").write_text("Metadata-Version: 2.1\nName: rosbags\nVersion: 0.10.11\n")
+    out = tmp_path / "out"
+    result = subprocess.run([sys.executable, "-m", "coop_kinematics.cli.analyze_bag",
+                             str(bad_recordings["good"]), "--out", str(out)],
+                            capture_output=True, text=True, check=False, timeout=120,
+                            env={**__import__("os").environ,
+                                 "PYTHONPATH": str(tmp_path / "site")})
+    assert result.returncode == 2, result.stderr
+    lines = result.stderr.splitlines()
+    assert len(lines) == 1, result.stderr
+    assert lines[0].startswith("analyze_bag: error: rosbags 0.10.11 is installed, but "
+                               "coop_kinematics needs rosbags"), lines[0]
+    assert ">=0.11.9" in lines[0] and "<0.12" in lines[0], lines[0]
+    assert result.stdout == "" and not out.exists()
+
+
+def test_a_failure_inside_the_analysis_is_one_line_exit_2(bad_recordings, tmp_path, capsys,
+                                                          monkeypatch):
+    """Whatever fails while analysing (here the MCAP writer) ends the command with one
+    line naming the recording and the error, exit 2, and leaves nothing behind."""
+    from coop_kinematics.analysis import bag_writer
+
+    def broken(*args, **kwargs):
+        raise OSError("disk full\nsecond line")
+
+    monkeypatch.setattr(bag_writer.RelativeBagWriter, "commit", broken)
+    out = tmp_path / "out"
+    code, stdout, stderr = _run([str(bad_recordings["good"]), "--out", str(out),
+                                 "--no-plots"], capsys)
+    assert code == 2
+    assert stderr.splitlines() == [f"analyze_bag: error: {bad_recordings['good']}: analysis "
+                                   "failed (OSError: disk full)"]
+    assert stdout == "" and list(tmp_path.iterdir()) == []
