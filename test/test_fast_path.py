@@ -327,6 +327,32 @@ def test_row_layout_comes_from_the_traced_program() -> None:
     np.testing.assert_array_equal(row[layout.indices("twist")], state.twist)
 
 
+def test_state_fields_are_views_of_any_row_as_the_slices_say() -> None:
+    """A state's fields are made once, at construction: over a plain float64 row, a strided
+    one and a read-only one, each field equals the row's slice in its shape (positions from
+    layout.indices, not from the views), follows later writes to the row, and is writable
+    exactly when the row is."""
+    evaluator = evaluator_for(_urdf_robot("ur5").model, use_numba=False)
+    layout = evaluator.layout
+    plain = np.arange(148.0)
+    strided = np.zeros(296)[::2]
+    strided[:] = np.arange(148.0) * 3.0
+    frozen = np.arange(148.0) - 7.0
+    frozen.flags.writeable = False
+    for row in (plain, strided, frozen):
+        state = evaluator.view(row)
+        for name in FIELDS:
+            field = getattr(state, name)
+            np.testing.assert_array_equal(field, row[layout.indices(name)], err_msg=name)
+            assert field.shape == layout[name][1] and np.shares_memory(field, row)
+            assert field.flags.writeable is row.flags.writeable
+    plain[130] = -1.0  # twist_local[0]
+    assert evaluator.view(plain).twist_local[0] == -1.0
+    state = evaluator.view(plain)
+    plain[142:148] = 5.0
+    np.testing.assert_array_equal(state.accel_local, np.full(6, 5.0))
+
+
 @pytest.mark.parametrize("name", ["3r", "ur5", "random5"])
 def test_plain_python_nesting_changes_no_bit(name: str) -> None:
     """The plain-Python evaluator writes single-use variables into their use (emit.nested_body);

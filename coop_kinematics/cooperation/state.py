@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import operator
 from dataclasses import dataclass
 from typing import Any
 
@@ -12,6 +13,7 @@ from coop_kinematics.cooperation.relative import RELATIVE_FIELDS
 from coop_kinematics.kinematics.layout import Layout
 
 FloatArray = NDArray[np.float64]
+_RELATIVE_VIEWS = operator.itemgetter(*RELATIVE_FIELDS)
 
 
 @dataclass(frozen=True, slots=True)
@@ -47,8 +49,8 @@ class CooperationState:
 
     @staticmethod
     def of_row(row: FloatArray, layout: Layout) -> CooperationState:
-        """The fields of one flat row, as views."""
-        return CooperationState(*(layout.view(row, name) for name in RELATIVE_FIELDS))
+        """The fields of one flat row, as views (made at once: :meth:`Layout.record`)."""
+        return CooperationState(*_RELATIVE_VIEWS(layout.record(row)))
 
     @staticmethod
     def of_rows(rows: FloatArray, layout: Layout) -> CooperationState:

@@ -102,6 +102,10 @@ class Evaluator:
         if self._lists_into is not None:  # plain Python: lists of floats are its input
             self._lists_into(self._list(q, "q"), self._list(qd, "qd"), self._list(qdd, "qdd"),
                              row)
+        elif (type(q) is type(qd) is type(qdd) is np.ndarray
+              and q.dtype is qd.dtype is qdd.dtype is _FLOAT64
+              and q.shape == qd.shape == qdd.shape == self._shape):
+            self.evaluate_into(q, qd, qdd, row)  # the usual call: three float64 (n,) arrays
         else:
             self.evaluate_into(self._vector(q, "q"), self._vector(qd, "qd"),
                                self._vector(qdd, "qdd"), row)

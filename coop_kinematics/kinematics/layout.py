@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 Shape = tuple[int, ...]
+_FLOAT64 = np.dtype(np.float64)
 
 
 def _shape_of(value: Any) -> Shape:
@@ -48,7 +49,7 @@ class Layout(Mapping[str, tuple[int, Shape]]):
                [2., 3.]])
     """
 
-    __slots__ = ("_fields", "_slices", "size")
+    __slots__ = ("_fields", "_record", "_slices", "size")
 
     def __init__(self, fields: Sequence[tuple[str, Shape]]) -> None:
         self._fields: dict[str, tuple[int, Shape]] = {}
@@ -62,6 +63,13 @@ class Layout(Mapping[str, tuple[int, Shape]]):
             self._slices[name] = (offset, offset + size, tuple(shape))
             offset += size
         self.size = offset
+        # one row as a single structured value whose named fields are the row's fields
+        self._record = np.dtype({
+            "names": list(self._fields),
+            "formats": [(np.float64, shape) for _, shape in self._fields.values()],
+            "offsets": [8 * start for start, _ in self._fields.values()],
+            "itemsize": 8 * offset,
+        })
 
     @staticmethod
     def flatten(named: Mapping[str, Any]) -> tuple[Layout, list]:
@@ -96,6 +104,22 @@ class Layout(Mapping[str, tuple[int, Shape]]):
         start, stop, shape = self._slices[name]
         part = row[start:stop]
         return part if len(shape) == 1 else part.reshape(shape)
+
+    def record(self, row: np.ndarray) -> Any:
+        """Every field of one row, as views in their shapes, indexed by name (``rec["pose"]``).
+
+        A C-contiguous float64 row of at least :attr:`size` values becomes one 0-d
+        structured array over its memory (a single numpy call, after which each field's
+        view costs one index: what keeps building a state's fields cheap); any other row, a
+        dict of the views :meth:`view` makes. Either way the views share the row's memory
+        and its writeability.
+        """
+        if row.dtype is _FLOAT64:
+            try:
+                return np.ndarray((), self._record, row)
+            except (TypeError, ValueError):  # too short, or not contiguous
+                pass
+        return {name: self.view(row, name) for name in self._fields}
 
     def batch_view(self, rows: np.ndarray, name: str) -> np.ndarray:
         """Field ``name`` of N rows ((N, size)), as an (N, *shape) view."""

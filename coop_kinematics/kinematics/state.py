@@ -13,11 +13,13 @@ derivative (classical, not spatial), angular acceleration d(omega)/dt.
 
 A state is one flat float64 row (``state.row``) and its
 :class:`~coop_kinematics.kinematics.layout.Layout`; each field is a view of the row in
-its shape, made when it is first read. A batch is N such rows (``batch.rows``, (N, size)).
+its shape, made when the state is built (reading a field is then an attribute lookup). A
+batch is N such rows (``batch.rows``, (N, size)); its fields are made when first read.
 """
 
 from __future__ import annotations
 
+import operator
 from typing import Any
 
 import numpy as np
@@ -37,8 +39,11 @@ KINEMATIC_FIELDS: tuple[str, ...] = (
 )
 
 
+_KINEMATIC_VIEWS = operator.itemgetter(*KINEMATIC_FIELDS)  # fields of a Layout.record
+
+
 class _Field:
-    """A field of a state: the view of its part of the row, made on first access and kept."""
+    """A field of a batch: the view of its part of the rows, made on first access and kept."""
 
     def __init__(self, name: str, doc: str) -> None:
         self.name = name
@@ -50,7 +55,7 @@ class _Field:
         views = obj._views
         view = views.get(self.name)
         if view is None:
-            view = views[self.name] = obj._view(self.name)
+            view = views[self.name] = obj.layout.batch_view(obj.rows, self.name)
         return view
 
 
@@ -72,29 +77,30 @@ class KinematicState:
         accel_local: (6,) ``accel`` expressed in the frame (R^T times it, not the
             derivative of ``twist_local``).
 
-    The fields are views of ``row``; the state does not copy it.
+    The fields are views of ``row`` (the state does not copy it), made once when the state
+    is built (:meth:`Layout.record <coop_kinematics.kinematics.layout.Layout.record>`) and
+    held as plain attributes: reading one costs an attribute lookup. Write into the arrays
+    if you must; rebinding an attribute detaches it from ``row``.
     """
 
-    __slots__ = ("_views", "frame", "frame_name", "layout", "row")
+    __slots__ = ("frame", "frame_name", "layout", "row", *KINEMATIC_FIELDS)
 
-    pose = _Field("pose", "(4, 4) pose of the frame in the base frame")
-    jacobian = _Field("jacobian", "(6, n) base-frame Jacobian of the frame's origin")
-    jacobian_local = _Field("jacobian_local", "(6, n) the Jacobian in the frame's own axes")
-    jacobian_dot = _Field("jacobian_dot", "(6, n) d/dt of jacobian")
-    twist = _Field("twist", "(6,) origin velocity and angular velocity, base frame")
-    twist_local = _Field("twist_local", "(6,) twist in the frame's own axes")
-    accel = _Field("accel", "(6,) classical linear and angular acceleration, base frame")
-    accel_local = _Field("accel_local", "(6,) accel in the frame's own axes")
+    pose: np.ndarray
+    jacobian: np.ndarray
+    jacobian_local: np.ndarray
+    jacobian_dot: np.ndarray
+    twist: np.ndarray
+    twist_local: np.ndarray
+    accel: np.ndarray
+    accel_local: np.ndarray
 
     def __init__(self, frame: int, frame_name: str, row: np.ndarray, layout: Layout) -> None:
         self.frame = frame
         self.frame_name = frame_name
         self.row = row
         self.layout = layout
-        self._views: dict[str, np.ndarray] = {}
-
-    def _view(self, name: str) -> np.ndarray:
-        return self.layout.view(self.row, name)
+        (self.pose, self.jacobian, self.jacobian_local, self.jacobian_dot, self.twist,
+         self.twist_local, self.accel, self.accel_local) = _KINEMATIC_VIEWS(layout.record(row))
 
     @property
     def rotation(self) -> np.ndarray:
@@ -137,9 +143,6 @@ class KinematicStateBatch:
         self.rows = rows
         self.layout = layout
         self._views: dict[str, np.ndarray] = {}
-
-    def _view(self, name: str) -> np.ndarray:
-        return self.layout.batch_view(self.rows, name)
 
     def __len__(self) -> int:
         return int(self.rows.shape[0])
