@@ -168,6 +168,10 @@ def main(argv: list[str] | None = None) -> int:
         rows += bench_analysis(60.0 if quick else 600.0)
     print(flush=True)
     buffer = io.StringIO()
+    print("Headline (issue 21): the front door with its fields, and the first batch of a "
+          "fresh process\n", file=buffer)
+    print_table([row for row in rows if row.headline], out=buffer)
+    print("\nAll rows\n", file=buffer)
     print_table(rows, out=buffer)
     print(buffer.getvalue(), end="")
     seconds = time.time() - started
