@@ -17,11 +17,13 @@ from coop_kinematics.streams.staleness import Liveness
 
 
 class ReferenceStampPairing:
-    """The pure-Python pairing rule of main before the compiled rewrite."""
+    """The pure-Python pairing rule (main's before the compiled rewrite; step 2 as of issue 21)."""
 
     __slots__ = (
+        "_lag_run",
         "_last",
         "_newest",
+        "_previous",
         "_queues",
         "buffer_limit",
         "closest_miss_ns",
@@ -49,6 +51,8 @@ class ReferenceStampPairing:
         self.late = [0, 0]
         self._queues: tuple[deque[tuple[int, Any]], deque[tuple[int, Any]]] = (deque(), deque())
         self._newest = [0, 0]
+        self._previous: list[int | None] = [None, None]
+        self._lag_run = [0, 0]
         self.pairs_made = 0
         self.unpaired = [0, 0]
         self.last_skew_ns: int | None = None
@@ -98,20 +102,30 @@ class ReferenceStampPairing:
             return None
         skew = self.max_skew_ns
         waiting = self._queues[other]
+        previous, self._previous[robot] = self._previous[robot], stamp_ns
+        lag_run, self._lag_run[robot] = self._lag_run[robot], 0
         # step 1: the other robot's states that no later state of this robot can pair with
         oldest_useful = stamp_ns - skew
         while waiting and waiting[0][0] < oldest_useful:
             waiting.popleft()
             self.unpaired[other] += 1
-        # step 2: the nearest waiting state of the other robot, first on a tie
+        # step 2: the first waiting state within skew; the nearest once a lag persists
+        gaps = [abs(candidate[0] - stamp_ns) for candidate in waiting]
         best = None
         best_gap = 0
-        for candidate in waiting:
-            gap = candidate[0] - stamp_ns
-            if gap < 0:
-                gap = -gap
-            if best is None or gap < best_gap:
-                best, best_gap = candidate, gap
+        if gaps:
+            near = gaps.index(min(gaps))
+            best, best_gap = waiting[near], gaps[near]
+            within = [k for k, gap in enumerate(gaps) if gap <= skew]
+            if within and within[0] != near:
+                first = within[0]
+                spacing = waiting[first + 1][0] - waiting[first][0]
+                significant = 2 * (gaps[first] - gaps[near]) > spacing
+                at_spacing = (previous is not None
+                              and spacing <= 2 * (stamp_ns - previous) <= 3 * spacing)
+                if not (significant and lag_run >= 3 and at_spacing):
+                    best, best_gap = waiting[first], gaps[first]
+                    self._lag_run[robot] = lag_run + 1 if significant else 0
         if best is None or best_gap > skew:
             # step 3: wait
             if best is not None:

@@ -1,9 +1,10 @@
 """streams.pairing: the documented rule case by case, and what arrival order can change.
 
 Every step of the rule with exact stamps and counters; then the arrival-order properties the
-module docstring states: a close couple's order can change the pairs (the docstring's
-example), swapping far states never does, and with unique candidates every order pairs the
-same couples.
+module docstring states: the docstring's example pairs the same in every order, swapping far
+states never changes the pairs, and with unique candidates every order pairs the same
+couples; last, two stand-in clocks at 1 kHz with jitter and bursts (deterministic streams,
+no timing): at least 999 states in 1,000 paired.
 """
 
 from __future__ import annotations
@@ -45,13 +46,44 @@ def test_the_skew_bound_is_inclusive():
     assert pairing.unpaired == [1, 0]
 
 
-def test_the_nearest_waiting_state_is_the_partner_and_those_before_it_are_dropped():
+def test_the_first_waiting_state_within_skew_is_the_partner():
     pairing = StampPairing(max_skew_ns=10)
     for stamp in (91, 96, 99, 104, 110):
         pairing.offer(PART, stamp, stamp)
-    assert pairing.offer(TOOL, 100, "t") == (99, 99)
-    assert pairing.unpaired == [0, 2]  # 91 and 96: older than the partner
-    assert pairing.waiting_stamps(PART) == [104, 110]  # newer ones keep waiting
+    assert pairing.offer(TOOL, 100, "t") == (91, 91)  # not the nearest (99): nothing dropped
+    assert pairing.unpaired == [0, 0] and pairing.last_skew_ns == 9
+    assert pairing.waiting_stamps(PART) == [96, 99, 104, 110]
+    pairing.offer(PART, 120, 120)
+    assert pairing.offer(TOOL, 125, "t") == (120, 120)  # 96..110 are < 115: dropped first
+    assert pairing.unpaired == [0, 4]
+
+
+def test_a_lag_that_persists_at_the_streams_spacing_goes_to_the_nearest():
+    """Part every 10 ns; a tool state was lost, so each tool state's first candidate lags
+    the nearest by a whole spacing. Three times running it still pairs the first (a burst
+    of late tool states would need it); the fourth, its stamps having come at the spacing,
+    the nearest, and the state skipped is dropped."""
+    pairing = StampPairing(max_skew_ns=15)
+    pairing.offer(PART, 3, "p3")
+    partners = []
+    for tool in (16, 26, 36, 46):
+        pairing.offer(PART, tool - 3, f"p{tool - 3}")
+        partners.append(pairing.offer(TOOL, tool, f"t{tool}"))
+    assert partners == [(3, "p3"), (13, "p13"), (23, "p23"), (43, "p43")]
+    assert pairing.unpaired == [0, 1] and pairing.waiting(PART) == 0
+
+
+def test_a_robot_catching_up_keeps_pairing_the_first():
+    """A tool late by three part periods publishes its missed states at once (stamped when
+    sent, as the stand-ins do): each takes the oldest part state, so none is dropped."""
+    pairing = StampPairing(max_skew_ns=50)
+    assert pairing.offer(TOOL, 0, "t0") is None
+    assert pairing.offer(PART, 2, "p2") == (0, "t0")
+    for stamp in (12, 22, 32):
+        pairing.offer(PART, stamp, f"p{stamp}")
+    partners = [pairing.offer(TOOL, stamp, stamp) for stamp in (35, 36, 37)]
+    assert partners == [(12, "p12"), (22, "p22"), (32, "p32")]
+    assert pairing.unpaired == [0, 0] and pairing.pairs_made == 4
 
 
 def test_a_tie_goes_to_the_first_arrived():
@@ -181,14 +213,13 @@ def _pairs(arrivals, skew, buffer_limit=10_000):
     return pairs, pairing
 
 
-def test_the_order_of_a_close_couple_can_change_the_pairs():
+def test_the_first_arrived_candidate_pairs_in_every_order_of_the_docstrings_example():
     ms = 1_000_000
-    first = [(PART, -3 * ms), (TOOL, 0), (PART, 2 * ms)]
-    second = [(PART, -3 * ms), (PART, 2 * ms), (TOOL, 0)]
-    pairs, pairing = _pairs(first, 5 * ms)
-    assert pairs == {(0, -3 * ms)} and pairing.waiting_stamps(PART) == [2 * ms]
-    pairs, pairing = _pairs(second, 5 * ms)
-    assert pairs == {(0, 2 * ms)} and pairing.unpaired == [0, 1]
+    tool, part = [0], [-3 * ms, 2 * ms]
+    for order in set(itertools.permutations([TOOL, PART, PART])):
+        queues = {TOOL: iter(tool), PART: iter(part)}
+        pairs, pairing = _pairs([(robot, next(queues[robot])) for robot in order], 5 * ms)
+        assert pairs == {(0, -3 * ms)} and pairing.unpaired == [0, 0], order
 
 
 def _streams(draw, min_step):
@@ -246,3 +277,94 @@ def test_a_state_stamped_by_the_receivers_clock_is_neither_judged_late_nor_a_ref
     # nor does its (clock) stamp become the part's latest: a tool state far behind it pairs
     assert pairing.offer(TOOL, 48, "t48") == (50, "clock")
     assert pairing.late == [0, 0]
+
+
+# -- two independent 1 kHz clocks, as the benchmark's stand-ins produce them ---------------
+
+MS = 1_000_000
+
+
+def _stand_in_stamps(rng, count: int, phase_ns: int, lost: float = 0.0) -> list[int]:
+    """What bench/joint_publisher.py stamps: paced against deadlines k ms + phase, stamped
+    with the clock when it publishes; now and then it is held up (0.5-3 periods) and then
+    publishes its missed states back to back; ``lost`` of the states never arrive."""
+    stamps, clock = [], phase_ns
+    for k in range(count):
+        deadline = phase_ns + k * MS
+        if rng.random() < 0.03:
+            clock = max(clock, deadline) + int(rng.uniform(0.5, 3.0) * MS)
+        clock = max(clock, deadline) + int(abs(rng.normal(0.0, 30_000)))
+        stamps.append(clock)
+        clock += 10_000
+    return [s for s in stamps if rng.random() >= lost]
+
+
+def _arrivals(rng, tool: list[int], part: list[int]) -> list[tuple[int, int]]:
+    """Delivery: each topic in its own order after a random delay; now and then the node is
+    held up for 2-8 ms and then takes what queued meanwhile one topic after the other."""
+    events = []
+    for robot, stamps in ((TOOL, tool), (PART, part)):
+        arrival = 0
+        for stamp in stamps:
+            arrival = max(arrival, stamp + int(rng.exponential(200_000)))
+            events.append((arrival, robot, stamp))
+    events.sort()
+    order, i = [], 0
+    while i < len(events):
+        if rng.random() < 0.01:
+            end = events[i][0] + int(rng.uniform(2.0, 8.0) * MS)
+            j = i
+            while j < len(events) and events[j][0] < end:
+                j += 1
+            first = int(rng.integers(2))
+            order += sorted(events[i:j], key=lambda e: (e[1] != first, e[0]))
+            i = j
+        else:
+            order.append(events[i])
+            i += 1
+    return [(robot, stamp) for _, robot, stamp in order]
+
+
+def _pair_all(arrivals: list[tuple[int, int]]) -> tuple[StampPairing, list[int]]:
+    pairing = StampPairing(max_skew_ns=5 * MS)  # the cooperation node's default
+    skews, used = [], set()
+    for robot, stamp in arrivals:
+        partner = pairing.offer(robot, stamp, (robot, stamp))
+        if partner is not None:
+            assert partner[1] not in used and partner[1][0] == 1 - robot  # each state once
+            used.add(partner[1])
+            skews.append(abs(partner[0] - stamp))
+    return pairing, skews
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_two_stand_in_clocks_with_jitter_and_bursts_pair_all_but_one_in_a_thousand(seed):
+    """20,000 states each, phases apart by anything in a period, bursts on both sides (the
+    benchmark's 60 s run lost 6 % to the nearest-partner rule: a burst of one robot made
+    its states take a later partner than their own and dropped the one between)."""
+    import numpy as np
+
+    rng = np.random.default_rng(seed)
+    count = 20_000
+    tool = _stand_in_stamps(rng, count, 0)
+    part = _stand_in_stamps(rng, count, int(rng.integers(0, MS)))
+    pairing, skews = _pair_all(_arrivals(rng, tool, part))
+    assert pairing.pairs_made >= 0.999 * count
+    assert pairing.pairs_made + pairing.unpaired[TOOL] + pairing.waiting(TOOL) == count
+    assert max(skews) <= 5 * MS and sum(skews) / len(skews) < 0.75 * MS
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_after_lost_states_the_pairs_come_back_to_the_nearest(seed):
+    """One part state in 500 never arrives: each loss costs its tool state, and the lag it
+    leaves does not stay (pairing the oldest for ever would drift to 5 ms: mean > 1.5 ms)."""
+    import numpy as np
+
+    rng = np.random.default_rng(100 + seed)
+    count = 20_000
+    tool = _stand_in_stamps(rng, count, 0)
+    part = _stand_in_stamps(rng, count, int(rng.integers(0, MS)), lost=0.002)
+    pairing, skews = _pair_all(_arrivals(rng, tool, part))
+    lost = count - len(part)
+    assert pairing.pairs_made >= 0.999 * count - lost
+    assert sum(skews) / len(skews) < 0.75 * MS

@@ -29,7 +29,7 @@ rule's other comparisons of a step with a float are those of Python for steps be
 ns (104 days; ``estimator_max_gap`` allows at most an hour).
 
 State layouts (indices below): stamp gaps ``gi`` int64[5], ``gf`` float64[4]; staleness
-``si`` int64[1 + 3n], ``sf`` float64[4 + 2n] for n robots; pairing ``pi`` int64[26] and the
+``si`` int64[1 + 3n], ``sf`` float64[4 + 2n] for n robots; pairing ``pi`` int64[32] and the
 two robots' queues of waiting states, rings of ``capacity`` stamps ``qs`` and payload ids
 ``qp`` (int64[2, capacity]). A waiting state's payload id is the number of states of its
 robot that waited before it: the queue always holds the robot's latest waiting states (they
@@ -221,12 +221,15 @@ def staleness_check(si, sf, now_s, turned):  # pragma: no cover - numba or plain
 # -- pairing: pi = [max skew, buffer limit, late limit, has late limit, last stamp x2,
 #    has last x2, newest x2, pairs made, unpaired x2, late x2, last skew, has last skew,
 #    largest skew, closest miss, has closest miss, queue head x2, queue length x2,
-#    states enqueued x2 (the next payload id)]
+#    states enqueued x2 (the next payload id), previous offered stamp x2, has previous x2,
+#    lag run x2 (offers in a row whose partner, by step 2, lagged the nearest)]
 (P_SKEW, P_LIMIT, P_LATE_LIMIT, P_HAS_LATE_LIMIT, P_LAST, _P_LAST1, P_HAS_LAST, _P_HAS_LAST1,
  P_NEWEST, _P_NEWEST1, P_PAIRS, P_UNPAIRED, _P_UNPAIRED1, P_LATE, _P_LATE1, P_LAST_SKEW,
  P_HAS_LAST_SKEW, P_LARGEST_SKEW, P_CLOSEST_MISS, P_HAS_CLOSEST_MISS, P_HEAD, _P_HEAD1,
- P_LENGTH, _P_LENGTH1, P_ENQUEUED, _P_ENQUEUED1, P_SIZE) = range(27)
+ P_LENGTH, _P_LENGTH1, P_ENQUEUED, _P_ENQUEUED1, P_PREVIOUS, _P_PREVIOUS1, P_HAS_PREVIOUS,
+ _P_HAS_PREVIOUS1, P_LAG_RUN, _P_LAG_RUN1, P_SIZE) = range(33)
 WAITS, PAIRED, DROPPED = range(3)
+LAG_RUN = 3  # offers in a row that took a lagging first before step 2 takes the nearest
 
 
 @compiled
@@ -260,6 +263,13 @@ def pairing_offer(pi, qs, qp, robot, stamp_ns, header_stamp
         pi[P_LATE + robot] += 1
         return DROPPED, 0, 0
     skew = pi[P_SKEW]
+    # the previous offered stamp of this robot, for step 2's "catching up"
+    previous = pi[P_PREVIOUS + robot]
+    has_previous = pi[P_HAS_PREVIOUS + robot] != 0
+    lag_run = pi[P_LAG_RUN + robot]
+    pi[P_PREVIOUS + robot] = stamp_ns
+    pi[P_HAS_PREVIOUS + robot] = 1
+    pi[P_LAG_RUN + robot] = 0
     # step 1: the other robot's states that no later state of this robot can pair with
     oldest_useful = stamp_ns - skew
     head = pi[P_HEAD + other]
@@ -268,9 +278,11 @@ def pairing_offer(pi, qs, qp, robot, stamp_ns, header_stamp
         head = (head + 1) % capacity
         length -= 1
         pi[P_UNPAIRED + other] += 1
-    # step 2: the nearest waiting state of the other robot, first on a tie
+    # step 2: the first waiting state within skew (arrival order) and the nearest one
     best = -1
     best_gap = 0
+    first = -1
+    first_gap = 0
     for k in range(length):
         gap = qs[other, (head + k) % capacity] - stamp_ns
         if gap < 0:
@@ -278,6 +290,21 @@ def pairing_offer(pi, qs, qp, robot, stamp_ns, header_stamp
         if best < 0 or gap < best_gap:
             best = k
             best_gap = gap
+        if first < 0 and gap <= skew:
+            first = k
+            first_gap = gap
+    if first >= 0 and first != best:
+        # the first, unless it lags the nearest by more than half the spacing after it for
+        # the LAG_RUN + 1-th offer running, this one at about that spacing after the last
+        spacing = (qs[other, (head + first + 1) % capacity]
+                   - qs[other, (head + first) % capacity])
+        significant = 2 * (first_gap - best_gap) > spacing
+        step = 2 * (stamp_ns - previous)
+        if not (significant and lag_run >= LAG_RUN and has_previous
+                and spacing <= step <= 3 * spacing):
+            best = first
+            best_gap = first_gap
+            pi[P_LAG_RUN + robot] = lag_run + 1 if significant else 0
     if best < 0 or best_gap > skew:
         pi[P_HEAD + other] = head
         pi[P_LENGTH + other] = length

@@ -22,12 +22,20 @@ robot and ``skew = max_skew_ns``:
 1. O's waiting states at the front of its queue (arrival order) with stamps ``< t - skew``
    are dropped, counted ``unpaired[O]``: no later state of R can pair with them when R's
    stamps increase.
-2. The candidate is O's waiting state nearest in stamp to t (the first in arrival order on
-   a tie). If it is within ``skew`` (``|stamp - t| <= skew``) it is s's partner: O's states
-   that wait in front of it are dropped (``unpaired[O]``: they are older than the partner,
-   so only older states of R could pair with them, and those had their chance), the partner
-   leaves the queue, and the pair is returned. Its stamp, for the outputs, is the newer of
-   the two (the caller's choice; ``pair_stamp``).
+2. The partner is O's first waiting state (arrival order) within ``skew`` of t
+   (``|stamp - t| <= skew``), with one exception below. O's states that wait in front of it
+   are dropped (``unpaired[O]``), the partner leaves the queue, and the pair is returned.
+   Its stamp, for the outputs, is the newer of the two (the caller's choice;
+   ``pair_stamp``). Why the first and not the nearest: two robots at the same rate on two
+   clocks have candidates about a period apart on both sides of t, and a robot that was
+   held up publishes its missed states in a burst, stamped when sent. Taking the nearest
+   then skips the first candidate, which the burst's next state needed: the
+   benchmark's 60 s run at 1 kHz x 2 left 6 % of the states unpaired that way.
+   The exception, so that a lag does not stay once a state was really lost: when the first
+   lags the nearest (the waiting state nearest to t, first on a tie) by more than half the
+   stamp spacing after the first, and R's last ``LAG_RUN`` (3) offers paired such a lagging
+   first too, and R's stamp is between one and one and a half of that spacing after its
+   previous (R is not catching up), the partner is the nearest.
 3. Otherwise s waits: first R's own waiting states at the front with stamps
    ``< newest_O - skew`` (newest_O: O's newest stamp offered so far) are dropped
    (``unpaired[R]``), then, if R's queue holds ``buffer_limit`` states, its oldest is dropped
@@ -68,12 +76,13 @@ Properties with respect to arrival order (what an offline replay can rely on):
   ``max_skew``: 50 Hz streams with the default 5 ms, 100 Hz with less than 5 ms), then every
   such couple is paired and nothing else, in *every* arrival order: two couples cannot
   cross, so neither member of a couple is dropped before the other arrives.
-- When a state has several candidates within ``max_skew`` (1 kHz streams and 5 ms), the
-  order of close states matters: tool at 0, part at -3 ms and +2 ms, skew 5 ms: arriving as
-  part -3, tool 0, part +2 the tool pairs with -3 (+2 then waits); as part -3, part +2,
-  tool 0 it pairs with +2 (-3 is dropped). A replay then needs the live arrival order of
-  such states (a recording's receive order is that order when the recorder and the node
-  received the two topics in the same order).
+- When a state has several candidates within ``max_skew`` (1 kHz streams and 5 ms), step 2
+  takes the first arrived within skew, so the docstring's earlier example (tool at 0, part
+  at -3 ms and +2 ms, skew 5 ms) pairs the tool with -3 in every arrival order. The proof
+  sketch above is for step 2 without its exception; the exception looks at R's previous
+  offers, and test/test_streams_pairing.py checks the property with it on random streams.
+  A replay needs the live arrival order all the same (a recording's receive order is that
+  order when the recorder and the node received the two topics in the same order).
 
 Cost: ``offer`` is O(waiting states of the other robot), a few of them in steady state.
 The rule runs compiled (:mod:`.arrival_kernels`: one function per event, the same for a
