@@ -267,6 +267,11 @@ def _diagnostic_values(array_msg: DiagnosticArray, store: dict) -> None:
         store[status.name] = {kv.key: kv.value for kv in status.values}
 
 
+def _none_lost(lost: int) -> str:
+    """The target of an accepted-of-published row, saying the shortfall when there is one."""
+    return "no input lost" if lost == 0 else f"no input lost: NOT MET ({lost} lost)"
+
+
 def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> list[Row]:
     """Two robot stand-ins at ``rate_hz`` -> a robot_kinematics each + the cooperation node.
 
@@ -381,7 +386,7 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
                         f"{published[role]} published (not accepted: "
                         f"{published[role] - accepted}; rejected {rejected}; the node's own "
                         f"stamp-gap estimate of lost input: {dropped})", accepted,
-                        published[role], "msgs", "no input lost"))
+                        published[role], "msgs", _none_lost(published[role] - accepted)))
     coop = next((v for k, v in diagnostics.items() if k.endswith(": cooperation")), {})
     for role in ("tool", "part"):
         accepted = int(coop.get(f"{role}.accepted", 0))
@@ -390,12 +395,16 @@ def bench_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> 
                         f"{published[role] - accepted}; the node's own stamp-gap estimate of "
                         f"lost input: {coop.get(f'{role}.lost', '?')}; states left unpaired: "
                         f"{coop.get(f'{role}.unpaired_dropped', '?')})",
-                        accepted, published[role], "msgs", "no input lost"))
+                        accepted, published[role], "msgs",
+                        _none_lost(published[role] - accepted)))
     pairs = int(coop.get("pairs_made", 0))
     smaller = min(published.values())
+    paired = 100.0 * pairs / smaller if smaller else 0.0
     rows.append(Row("e2e", f"[{label}] cooperation: pairs made, {pairs} of the smaller published "
-                    f"count {smaller} (a state from before the other stand-in's first or after "
-                    "its last has no partner)", pairs, smaller, "msgs"))
+                    f"count {smaller}, {paired:.2f} % (a state from before the other stand-in's "
+                    "first or after its last has no partner)", pairs, smaller, "msgs",
+                    ">= 99.9 % paired" if paired >= 99.9 else
+                    f">= 99.9 % paired: NOT MET ({smaller - pairs} short of all)"))
     load = os.getloadavg()[0]
     rows.append(Row("e2e", f"[{label}] machine load average (1 min) at the end", load, None,
                     "", "", "2 cores; other work shares the machine"))

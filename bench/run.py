@@ -79,6 +79,8 @@ def print_table(rows: list[Row], out=sys.stdout) -> None:
         ratio = row.ratio
         ratio_text = "-" if ratio is None else (f"{ratio:.2f}x" if ratio >= 0.05
                                                   else f"1/{1 / ratio:,.0f}")
+        if ratio_text == "1.00x" and ratio != 1.0:  # never a rounded 1.00x hiding a shortfall
+            ratio_text = f"{ratio:.6g}x"
         item = row.item + (f" ({row.note})" if row.note else "")
         print(f"| {row.section} | {item} | {_fmt(row.ours, row.unit)} | "
               f"{_fmt(row.reference, row.unit)} | {row.unit} | {ratio_text} | {row.target} |",
