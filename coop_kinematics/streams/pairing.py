@@ -51,7 +51,7 @@ Properties with respect to arrival order (what an offline replay can rely on):
 
 - Decided at arrival, no added latency: a pair is returned by the ``offer`` of whichever of
   its two states arrives second; nothing waits for a better partner that might come later.
-  A state pairs with the best partner *already arrived*.
+  A state pairs with a partner *already arrived* (step 2 says which).
 - Deterministic: the pairs and counters are a function of the sequence of ``offer`` (robot,
   stamp) and ``drop_waiting`` calls, nothing else. A replay that offers the states in the
   same arrival order (and drops at the same points) reproduces the live pairs exactly,
