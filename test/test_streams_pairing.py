@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import itertools
 
+import numpy as np
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
@@ -342,8 +343,6 @@ def test_two_stand_in_clocks_with_jitter_and_bursts_pair_all_but_one_in_a_thousa
     """20,000 states each, phases apart by anything in a period, bursts on both sides (the
     benchmark's 60 s run lost 6 % to the nearest-partner rule: a burst of one robot made
     its states take a later partner than their own and dropped the one between)."""
-    import numpy as np
-
     rng = np.random.default_rng(seed)
     count = 20_000
     tool = _stand_in_stamps(rng, count, 0)
@@ -358,8 +357,6 @@ def test_two_stand_in_clocks_with_jitter_and_bursts_pair_all_but_one_in_a_thousa
 def test_after_lost_states_the_pairs_come_back_to_the_nearest(seed):
     """One part state in 500 never arrives: each loss costs its tool state, and the lag it
     leaves does not stay (pairing the oldest for ever would drift to 5 ms: mean > 1.5 ms)."""
-    import numpy as np
-
     rng = np.random.default_rng(100 + seed)
     count = 20_000
     tool = _stand_in_stamps(rng, count, 0)
