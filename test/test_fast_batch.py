@@ -233,7 +233,7 @@ def test_robot_kinematics_batch_out_takes_the_generated_path() -> None:
     robot = random_chain(np.random.default_rng(26), 4, name="batch_out")
     q, qd, qdd = random_states(np.random.default_rng(27), 4, 20)
     reference = robot.kinematics_batch(q, qd, qdd, method="reference")
-    with pytest.raises(ValueError, match="out= needs method .fast. \\(the generated evaluator\\)"):
+    with pytest.raises(ValueError, match=r"out= needs method .fast. \(the generated evaluator\)"):
         robot.kinematics_batch(q, qd, qdd, method="reference", out=reference)
     rows = np.empty((20, robot.evaluator().size))
     batch = robot.kinematics_batch(q, qd, qdd, out=rows)  # the default: fast
