@@ -499,8 +499,8 @@ def prepare() -> None:
     pack_outputs(np.zeros(16), index, np.zeros(4), index, 0, 0, np.zeros(2, dtype=np.uint32),
                  index, 1, 1)
     message = np.frombuffer(bytes(16), dtype=np.uint8)
-    read_known_joint_state(message, 0, 16, np.zeros(4, dtype=np.uint8), index, True, 1.0,
-                           np.zeros(1), np.zeros(1))
+    key = np.frombuffer(bytes(4), dtype=np.uint8)  # read-only, as the nodes' keys are
+    read_known_joint_state(message, 0, 16, key, index, True, 1.0, np.zeros(1), np.zeros(1))
     quaternion_from_rotation(1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
 
 

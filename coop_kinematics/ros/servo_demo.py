@@ -119,6 +119,9 @@ class _Planner(Node):
         self.errors: list[tuple[float, float, float]] = []  # (t, position m, rotation rad)
         self.create_subscription(PoseStamped, "/relative_pose", self._on_pose,
                                  qos_profile_sensor_data)
+        # the compiled pose error and quaternion now, not at the first message
+        pose_error(start, self.target(origin_ns))
+        fill_pose(self.msg, start)
         self.create_timer(1.0 / options.rate, self._publish)
 
     def target(self, stamp_ns: int) -> np.ndarray:

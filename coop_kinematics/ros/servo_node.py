@@ -37,12 +37,14 @@ from coop_kinematics.ros.io import (
     CommandOutputs,
     JointStateSource,
     pose_command_from_message,
+    prepare,
     twist_command_from_message,
 )
 from coop_kinematics.ros.params import declare_parameters
 from coop_kinematics.ros.qos import joint_state_qos
 from coop_kinematics.ros.robot_description import names_last_matched, robot_or_description
 from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo_config
+from coop_kinematics.ros.warm_up import rehearse_servo
 from coop_kinematics.servo import (
     CooperativeServo,
     JointLimitSet,
@@ -66,6 +68,7 @@ class CooperativeServoNode(Node):
         super().__init__(node_name, **node_kwargs)
         values = declare_parameters(self, PARAMETERS)
         self._values = values
+        prepare()  # the compiled JointState reader, before the first message
         self.clock_ns = clock_ns or (lambda: self.get_clock().now().nanoseconds)
         self.world_frame = values["world_frame"]
         config = servo_config(values)
@@ -140,10 +143,11 @@ class CooperativeServoNode(Node):
             tool, part = robots["tool"], robots["part"]
             cooperation = Cooperation(tool, part, base_pose_matrix(values["tool_base_pose"]),
                                       base_pose_matrix(values["part_base_pose"]))
-            servo = CooperativeServo(
-                cooperation, JointLimitSet.concatenate(limits["tool"], limits["part"]),
-                servo_config(values))
-            servo.relative_state(np.zeros(tool.n_joints), np.zeros(part.n_joints))
+            build = functools.partial(
+                CooperativeServo, cooperation,
+                JointLimitSet.concatenate(limits["tool"], limits["part"]), servo_config(values))
+            rehearse_servo(build)  # every kernel compiled before the first period
+            servo = build()
             if self.servo is not None:
                 servo.command, servo.feedforward = self.servo.command, self.servo.feedforward
                 servo.previous[:] = self._previous_by_name(robots)
