@@ -14,8 +14,11 @@ clock. ``period()`` runs one lockstep period through DDS:
 Every wait is for a message or a counter, never for a fixed time, and time is the simulated
 clock, so a run is the same whatever the machine's load. ``records`` keeps, per period, the
 servo's step (its ``q`` is the state the command was computed from) and the sims' published
-joint states (``JointState`` messages, collected from DDS) follow in ``tool_states`` /
-``part_states``.
+joint states (``JointState`` messages, collected from DDS) follow in ``states``.
+
+The motion is measured here independently of the servo and of ``Cooperation``:
+``MeasuredPair`` gives the relative pose from joint states by Pinocchio, ``position_error`` /
+``rotation_error`` compare poses, ``twist_by_difference`` differentiates two poses.
 """
 
 from __future__ import annotations
@@ -24,8 +27,12 @@ import functools
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
+import numpy as np
+import pinocchio as pin
 from geometry_msgs.msg import PoseStamped, TwistStamped
+from pinocchio_reference import pinocchio_configuration, pinocchio_model_from_robot
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
@@ -164,3 +171,72 @@ class ServoCell:
         step = self.run_servo()
         self.advance()
         return step
+
+
+# -- measuring the motion, independently of the servo and of Cooperation ------------------
+
+
+def base_pose(xyz_rpy: list[float]) -> np.ndarray:
+    """A base pose parameter ``[x, y, z, roll, pitch, yaw]`` as a 4x4 (Pinocchio's rpy)."""
+    pose = np.eye(4)
+    pose[:3, :3] = pin.rpy.rpyToMatrix(*map(float, xyz_rpy[3:]))
+    pose[:3, 3] = xyz_rpy[:3]
+    return pose
+
+
+class MeasuredPair:
+    """The relative pose of the tool frame in the part frame, measured from joint states.
+
+    ``(part_base T_part)^-1 tool_base T_tool``, each tip pose by Pinocchio on a model built
+    from the robot's screw axes (test/pinocchio_reference.py), never through ``Cooperation``
+    or the servo: what a test compares the servo's effect with.
+    """
+
+    def __init__(self, tool: Any, part: Any, tool_base: np.ndarray, part_base: np.ndarray
+                 ) -> None:
+        self.robots = {"tool": tool, "part": part}
+        self.bases = {"tool": tool_base, "part": part_base}
+        self.models = {role: pinocchio_model_from_robot(robot)
+                       for role, robot in self.robots.items()}
+        self.data = {role: model.createData() for role, (model, _) in self.models.items()}
+
+    def world_pose(self, role: str, names: list[str], positions: list[float]) -> np.ndarray:
+        """The ``role`` robot's tip in the world at joint positions given by name."""
+        model, tip = self.models[role]
+        data = self.data[role]
+        pin.framesForwardKinematics(model, data,
+                                    pinocchio_configuration(model, names, np.array(positions)))
+        return self.bases[role] @ data.oMf[tip].homogeneous
+
+    def pose(self, tool_state: Any, part_state: Any) -> np.ndarray:
+        """From two JointState messages (positions by name)."""
+        return self.pose_at(tool_state.name, tool_state.position, part_state.name,
+                            part_state.position)
+
+    def pose_at(self, tool_names: list[str], q_tool: Any, part_names: list[str], q_part: Any
+                ) -> np.ndarray:
+        """From positions given with their joint names."""
+        tool = self.world_pose("tool", list(tool_names), list(q_tool))
+        part = self.world_pose("part", list(part_names), list(q_part))
+        return np.linalg.inv(part) @ tool
+
+
+def position_error(pose: np.ndarray, target: np.ndarray) -> float:
+    """``|p - p*|`` (m)."""
+    return float(np.linalg.norm(pose[:3, 3] - target[:3, 3]))
+
+
+def rotation_error(pose: np.ndarray, target: np.ndarray) -> float:
+    """``arccos((tr(R^T R*) - 1) / 2)`` (rad)."""
+    cosine = (np.trace(pose[:3, :3].T @ target[:3, :3]) - 1.0) / 2.0
+    return float(np.arccos(np.clip(cosine, -1.0, 1.0)))
+
+
+def twist_by_difference(first: np.ndarray, second: np.ndarray, dt: float) -> np.ndarray:
+    """The relative twist between two relative poses ``dt`` apart, in the part frame:
+    ``[(p2 - p1) / dt; log(R2 R1^T) / dt]`` (Pinocchio's log3), linear = d/dt of the
+    position, angular = the rotation rate in the part frame (dR/dt = [w x] R)."""
+    twist = np.empty(6)
+    twist[:3] = (second[:3, 3] - first[:3, 3]) / dt
+    twist[3:] = pin.log3(second[:3, :3] @ first[:3, :3].T) / dt
+    return twist

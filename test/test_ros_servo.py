@@ -2,8 +2,11 @@
 
 Every numerical claim is measured in test/servo_cell.py's deterministic cell: the sims, the
 servo and the clock advance one period at a time, messages go through DDS, and every wait is
-for a message (no wall-clock window). Robots: 3TR (tool) + 2R (part), part base 1.2 m along
-x turned to face the tool robot, period 10 ms.
+for a message (no wall-clock window). The effect is measured from the motion, independently
+of the servo: relative poses from the sims' published joint states by Pinocchio
+(``servo_cell.MeasuredPair``), errors as ``|p - p*|`` and ``arccos((tr(R^T R*) - 1) / 2)``,
+twists as finite differences of consecutive poses. Robots: 3TR (tool) + 2R (part), part
+base 1.2 m along x turned to face the tool robot, period 10 ms.
 """
 
 from __future__ import annotations
@@ -14,19 +17,26 @@ import subprocess
 import sys
 
 import numpy as np
+import pinocchio as pin
 import pytest
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
-from servo_cell import SECOND, ServoCell
+from servo_cell import (
+    SECOND,
+    MeasuredPair,
+    ServoCell,
+    base_pose,
+    position_error,
+    rotation_error,
+    twist_by_difference,
+)
 from trajectory_msgs.msg import JointTrajectory
 
-from coop_kinematics import Cooperation, load_robot
-from coop_kinematics.model.robot import rotation_from_rpy
+from coop_kinematics import load_robot
 from coop_kinematics.ros.io import fill_pose
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, START, circle_target
 from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.servo import ServoState
-from coop_kinematics.servo.law import pose_error
 from coop_kinematics.testing import RosHarness, joint_state
 
 PART_BASE = [1.2, 0.0, 0.0, 0.0, 0.0, math.pi]
@@ -46,11 +56,22 @@ DT = 0.01
 EXECUTOR = "events"  # the cheaper executor: a lockstep period costs a few callbacks each way
 
 
-def cooperation() -> Cooperation:
-    base = np.eye(4)
-    base[:3, :3] = rotation_from_rpy(*PART_BASE[3:])
-    base[:3, 3] = PART_BASE[:3]
-    return Cooperation(load_robot("3tr"), load_robot("2r"), np.eye(4), base)
+def measured_pair() -> MeasuredPair:
+    """The relative pose from joint states by Pinocchio (servo_cell.MeasuredPair)."""
+    return MeasuredPair(load_robot("3tr"), load_robot("2r"), np.eye(4), base_pose(PART_BASE))
+
+
+START_NAMES = {"tool": ["q1", "q2", "q3", "q4"], "part": ["q5", "q6"]}
+
+
+def start_pose(pair: MeasuredPair) -> np.ndarray:
+    """The relative pose at OFFSETS (the sims' start), measured."""
+    return pair.pose_at(START_NAMES["tool"], OFFSETS["tool"], START_NAMES["part"],
+                        OFFSETS["part"])
+
+
+def stamp_ns(msg) -> int:
+    return msg.header.stamp.sec * SECOND + msg.header.stamp.nanosec
 
 
 def twist_msg(stamp_ns: int, frame: str, values) -> TwistStamped:
@@ -71,14 +92,10 @@ def pose_msg(stamp_ns: int, frame: str, pose: np.ndarray) -> PoseStamped:
     return msg
 
 
-def relative_state(coop: Cooperation, tool_msg, part_msg):
-    """The relative pose and twist of the sims' published states (positions, velocities)."""
-    return coop.evaluate(np.array(tool_msg.position), np.array(tool_msg.velocity), None,
-                         np.array(part_msg.position), np.array(part_msg.velocity), None)
-
-
-def test_constant_relative_twist_exact_at_its_state_and_measured_within_1e_3_for_10_s():
-    coop = cooperation()
+def test_constant_relative_twist_measured_from_the_motion_within_1e_3_for_10_s():
+    """The relative twist as the finite difference of the relative pose between consecutive
+    joint states (Pinocchio's poses), not the velocities the sims echo back."""
+    pair = measured_pair()
     v = np.array([0.01, -0.005, 0.008, 0.02, -0.03, 0.05])
     periods = 1000
     with RosHarness(executor=EXECUTOR) as ros:
@@ -94,39 +111,39 @@ def test_constant_relative_twist_exact_at_its_state_and_measured_within_1e_3_for
     tracking = [k for k, s in enumerate(steps) if s.state is ServoState.TRACKING]
     assert len(tracking) >= periods - 10  # after the acceleration ramp from rest
     assert set(tracking) == set(range(tracking[0], periods))
+    poses = [pair.pose(t, p) for t, p in zip(tool_states, part_states, strict=True)]
+    stamps = [stamp_ns(m) for m in tool_states]
+    assert stamps == [stamp_ns(m) for m in part_states]
     worst = 0.0
     for k, step in enumerate(steps):
-        # the command was computed from the state the sims published in the same period
+        # wiring: the command was computed from the state the sims published in the same
+        # period, and the messages carry it
         np.testing.assert_array_equal(step.q, tool_states[k].position.tolist()
                                       + part_states[k].position.tolist())
         np.testing.assert_array_equal(tool_commands[k].data, step.qd_tool)
         np.testing.assert_array_equal(part_commands[k].data, step.qd_part)
-        if k not in tracking:
-            continue
-        jac = coop.evaluate(step.q[:4], None, None, step.q[4:], None, None).jacobian
-        np.testing.assert_allclose(jac @ step.qd, v, rtol=0, atol=1e-9 * np.linalg.norm(v))
-        # measured: the next published state moves with the command it holds
-        measured = relative_state(coop, tool_states[k + 1], part_states[k + 1]).twist
-        worst = max(worst, np.linalg.norm(measured - v) / np.linalg.norm(v))
+        # a sim applies the command it receives from its next tick on (like a velocity
+        # controller): command k moves the robots from state k + 1 to state k + 2
+        if k in tracking and k + 2 < len(poses):
+            dt = (stamps[k + 2] - stamps[k + 1]) * 1e-9
+            measured = twist_by_difference(poses[k + 1], poses[k + 2], dt)
+            worst = max(worst, np.linalg.norm(measured - v) / np.linalg.norm(v))
+    print(f"constant twist, measured from the motion: worst {worst:.3g} relative")
     assert worst < 1e-3
-    q_moved = np.abs(steps[-1].q - steps[0].q)
-    assert q_moved[4] > 0.01  # the part robot moved too (q5)
+    q_moved = np.abs(np.array(part_states[-1].position) - np.array(part_states[0].position))
+    assert q_moved[0] > 0.01  # the part robot moved too (q5)
 
 
 def test_pose_target_2cm_and_10deg_away_converges_below_0p1mm_and_0p01deg():
-    coop = cooperation()
-    start = coop.evaluate(OFFSETS["tool"], None, None, OFFSETS["part"], None, None).pose
+    pair = measured_pair()
+    start = start_pose(pair)
     target = start.copy()
     offset = np.array([0.3, -0.8, 0.5])
     target[:3, 3] += 0.02 * offset / np.linalg.norm(offset)
     axis = np.array([0.6, -0.8, 0.0])  # unit
-    k = np.array([[0.0, -axis[2], axis[1]], [axis[2], 0.0, -axis[0]], [-axis[1], axis[0], 0.0]])
-    angle = math.radians(10.0)
-    turn = np.eye(3) + math.sin(angle) * k + (1.0 - math.cos(angle)) * k @ k  # Rodrigues
-    target[:3, :3] = turn @ start[:3, :3]
-    initial = pose_error(start, target)
-    assert np.linalg.norm(initial[:3]) == pytest.approx(0.02, rel=1e-12)
-    assert math.degrees(np.linalg.norm(initial[3:])) == pytest.approx(10.0, rel=1e-12)
+    target[:3, :3] = pin.exp3(math.radians(10.0) * axis) @ start[:3, :3]
+    assert position_error(start, target) == pytest.approx(0.02, rel=1e-12)
+    assert math.degrees(rotation_error(start, target)) == pytest.approx(10.0, rel=1e-9)
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, {**SERVO, "pose_gain": 10.0}, OFFSETS)
         for _ in range(300):
@@ -134,17 +151,22 @@ def test_pose_target_2cm_and_10deg_away_converges_below_0p1mm_and_0p01deg():
         cell.publish_states()
         tool_states = cell.states["tool"].wait_for(301)
         part_states = cell.states["part"].wait_for(301)
-    final = relative_state(coop, tool_states[-1], part_states[-1]).pose
-    err = pose_error(final, target)
-    assert np.linalg.norm(err[:3]) < 1e-4
-    assert math.degrees(np.linalg.norm(err[3:])) < 0.01
+    final = pair.pose(tool_states[-1], part_states[-1])
+    print(f"pose target after 3 s: {position_error(final, target) * 1e3:.3g} mm, "
+          f"{math.degrees(rotation_error(final, target)):.3g} deg")
+    assert position_error(final, target) < 1e-4
+    assert math.degrees(rotation_error(final, target)) < 0.01
+    # it moved there: the first state was the start, 2 cm and 10 deg away
+    first = pair.pose(tool_states[0], part_states[0])
+    assert position_error(first, target) == pytest.approx(0.02, rel=1e-9)
 
 
 def test_circle_in_the_part_frame_is_tracked_within_1mm_after_the_first_second():
-    """The demo's circle (coop_servo_demo): 5 cm radius, 10 s a lap, +-5 deg tilt."""
+    """The demo's circle (coop_servo_demo): 5 cm radius, 10 s a lap, +-5 deg tilt; the error
+    of each published joint state's relative pose (Pinocchio) to the target at its stamp."""
     assert DEMO_LIMITS == LIMITS and START == OFFSETS
-    coop = cooperation()
-    start = coop.evaluate(OFFSETS["tool"], None, None, OFFSETS["part"], None, None).pose
+    pair = measured_pair()
+    start = start_pose(pair)
     periods = 1100  # one lap (10 s) and a tenth
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, {**SERVO, "pose_gain": 20.0}, OFFSETS)
@@ -155,11 +177,17 @@ def test_circle_in_the_part_frame_is_tracked_within_1mm_after_the_first_second()
         tool_states = cell.states["tool"].wait_for(periods)
         part_states = cell.states["part"].wait_for(periods)
     errors = []
-    for k in range(100, periods):
-        pose = relative_state(coop, tool_states[k], part_states[k]).pose
-        err = pose_error(pose, circle_target(start, k * DT))
-        errors.append((np.linalg.norm(err[:3]), np.linalg.norm(err[3:])))
+    for tool_state, part_state in zip(tool_states, part_states, strict=True):
+        t = (stamp_ns(tool_state) - t0) * 1e-9
+        if t >= 1.0:
+            target = circle_target(start, t)
+            pose = pair.pose(tool_state, part_state)
+            errors.append((position_error(pose, target), rotation_error(pose, target)))
+    assert len(errors) == periods - 100
     position, rotation = np.max(errors, axis=0)
+    print(f"circle after the first second: max {position * 1e3:.3g} mm, RMS "
+          f"{math.sqrt(np.mean(np.square(errors)[:, 0])) * 1e3:.3g} mm, rotation max "
+          f"{math.degrees(rotation):.3g} deg")
     assert position < 1e-3
     assert math.degrees(rotation) < 0.1
     part_q = np.array([m.position.tolist() for m in part_states])
@@ -241,7 +269,8 @@ def test_refused_commands_are_counted_by_reason_and_change_nothing():
                                   "bad_quaternion": 1, "expired": 1, "future_stamp": 0}
     assert cell.servo.commands_accepted == 1
     assert step.twist is not None  # still the tool-frame twist, rotated into the part frame
-    pose = cooperation().evaluate(step.q[:4], None, None, step.q[4:], None, None).pose
+    pose = measured_pair().pose_at(START_NAMES["tool"], step.q[:4], START_NAMES["part"],
+                                   step.q[4:])
     np.testing.assert_allclose(step.twist[:3], pose[:3, :3] @ [0.01, 0.0, 0.0], rtol=0,
                                atol=1e-15)
 
