@@ -57,7 +57,8 @@ setup(
     # The pinned versions live in requirements/; these are the run-time needs for pip users.
     # ROS itself (rclpy, message packages) comes from a sourced ROS 2 Jazzy install or the
     # "ros" extra (PyPI wheels), so a system install's rclpy is never shadowed.
-    install_requires=["numpy", "sympy", "PyYAML", "rosbags", "matplotlib", "tqdm"],
+    install_requires=["numpy", "sympy", "PyYAML", "rosbags", "matplotlib", "tqdm",
+                      "daqp>=0.11,<0.12"],
     extras_require={
         # compiled fast path for the generated evaluators (optional: plain numpy without it)
         "fast": ["numba"],

@@ -331,8 +331,7 @@ def test_joint_at_a_position_limit_stops_there_and_the_relative_motion_keeps_its
         assert np.all(q_now + out.qd * DT <= limits.upper + 1e-15)
         assert np.all(np.abs(out.qd - previous) <= limits.acceleration * DT * (1 + 1e-12))
         previous = out.qd
-        braking = out.acceleration_scale > 1.0 - 1e-9  # not the ramp-up from rest
-        if out.state is ServoState.LIMITED and braking and out.qd.any():
+        if out.state is ServoState.JOINT_BOUND and out.qd.any():  # q1's braking bound
             limited += 1
             jac = relative_jacobian(seed_pair, q_now[:4], q_now[4:])
             twist = jac @ out.qd

@@ -403,8 +403,7 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
         ("sigma_min", _number(out.sigma_min if out else None)),
         ("sigma_min_weighted", _number(out.sigma_min_weighted if out else None)),
         ("damping", _number(out.damping if out else None)),
-        ("limit_scale", _number(out.limit_scale if out else None)),
-        ("acceleration_scale", _number(out.acceleration_scale if out else None)),
+        ("task_scale", _number(out.task_scale if out else None)),
         ("command_type", type(node.servo.command).__name__ if node.servo.command else ""),
         ("command_age_s", _number(age)),
         ("commands_accepted", node.commands_accepted),
@@ -434,7 +433,9 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
 
 
 _SERVO_LEVELS = {ServoState.IDLE: OK, ServoState.TRACKING: OK, ServoState.HALTING: WARN,
-                 ServoState.SINGULAR: WARN, ServoState.LIMITED: WARN, ServoState.STALE: ERROR}
+                 ServoState.SINGULAR: WARN, ServoState.LIMITED: WARN,
+                 ServoState.JOINT_BOUND: WARN, ServoState.COLLISION_SLOWING: WARN,
+                 ServoState.COLLISION_HALT: WARN, ServoState.STALE: ERROR}
 
 
 def _number(value: float | None) -> str:

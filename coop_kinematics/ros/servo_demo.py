@@ -214,7 +214,7 @@ def _row(planner: _Planner, servo: CooperativeServoNode) -> str:
     q_tool = " ".join(f"{v:+.3f}" for v in step.q[:4])
     q_part = " ".join(f"{v:+.3f}" for v in step.q[4:])
     return (f"{t:7.2f} {position * 1e3:9.3f} {math.degrees(rotation):9.4f} "
-            f"{step.state.value:>9} {step.sigma_min:9.4f} {step.limit_scale:6.3f} "
+            f"{step.state.value:>9} {step.sigma_min:9.4f} {step.task_scale:6.3f} "
             f"{q_tool:>30} {q_part:>15}")
 
 

@@ -16,19 +16,25 @@ One period (``ServoConfig.period_s = dt``):
 3. With a live command, the desired twist ``v`` in {S} is the twist command (a tool-frame
    command is rotated into {S} with the current relative orientation, both vectors) or, for a
    pose target, eq. S6 of :mod:`coop_kinematics.servo.law`. ``v`` is solved by weighted damped
-   least squares (eqs. S1-S3), scaled uniformly into the joints' velocity and position bounds
-   (:mod:`coop_kinematics.servo.limits`, factor ``k``); for a redundant pair the null-space
-   pull toward mid-range (eqs. S4-S5) is added with the largest factor in [0, 1] that keeps
-   every joint inside its bounds (it never slows the relative motion).
-4. The output ramps from the previous output toward the target within the acceleration limits,
-   is scaled back into the position bounds if needed, and is checked finite (a non-finite
-   result is counted in ``non_finite_results`` and treated as a zero target; nothing
-   non-finite is ever returned).
+   least squares (eqs. S1-S3), and for a redundant pair the null-space pull toward mid-range
+   (eqs. S4-S5) is added; then one constrained solve
+   (:mod:`coop_kinematics.servo.constrained`, eqs. C1-C4) holds every limit -- the position
+   bounds of eq. L1, the velocity and acceleration limits (:mod:`coop_kinematics.servo.limits`)
+   and the collision source's dampers -- as constraints, producing the largest feasible
+   fraction ``s*`` of the commanded twist along its own direction, with the spare joints of a
+   redundant pair used first. Where no constraint is active that is the damped solution itself.
+4. Without a live command (or with stale states) the output decelerates to zero within the
+   acceleration limits, all joints together, scaled into the position bounds; with live states
+   and a damper that this stop would break, the closest motion that keeps every damper.
+   Every output is checked finite (a non-finite result is counted in ``non_finite_results``
+   and replaced by that stop; nothing non-finite is ever returned).
 
-States, in priority order: ``stale``, then ``halting`` / ``idle`` (no live command), then
-``singular`` (the smallest singular value of ``J D`` is below ``singularity_threshold``: the
-damping is active), ``limited`` (a velocity, position or acceleration limit changed the output:
-``limit_scale < 1`` or ``acceleration_scale < 1``), ``tracking``.
+States, in priority order: ``stale``, then ``halting`` / ``idle`` (no live command), then, with
+``s* < 1``: ``collision_halt`` (``s* = 0`` and a damper row active), ``collision_slowing`` (a
+damper row active), ``joint_bound`` (a position bound of eq. L1 active); then ``singular`` (the
+smallest singular value of ``J D`` is below ``singularity_threshold``: the damping is active),
+``limited`` (``s* < 1`` from the velocity or acceleration limits), ``tracking`` (``s* = 1``:
+the commanded twist is produced, possibly with constraints active on spare joints).
 
 Halting takes ``ceil(max_i |qd_i| / (a_i dt))`` periods from the output at the moment the
 command expired (all joints stop together), i.e. within ``command_timeout`` + the deceleration
@@ -52,6 +58,15 @@ from coop_kinematics.servo.commands import (
     RefusalReason,
     TwistCommand,
 )
+from coop_kinematics.servo.constrained import (
+    CollisionSource,
+    ConstrainedSolution,
+    ConstrainedSolver,
+    DamperRows,
+    SolvePath,
+    no_dampers,
+    warm_up_solver,
+)
 from coop_kinematics.servo.law import (
     column_scale,
     mid_range_velocity,
@@ -61,9 +76,10 @@ from coop_kinematics.servo.law import (
 )
 from coop_kinematics.servo.limits import (
     JointLimitSet,
+    MotionBounds,
     acceleration_ramp,
+    motion_bounds,
     uniform_scale,
-    velocity_bounds,
 )
 
 __all__ = ["CooperativeServo", "ServoConfig", "ServoState", "ServoStep"]
@@ -71,6 +87,7 @@ __all__ = ["CooperativeServo", "ServoConfig", "ServoState", "ServoStep"]
 FloatArray = NDArray[np.float64]
 
 REDUNDANT_ABOVE = 6  # joints beyond the 6 task dimensions make the pair redundant
+TASK_SCALE_TOLERANCE = 1e-9  # s* below 1 - this is "slowed"; at most this is "halted"
 
 
 def _smallest_singular_value(jacobian: FloatArray) -> float:
@@ -88,6 +105,9 @@ class ServoState(enum.StrEnum):
     HALTING = "halting"
     SINGULAR = "singular"
     LIMITED = "limited"
+    JOINT_BOUND = "joint_bound"
+    COLLISION_SLOWING = "collision_slowing"
+    COLLISION_HALT = "collision_halt"
     STALE = "stale"
 
 
@@ -141,8 +161,13 @@ class ServoStep:
     positions they were computed at. ``sigma_min``: smallest singular value of the relative
     Jacobian ``J`` (NaN when not evaluated: stale states); ``sigma_min_weighted``: of ``J D``
     (what the damping schedule uses; equal to ``sigma_min`` at ``part_motion_share`` 0.5);
-    ``damping``: ``max lambda_i``; ``limit_scale``: ``k`` (1 without a command);
-    ``acceleration_scale``: the ramp's ``beta``; ``command_age_s``: age of the command in use
+    ``damping``: ``max lambda_i``; ``task_scale``: ``s*`` of eq. C3, the fraction of the
+    commanded (damped) twist produced (0 when the task was dropped for a stop; NaN without a
+    live command); ``active_constraints``: bound sides and damper rows active at ``qd``;
+    ``min_distance`` / ``closest_pair``: from the collision source (inf / None without one
+    or without live states); ``path``: the branch of the solve
+    (:class:`coop_kinematics.servo.constrained.SolvePath`; None when not solved: stale
+    states, or no live command and no damper); ``command_age_s``: age of the command in use
     (None without one); ``twist``: the desired twist ``v`` in {S} (None without a live
     command).
     """
@@ -154,8 +179,11 @@ class ServoStep:
     sigma_min: float = math.nan
     sigma_min_weighted: float = math.nan
     damping: float = 0.0
-    limit_scale: float = 1.0
-    acceleration_scale: float = 1.0
+    task_scale: float = math.nan
+    active_constraints: int = 0
+    min_distance: float = math.inf
+    closest_pair: tuple[str, str] | None = None
+    path: SolvePath | None = None
     command_age_s: float | None = None
     twist: FloatArray | None = field(default=None)
 
@@ -175,18 +203,32 @@ class CooperativeServo:
 
     ``cooperation``: a :class:`coop_kinematics.Cooperation` of the tool and part robots;
     ``limits``: a :class:`JointLimitSet` of all ``n_tool + n_part`` joints (tool first);
-    ``config``: :class:`ServoConfig`.
+    ``config``: :class:`ServoConfig`; ``collision``: a
+    :class:`coop_kinematics.servo.constrained.CollisionSource` or None (no dampers). Its
+    damper must keep the distance at ``d_s`` or more one period ahead:
+    ``xi dt <= d_i - d_s`` (a ``ValueError`` otherwise).
+
+    The constructor calls :meth:`warm_up`: every kernel and every branch of the solve has
+    run once before the first period. Counters: ``non_finite_results``, ``solver_failures``
+    (a solver failed: decelerating stop), ``infeasible_periods`` (no task scale in [0, 1]
+    was feasible: branch 4 of :mod:`coop_kinematics.servo.constrained`),
+    ``acceleration_overrides`` (the acceleration limit yielded to a position bound or a
+    damper).
     """
 
-    def __init__(self, cooperation: Any, limits: JointLimitSet, config: ServoConfig) -> None:
+    def __init__(self, cooperation: Any, limits: JointLimitSet, config: ServoConfig,
+                 collision: CollisionSource | None = None) -> None:
         self.cooperation = cooperation
         self.n_tool = int(cooperation.n_tool)
         self.n_part = int(cooperation.n_part)
         self.n_joints = self.n_tool + self.n_part
         if limits.n_joints != self.n_joints:
             raise ValueError(f"limits for {limits.n_joints} joints, the pair has {self.n_joints}")
+        if collision is not None:
+            check_damper(collision, config.period_s)
         self.limits = limits
         self.config = config
+        self.collision = collision
         self.scale = column_scale(config.part_motion_share, self.n_tool, self.n_part)
         self.unscaled = bool(np.all(self.scale == 1.0))
         self.redundant = self.n_joints > REDUNDANT_ABOVE
@@ -194,7 +236,13 @@ class CooperativeServo:
         self.command: TwistCommand | PoseCommand | None = None
         self.feedforward = np.zeros(6)
         self.non_finite_results = 0
+        self.solver_failures = 0
+        self.infeasible_periods = 0
+        self.acceleration_overrides = 0
+        self.solver = ConstrainedSolver(self.n_joints)
+        self._no_dampers = no_dampers(self.n_joints)
         self._row: FloatArray | None = None
+        self.warm_up()
 
     # -- commands ----------------------------------------------------------------------
 
@@ -272,7 +320,7 @@ class CooperativeServo:
         v = self.config.pose_gain * pose_error(pose, command.pose)  # eq. S6
         return v + self.feedforward  # eq. S6
 
-    # -- one period --------------------------------------------------------------------
+    # -- one period ---------------------------------------------------------------------
 
     def step(self, now_ns: int, q_tool: ArrayLike, q_part: ArrayLike,
              states_live: bool) -> ServoStep:
@@ -281,34 +329,39 @@ class CooperativeServo:
         dt = cfg.period_s
         q = np.concatenate((np.asarray(q_tool, dtype=float).reshape(-1),
                             np.asarray(q_part, dtype=float).reshape(-1)))
-        lo, hi = velocity_bounds(q, self.limits, dt)
-        target = np.zeros(self.n_joints)
-        state = ServoState.STALE
+        bounds = motion_bounds(q, self.previous, self.limits, dt)
+        self.acceleration_overrides += bounds.acceleration_yielded
+        stop, _ = acceleration_ramp(self.previous, np.zeros(self.n_joints),
+                                    self.limits.acceleration, dt)
         info: dict[str, Any] = {}
         age = self.command_age_s(now_ns)
+        solution = None
+        state = ServoState.STALE
         if states_live:
             state = ServoState.IDLE
             pose, jacobian = self.relative_state(q[: self.n_tool], q[self.n_tool:])
-            if not (np.isfinite(pose).all() and np.isfinite(jacobian).all()):
+            dampers = self._dampers(q)
+            if dampers is None or not (np.isfinite(pose).all() and np.isfinite(jacobian).all()):
                 self.non_finite_results += 1
+                dampers = self._no_dampers
             else:
+                info.update(min_distance=float(dampers.min_distance),
+                            closest_pair=dampers.closest_pair)
                 if age is not None and age <= cfg.command_timeout_s:
-                    target, state = self._track(q, pose, jacobian, lo, hi, info)
+                    solution, state = self._track(q, pose, jacobian, bounds, dampers, stop,
+                                                  info)
                 if "sigma_min" not in info:
                     info["sigma_min"] = _smallest_singular_value(jacobian)
-        out, beta = acceleration_ramp(self.previous, target, self.limits.acceleration, dt)
-        k_out = uniform_scale(out, lo, hi)
-        if k_out < 1.0:
-            out *= k_out
-        np.clip(out, lo, hi, out=out)
+            if solution is None:
+                solution = self._halt(stop, bounds, dampers)
+        out = stop_within(stop, bounds) if solution is None else solution.qd
         if not np.isfinite(out).all():
             self.non_finite_results += 1
-            out, beta = acceleration_ramp(self.previous, np.zeros(self.n_joints),
-                                          self.limits.acceleration, dt)
-            np.clip(out, lo, hi, out=out)
+            out, solution = stop_within(stop, bounds), None
             state = ServoState.HALTING if states_live else ServoState.STALE
-        if state in (ServoState.TRACKING,) and (beta < 1.0 or k_out < 1.0):
-            state = ServoState.LIMITED
+        if solution is not None:
+            self.solver_failures += solution.solver_failed
+            self.acceleration_overrides += solution.path is SolvePath.ACCELERATION_OVERRIDE
         if state in (ServoState.IDLE, ServoState.HALTING):
             state = ServoState.IDLE if not out.any() else ServoState.HALTING
         self.previous = out
@@ -316,13 +369,38 @@ class CooperativeServo:
         return ServoStep(
             qd=out.copy(), q=q, n_tool=self.n_tool, state=state, sigma_min=sigma_min,
             sigma_min_weighted=info.get("sigma_min_weighted", sigma_min),
-            damping=info.get("damping", 0.0), limit_scale=info.get("limit_scale", 1.0),
-            acceleration_scale=beta, command_age_s=age, twist=info.get("twist"),
+            damping=info.get("damping", 0.0), task_scale=info.get("task_scale", math.nan),
+            active_constraints=solution.active_constraints if solution is not None else 0,
+            min_distance=info.get("min_distance", math.inf),
+            closest_pair=info.get("closest_pair"),
+            path=solution.path if solution is not None else None,
+            command_age_s=age, twist=info.get("twist"),
         )
 
-    def _track(self, q: FloatArray, pose: FloatArray, jacobian: FloatArray, lo: FloatArray,
-               hi: FloatArray, info: dict[str, Any]) -> tuple[FloatArray, ServoState]:
-        """Target and state for a live command (step 3 of the module docstring)."""
+    def _dampers(self, q: FloatArray) -> DamperRows | None:
+        """The collision source's rows at ``q`` (no rows without a source; None if they are
+        not finite or not of the right shape)."""
+        if self.collision is None:
+            return self._no_dampers
+        rows = self.collision.damper_rows(q[: self.n_tool], q[self.n_tool:])
+        a, b = np.asarray(rows.A, dtype=float), np.asarray(rows.b, dtype=float)
+        if (a.ndim != 2 or a.shape[1] != self.n_joints or b.shape != (a.shape[0],)
+                or not (np.isfinite(a).all() and np.isfinite(b).all())):
+            return None
+        return rows
+
+    def _halt(self, stop: FloatArray, bounds: MotionBounds,
+              dampers: DamperRows) -> ConstrainedSolution | None:
+        """No live command: the decelerating stop, made safe if a damper forbids it."""
+        if dampers.b.size == 0:
+            return None
+        a, b = np.asarray(dampers.A, dtype=float), np.asarray(dampers.b, dtype=float)
+        return self.solver.safe_stop(stop_within(stop, bounds), bounds, a, b)
+
+    def _track(self, q: FloatArray, pose: FloatArray, jacobian: FloatArray,
+               bounds: MotionBounds, dampers: DamperRows, stop: FloatArray,
+               info: dict[str, Any]) -> tuple[ConstrainedSolution | None, ServoState]:
+        """The solve and state for a live command (step 3 of the module docstring)."""
         cfg = self.config
         v = self.desired_twist(pose)
         secondary = None
@@ -334,16 +412,92 @@ class CooperativeServo:
         info.update(sigma_min_weighted=solution.sigma_min, damping=solution.damping, twist=v)
         if self.unscaled:  # J D = J: its singular values are J's
             info["sigma_min"] = solution.sigma_min
-        if not (np.isfinite(solution.qd).all() and np.isfinite(solution.qd_null).all()):
+        if not (np.isfinite(solution.qd).all() and np.isfinite(solution.qd_null).all()
+                and np.isfinite(solution.null_basis).all()):
             self.non_finite_results += 1
-            return np.zeros(self.n_joints), ServoState.HALTING
-        k = uniform_scale(solution.qd, lo, hi)
-        info["limit_scale"] = k
-        target = k * solution.qd
-        if secondary is not None:
-            target += uniform_scale(solution.qd_null, lo, hi, base=target) * solution.qd_null
-        if solution.sigma_min < cfg.singularity_threshold:
-            return target, ServoState.SINGULAR
-        if k < 1.0:
-            return target, ServoState.LIMITED
-        return target, ServoState.TRACKING
+            return None, ServoState.HALTING
+        a, b = np.asarray(dampers.A, dtype=float), np.asarray(dampers.b, dtype=float)
+        result = self.solver.solve(solution.qd, solution.qd + solution.qd_null,
+                                   solution.null_basis, secondary, bounds, a, b,
+                                   stop_within(stop, bounds))
+        self.infeasible_periods += result.path in (SolvePath.SAFE_STOP,
+                                                   SolvePath.ACCELERATION_OVERRIDE,
+                                                   SolvePath.STOP)
+        s = result.task_scale
+        info["task_scale"] = s
+        return result, tracking_state(result, solution.sigma_min < cfg.singularity_threshold)
+
+    # -- warm-up -----------------------------------------------------------------------
+
+    def warm_up(self) -> None:
+        """Run every kernel and every branch of the solve once (the state is kept).
+
+        Called by the constructor. A velocity controller holds its last command, so a branch
+        first taken mid-run must not stall a period: numba compiles (or loads) each kernel at
+        its first call, and DAQP allocates at its first solve. Each branch of
+        :meth:`ConstrainedSolver.solve` is driven here by problems built for it, on the
+        pair's own sizes; then two periods of :meth:`step` (a twist and a pose target)
+        run at mid-range positions.
+        """
+        saved = (self.previous.copy(), self.command, self.feedforward.copy(),
+                 self.non_finite_results, self.solver_failures, self.infeasible_periods,
+                 self.acceleration_overrides)
+        warm_up_solver(self.solver)
+        q = mid_range(self.limits)
+        now = 1
+        self.accept(TwistCommand(now, CommandFrame.TOOL, np.full(6, 1e-3)), now)
+        self.step(now, q[: self.n_tool], q[self.n_tool:], True)
+        pose, _ = self.relative_state(q[: self.n_tool], q[self.n_tool:])
+        self.accept(PoseCommand(now, pose.copy()), now)
+        self.accept(PoseCommand(now + 1000, pose.copy()), now + 1000)
+        self.step(now + 1000, q[: self.n_tool], q[self.n_tool:], True)
+        self.step(now + 1000, q[: self.n_tool], q[self.n_tool:], False)
+        (previous, self.command, self.feedforward, self.non_finite_results,
+         self.solver_failures, self.infeasible_periods, self.acceleration_overrides) = saved
+        self.previous = previous
+
+
+def tracking_state(result: ConstrainedSolution, singular: bool) -> ServoState:
+    """The state of a tracking period (module docstring): what holds ``s*`` below 1."""
+    s = result.task_scale
+    if s < 1.0 - TASK_SCALE_TOLERANCE:
+        if result.damper_active:
+            return (ServoState.COLLISION_HALT if s <= TASK_SCALE_TOLERANCE
+                    else ServoState.COLLISION_SLOWING)
+        if result.position_bound_active:
+            return ServoState.JOINT_BOUND
+    if singular:
+        return ServoState.SINGULAR
+    if s < 1.0 - TASK_SCALE_TOLERANCE:
+        return ServoState.LIMITED
+    return ServoState.TRACKING
+
+
+def stop_within(stop: FloatArray, bounds: MotionBounds) -> FloatArray:
+    """The decelerating stop scaled, then clipped, into the position bounds of eq. L1
+    (position limits win over the acceleration limit)."""
+    out = stop.copy()
+    k = uniform_scale(out, bounds.lo_pv, bounds.hi_pv)
+    if k < 1.0:
+        out *= k
+    np.clip(out, bounds.lo_pv, bounds.hi_pv, out=out)
+    return out
+
+
+def mid_range(limits: JointLimitSet) -> FloatArray:
+    """The middle of each joint's range (0 where a limit is infinite)."""
+    mid = 0.5 * (limits.lower + limits.upper)
+    return np.where(np.isfinite(mid), mid, 0.0)
+
+
+def check_damper(collision: CollisionSource, period_s: float) -> None:
+    """``xi dt <= d_i - d_s``: one period of the damper never passes ``d_s`` (ValueError)."""
+    d_i, d_s, gain = (float(getattr(collision, name)) for name in
+                      ("influence_distance", "safety_distance", "gain"))
+    if not (0.0 <= d_s < d_i and gain > 0.0 and math.isfinite(d_i) and math.isfinite(gain)):
+        raise ValueError(f"collision damper: need 0 <= safety_distance ({d_s:g}) < "
+                         f"influence_distance ({d_i:g}) and gain ({gain:g}) > 0")
+    if gain * period_s > d_i - d_s:
+        raise ValueError(f"collision damper: gain x period ({gain:g} m/s x {period_s:g} s = "
+                         f"{gain * period_s:g} m) exceeds influence_distance - "
+                         f"safety_distance ({d_i - d_s:g} m): one period could pass d_s")

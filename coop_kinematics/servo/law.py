@@ -127,7 +127,11 @@ class RelativeVelocitySolution:
     - ``sigma``: the 6 singular values of ``J_w = J D`` in decreasing order (zeros beyond
       the rank: a pair with fewer than 6 joints has ``sigma[-1] = 0``);
     - ``damping``: ``max_i lambda_i`` (0 when no direction is damped);
-    - ``rank``: singular values above the rank tolerance.
+    - ``rank``: singular values above the rank tolerance;
+    - ``null_basis``: (n, n - rank) ``N = D V_perp``, the right singular vectors of ``J D``
+      beyond the rank, scaled by ``D``: ``J N = 0``, and every joint velocity with the same
+      relative twist as ``qd`` is ``qd + N z`` (eq. C3 of
+      :mod:`coop_kinematics.servo.constrained`).
     """
 
     qd: FloatArray
@@ -135,6 +139,7 @@ class RelativeVelocitySolution:
     sigma: FloatArray
     damping: float
     rank: int
+    null_basis: FloatArray
 
     @property
     def sigma_min(self) -> float:
@@ -156,22 +161,23 @@ def solve_relative_velocity(
     ``qd_0`` of eq. S4 (n,), projected onto the null space (eq. S5), or None.
     """
     n = jacobian.shape[1]
-    u, s, vt = np.linalg.svd(jacobian * scale[None, :], full_matrices=False)  # J D
+    u, s, vt = np.linalg.svd(jacobian * scale[None, :], full_matrices=True)  # J D
     qd, qd_null, sigma = np.empty(n), np.empty(n), np.empty(TASK_DIMENSION)
     use_secondary = secondary is not None
     damping, rank = damped_solution_into(
         u, s, vt, np.ascontiguousarray(twist, dtype=float), scale, singularity_threshold,
         max_damping, secondary if use_secondary else qd_null, use_secondary, qd, qd_null,
         sigma)
-    return RelativeVelocitySolution(qd, qd_null, sigma, damping, rank)
+    null_basis = np.ascontiguousarray(vt[rank:].T * scale[:, None])  # D V_perp
+    return RelativeVelocitySolution(qd, qd_null, sigma, damping, rank, null_basis)
 
 
 @compiled
 def damped_solution_into(u, s, vt, twist, scale, threshold, max_damping, secondary,
                          use_secondary, qd_out, null_out, sigma_out):  # pragma: no cover
-    """Eqs. S2, S3 and S5 from the thin SVD ``u, s, vt`` of ``J D``; fills ``qd_out``,
-    ``null_out`` (zeros without a secondary task) and ``sigma_out`` (6 values, zeros beyond
-    the rank); returns ``(max lambda_i, rank)``."""
+    """Eqs. S2, S3 and S5 from the SVD ``u, s, vt`` of ``J D`` (``vt`` thin or full); fills
+    ``qd_out``, ``null_out`` (zeros without a secondary task) and ``sigma_out`` (6 values,
+    zeros beyond the rank); returns ``(max lambda_i, rank)``."""
     m = s.size
     n = scale.size
     tolerance = max(TASK_DIMENSION, n) * _EPS * (s[0] if m > 0 else 0.0)

@@ -44,11 +44,15 @@ from coop_kinematics.jit import compiled
 
 __all__ = [
     "JointLimitSet",
+    "MotionBounds",
     "acceleration_ramp",
     "limits_from_model",
+    "motion_bounds",
     "uniform_scale",
     "velocity_bounds",
 ]
+
+NO_BOUND = 1e30  # what the QP solver reads as no bound (an infinite limit becomes this)
 
 FloatArray = NDArray[np.float64]
 
@@ -149,6 +153,66 @@ def velocity_bounds(q: ArrayLike, limits: JointLimitSet, period: float
     velocity_bounds_into(q, limits.lower, limits.upper, limits.velocity, limits.acceleration,
                          period, lo, hi)
     return lo, hi
+
+
+@dataclass(frozen=True, slots=True)
+class MotionBounds:
+    """Eq. C1 of :mod:`coop_kinematics.servo.constrained` for one period.
+
+    ``lo <= qd <= hi``: the bounds of eq. L1 (position and velocity) intersected with the
+    acceleration bound ``|qd_i - qd_prev,i| <= a_i dt``; ``lo_pv``/``hi_pv``: eq. L1 alone;
+    ``position_low``/``position_high``: per joint, whether the position (braking) bound is the
+    binding one on that side. ``acceleration_yielded``: joints whose acceleration bound
+    excluded every velocity of eq. L1 (the joint is past a bound it was not commanded past:
+    a jump of the measured position, or new limits); there the position bound wins and
+    ``lo = hi`` is the eq. L1 bound nearest to ``qd_prev``. Infinite bounds are stored as
+    +-``NO_BOUND``.
+    """
+
+    lo: FloatArray
+    hi: FloatArray
+    lo_pv: FloatArray
+    hi_pv: FloatArray
+    position_low: NDArray[np.bool_]
+    position_high: NDArray[np.bool_]
+    acceleration_yielded: int = 0
+
+
+@compiled
+def motion_bounds_into(q, previous, lower, upper, velocity, acceleration, period, lo, hi,
+                       lo_pv, hi_pv, position_low, position_high
+                       ):  # pragma: no cover - numba or plain
+    """:class:`MotionBounds` arrays for every joint, in place; returns the joints whose
+    acceleration bound yielded."""
+    yielded = 0
+    for i in range(q.size):
+        up = braking_speed(upper[i] - q[i], acceleration[i], period)  # eq. L1
+        down = braking_speed(q[i] - lower[i], acceleration[i], period)  # eq. L1
+        h_pv = min(velocity[i], up, NO_BOUND)
+        l_pv = -min(velocity[i], down, NO_BOUND)
+        step = acceleration[i] * period
+        h = min(h_pv, previous[i] + step)
+        low = max(l_pv, previous[i] - step)
+        position_high[i] = up < velocity[i] and up <= previous[i] + step
+        position_low[i] = down < velocity[i] and -down >= previous[i] - step
+        if low > h:
+            yielded += 1
+            low = l_pv if previous[i] < l_pv else h_pv
+            h = low
+        lo[i], hi[i], lo_pv[i], hi_pv[i] = low, h, l_pv, h_pv
+    return yielded
+
+
+def motion_bounds(q: FloatArray, previous: FloatArray, limits: JointLimitSet,
+                  period: float) -> MotionBounds:
+    """:class:`MotionBounds` at positions ``q`` after the output ``previous``."""
+    n = q.size
+    lo, hi, lo_pv, hi_pv = (np.empty(n) for _ in range(4))
+    position_low, position_high = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+    yielded = motion_bounds_into(q, previous, limits.lower, limits.upper, limits.velocity,
+                                 limits.acceleration, period, lo, hi, lo_pv, hi_pv,
+                                 position_low, position_high)
+    return MotionBounds(lo, hi, lo_pv, hi_pv, position_low, position_high, int(yielded))
 
 
 @compiled
