@@ -44,7 +44,6 @@ from coop_kinematics.ros.params import declare_parameters
 from coop_kinematics.ros.qos import joint_state_qos
 from coop_kinematics.ros.robot_description import names_last_matched, robot_or_description
 from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo_config
-from coop_kinematics.ros.warm_up import rehearse_servo
 from coop_kinematics.servo import (
     CooperativeServo,
     JointLimitSet,
@@ -143,11 +142,10 @@ class CooperativeServoNode(Node):
             tool, part = robots["tool"], robots["part"]
             cooperation = Cooperation(tool, part, base_pose_matrix(values["tool_base_pose"]),
                                       base_pose_matrix(values["part_base_pose"]))
-            build = functools.partial(
-                CooperativeServo, cooperation,
-                JointLimitSet.concatenate(limits["tool"], limits["part"]), servo_config(values))
-            rehearse_servo(build)  # every kernel compiled before the first period
-            servo = build()
+            # the constructor runs every kernel and branch once (CooperativeServo.warm_up)
+            servo = CooperativeServo(
+                cooperation, JointLimitSet.concatenate(limits["tool"], limits["part"]),
+                servo_config(values))
             if self.servo is not None:
                 servo.command, servo.feedforward = self.servo.command, self.servo.feedforward
                 servo.previous[:] = self._previous_by_name(robots)
