@@ -13,7 +13,8 @@ clock. ``period()`` runs one lockstep period through DDS:
 
 Every wait is for a message or a counter, never for a fixed time, and time is the simulated
 clock, so a run is the same whatever the machine's load. ``records`` keeps, per period, the
-servo's step (its ``q`` is the state the command was computed from) and the sims' published
+servo's step (its ``q`` is the state the command was computed from); ``status`` collects
+``~/status`` (one a period) and ``set_paused`` calls ``~/pause_servo``. The sims' published
 joint states (``JointState`` messages, collected from DDS) follow in ``states``.
 
 The motion is measured here independently of the servo and of ``Cooperation``:
@@ -33,8 +34,10 @@ import numpy as np
 import pinocchio as pin
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from pinocchio_reference import pinocchio_configuration, pinocchio_model_from_robot
+from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Int8
+from std_srvs.srv import SetBool
 
 from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.ros.sim_node import JointStateSimNode
@@ -66,6 +69,14 @@ class SimulatedClock:
 
     def __call__(self) -> int:
         return self.now_ns
+
+
+class PauseClient(Node):
+    """A client of the servo's ``~/pause_servo``."""
+
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("servo_cell_pause_client", **node_kwargs)
+        self.client = self.create_client(SetBool, "/cooperative_servo/pause_servo")
 
 
 @dataclass
@@ -102,7 +113,9 @@ class ServoCell:
                        for role in ("tool", "part")}
         self.commands = {role: ros.collect(f"/{role}/commands", Float64MultiArray)
                          for role in ("tool", "part")}
-        ros.wait_for_matching(*self.states.values(), *self.commands.values())
+        self.status = ros.collect("/cooperative_servo/status", Int8)
+        ros.wait_for_matching(*self.states.values(), *self.commands.values(), self.status)
+        self._pause_client: PauseClient | None = None
         for role, sim in self.sims.items():
             subscription = sim.command_subscription
             ros.wait_until(lambda s=subscription: s.get_publisher_count() > 0, 10.0,
@@ -118,13 +131,27 @@ class ServoCell:
         ros.wait_for_matching(*self.command_publishers.values())
 
     def send(self, msg: TwistStamped | PoseStamped) -> None:
-        """Publish a command and wait until the servo has taken it (accepted or refused)."""
+        """Publish a command and wait until the servo has taken it (accepted, refused, or
+        counted while paused)."""
         def taken() -> int:
-            return self.servo.commands_accepted + sum(self.servo.refused.values())
+            servo = self.servo
+            return (servo.commands_accepted + sum(servo.refused.values())
+                    + servo.pause.commands_while_paused)
 
         before = taken()
         self.command_publishers[type(msg)].publish(msg)
         wait_for_event(self.ros, lambda: taken() > before, "the servo to take the command")
+
+    def set_paused(self, paused: bool) -> SetBool.Response:
+        """Call the servo's ``~/pause_servo`` and wait for the response (the servo has then
+        applied it: its callback runs before the response is sent)."""
+        if self._pause_client is None:
+            self._pause_client = self.ros.start_node(PauseClient)
+        client = self._pause_client.client
+        wait_for_event(self.ros, client.service_is_ready, "the ~/pause_servo service")
+        future = client.call_async(SetBool.Request(data=paused))
+        wait_for_event(self.ros, future.done, "the ~/pause_servo response")
+        return future.result()
 
     @property
     def now_ns(self) -> int:

@@ -42,6 +42,8 @@ REQUIRED_EXEC_DEPENDS = {
     "std_msgs",
     "diagnostic_msgs",
     "trajectory_msgs",
+    "std_srvs",
+    "visualization_msgs",
     "python3-numpy",
     "python3-sympy",
     "python3-yaml",

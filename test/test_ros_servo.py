@@ -36,6 +36,7 @@ from coop_kinematics import load_robot
 from coop_kinematics.ros.io import fill_pose
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, START, circle_target
 from coop_kinematics.ros.servo_node import CooperativeServoNode
+from coop_kinematics.ros.servo_status import STATE_CODES, StatusCode
 from coop_kinematics.servo import ServoState
 from coop_kinematics.testing import RosHarness, joint_state
 
@@ -248,6 +249,79 @@ def test_stale_joint_states_bring_both_robots_to_zero_and_read_stale():
     assert values["part.stale"] == "True" and values["tool.stale"] == "False"
     assert values["part.stale_events"] == "1"
     assert "part robot stale" in status.message
+
+
+def test_status_codes_are_moveit_servos_where_the_meaning_is_the_same():
+    """Jazzy's moveit_servo::StatusCode (utils/datatypes.hpp); every state has a code."""
+    assert {c.name: c.value for c in StatusCode if c.value < 100} == {
+        "INVALID": -1, "NO_WARNING": 0, "DECELERATE_FOR_APPROACHING_SINGULARITY": 1,
+        "DECELERATE_FOR_COLLISION": 4, "HALT_FOR_COLLISION": 5, "JOINT_BOUND": 6}
+    assert set(STATE_CODES) == set(ServoState)
+    assert STATE_CODES[ServoState.COLLISION_HALT] == 5
+    assert STATE_CODES[ServoState.COLLISION_SLOWING] == 4
+    assert STATE_CODES[ServoState.JOINT_BOUND] == 6
+    assert all(-128 <= c.value <= 127 for c in StatusCode)  # std_msgs/Int8
+
+
+def test_pause_decelerates_to_zero_and_stays_counts_commands_and_resume_applies_the_next():
+    pair = measured_pair()
+    v = np.array([0.02, 0.0, 0.01, 0.0, 0.05, 0.1])
+    accel = np.array(LIMITS["tool_acceleration_limits"] + [5.0, 5.0])
+    with RosHarness(executor=EXECUTOR) as ros:
+        cell = ServoCell(ros, SERVO, OFFSETS)
+        for _ in range(50):
+            cell.period(command=twist_msg(cell.now_ns, "part", v))
+        moving = cell.records[-1].step.qd
+        paused = cell.set_paused(True)
+        paused_at, accepted = len(cell.records), cell.servo.commands_accepted
+        for _ in range(60):
+            cell.period(command=twist_msg(cell.now_ns, "part", v))
+        again = cell.set_paused(True)
+        diagnostics = ros.collect("/diagnostics", DiagnosticArray)
+        ros.wait_for_matching(diagnostics)
+        cell.servo.diagnostics.publish_now()
+        (status,) = diagnostics.wait_for(1)[-1].status
+        resumed = cell.set_paused(False)
+        for _ in range(40):
+            cell.period(command=twist_msg(cell.now_ns, "part", v))
+        cell.publish_states()
+        n = len(cell.records)
+        tool_states = cell.states["tool"].wait_for(n + 1)
+        part_states = cell.states["part"].wait_for(n + 1)
+        codes = [m.data for m in cell.status.wait_for(n)]
+    assert paused.success and paused.message.startswith("paused")
+    assert again.success and again.message == "already paused"
+    assert resumed.success and resumed.message.startswith("resumed")
+    assert cell.servo.pause.commands_while_paused == 60
+    assert cell.servo.commands_accepted == accepted + 40
+    poses = [pair.pose(t, p) for t, p in zip(tool_states, part_states, strict=True)]
+    speeds = [np.linalg.norm(twist_by_difference(poses[k], poses[k + 1], DT))
+              for k in range(n)]
+    # measured: stopped within the deceleration time (+ the sims' one-period hold), then
+    # exactly still while paused
+    decel = math.ceil(float(np.max(np.abs(moving) / (accel * DT))) - 1e-9)
+    assert speeds[paused_at] > 0.0
+    still = range(paused_at + decel + 1, paused_at + 61)
+    assert all(speeds[k] < 1e-12 for k in still)  # rounding of log3 at identity only
+    assert all(tool_states[k].position.tolist() == tool_states[k + 1].position.tolist()
+               and part_states[k].position.tolist() == part_states[k + 1].position.tolist()
+               for k in still)
+    q = np.array([t.position.tolist() + p.position.tolist()
+                  for t, p in zip(tool_states, part_states, strict=True)])
+    qd = np.diff(q, axis=0) / DT
+    assert np.all(np.abs(np.diff(qd, axis=0)) <= accel * DT * (1 + 1e-9) + 1e-12)
+    # resumed: the commanded twist again (command n - 2 moves state n - 1 to n)
+    measured = twist_by_difference(poses[n - 1], poses[n], DT)
+    assert np.linalg.norm(measured - v) / np.linalg.norm(v) < 1e-3
+    values = {kv.key: kv.value for kv in status.values}
+    assert status.level == b"\x01" and "paused (~/pause_servo)" in status.message
+    assert values["paused"] == "True" and values["commands_while_paused"] == "60"
+    assert values["status_code"] == "103" and values["state"] == "idle"
+    assert values["min_distance"] == "inf" and values["closest_pair"] == ""  # no collision
+    assert values["active_constraints"] == "0" and values["task_scale"] == "nan"
+    assert codes[paused_at - 1] == StatusCode.NO_WARNING
+    assert codes[paused_at:paused_at + 60] == [StatusCode.PAUSED] * 60
+    assert codes[-1] == StatusCode.NO_WARNING
 
 
 def test_refused_commands_are_counted_by_reason_and_change_nothing():

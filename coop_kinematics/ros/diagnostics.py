@@ -22,8 +22,8 @@ module turns them into statuses. What it offers:
   robot_description sources' of ``robot_description.description_report``).
 - ``robot_status(node, status, ...)``: the robot_kinematics node's report once it has a
   model (``velocity_source_text(stream)``, ``acceleration_source_text(config)``: how it
-  says where qd and qdd come from); ``servo_status(node, status, described, pairs)``: the
-  cooperative_servo node's once it has both robots.
+  says where qd and qdd come from); ``servo_status(node, status)``: the
+  cooperative_servo node's (a waiting report until it has both robots).
 - ``PeriodRate(start_s)``: events counted in a report period (``count += 1``) and their
   rate (``take_hz(now_s)``, which starts the next period).
 - ``LOSS_COUNTING_SEQUENCE`` / ``LOSS_COUNTING_STAMPS``: the diagnostics texts saying
@@ -372,15 +372,25 @@ def robot_status(node: Any, status: DiagnosticStatus, publishers: int, now_ns: i
     status.values = key_values(pairs)
 
 
-def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[bytes, str]],
-                 description_pairs: list[tuple[str, Any]]) -> None:
-    """The cooperative_servo node's report (docs/ros-interface-servo.md) into ``status``,
-    once it has both robots.
+def servo_status(node: Any, status: DiagnosticStatus) -> None:
+    """The cooperative_servo node's report (docs/ros-interface-servo.md) into ``status``.
 
-    Reads the node's ``clock_ns``, ``last_step``, ``servo``, ``sources``, frames, command and
-    refusal counts, ``outputs``; ``described``: the robot_description sources' (level,
-    problem) with a problem, ``description_pairs`` their values.
+    Reads the node's ``clock_ns``, ``last_step``, ``servo``, ``sources``, ``descriptions``
+    (robot_description sources), frames, command and refusal counts, ``pause``, ``status``,
+    ``outputs``. Until both robots' models exist: the descriptions' problems, ``state``
+    ``waiting`` and ``commands_without_model``.
     """
+    described = [(level, problem) for level, problem in
+                 (d.status() for d in node.descriptions.values()) if problem is not None]
+    description_pairs = [pair for role, d in node.descriptions.items()
+                         for pair in d.key_values(f"{role}.robot_description")]
+    if node.servo is None:  # waiting for (or refused) a robot's first description
+        status.level = max(level for level, _ in described)
+        status.message = "; ".join(problem for _, problem in described)
+        status.values = key_values([("state", "waiting"),
+                                    ("commands_without_model", node.commands_without_model),
+                                    *description_pairs])
+        return
     now = node.clock_ns()
     out = node.last_step
     state = out.state if out is not None else ServoState.STALE
@@ -390,6 +400,9 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
             role for role, s in node.sources.items() if s.q is None) + " yet")
     elif state is not ServoState.TRACKING and state is not ServoState.IDLE:
         problems.append(f"state {state.value}")
+    if node.pause.paused:
+        level = max(level, WARN)
+        problems.append("paused (~/pause_servo)")
     if any(node.refused.values()):
         level = max(level, WARN)
         problems.append(f"commands refused: {node.last_refusal}")
@@ -404,6 +417,11 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
         ("sigma_min_weighted", _number(out.sigma_min_weighted if out else None)),
         ("damping", _number(out.damping if out else None)),
         ("task_scale", _number(out.task_scale if out else None)),
+        ("active_constraints", out.active_constraints if out else 0),
+        ("min_distance", _number(out.min_distance if out else None)),
+        ("closest_pair", " <-> ".join(out.closest_pair) if out and out.closest_pair else ""),
+        ("status_code", node.status.data), ("paused", node.pause.paused),
+        ("commands_while_paused", node.pause.commands_while_paused),
         ("command_type", type(node.servo.command).__name__ if node.servo.command else ""),
         ("command_age_s", _number(age)),
         ("commands_accepted", node.commands_accepted),
@@ -412,6 +430,9 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
         *((f"periods.{state}", n) for state, n in node.periods_by_state.items()),
         ("commands_published", node.outputs.published),
         ("non_finite_results", node.servo.non_finite_results),
+        ("solver_failures", node.servo.solver_failures),
+        ("infeasible_periods", node.servo.infeasible_periods),
+        ("acceleration_overrides", node.servo.acceleration_overrides),
         ("internal_errors", node.internal_errors),
         ("commands_without_model", node.commands_without_model),
         *description_pairs,

@@ -24,14 +24,13 @@ import sys
 from collections.abc import Callable
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Int8
+from std_srvs.srv import SetBool
 
-from coop_kinematics.cooperation import Cooperation
-from coop_kinematics.ros.cooperation_node import base_pose_matrix
-from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, key_values, servo_status
+from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, servo_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.io import (
     CommandOutputs,
@@ -41,12 +40,18 @@ from coop_kinematics.ros.io import (
     twist_command_from_message,
 )
 from coop_kinematics.ros.params import declare_parameters
-from coop_kinematics.ros.qos import joint_state_qos
+from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import names_last_matched, robot_or_description
-from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo_config
+from coop_kinematics.ros.servo_parameters import (
+    PARAMETERS,
+    joint_limits,
+    servo_config,
+    servo_for_pair,
+    velocities_by_name,
+)
+from coop_kinematics.ros.servo_status import PauseSwitch, status_code
 from coop_kinematics.servo import (
     CooperativeServo,
-    JointLimitSet,
     Refusal,
     RefusalReason,
     ServoState,
@@ -92,6 +97,10 @@ class CooperativeServoNode(Node):
         self.create_subscription(PoseStamped, "relative_pose_cmd", self._on_pose, command_qos)
         self.outputs = CommandOutputs(self, values["command_out_type"], {},
                                       values["output_depth"], config.period_s, ROLES)
+        self.status_publisher = self.create_publisher(Int8, "~/status", output_qos(10))
+        self.status = Int8()
+        self.pause = PauseSwitch()
+        self.create_service(SetBool, "~/pause_servo", self._on_pause)
         self.refused = {reason.value: 0 for reason in RefusalReason}
         self.last_refusal = ""
         self.commands_accepted = 0
@@ -112,7 +121,8 @@ class CooperativeServoNode(Node):
                 self.descriptions[role] = source
         self.diagnostics = DiagnosticsPublisher(
             self, f"{self.get_fully_qualified_name()}: cooperative_servo",
-            self._hardware_id(), self._fill_status, values["diagnostics_period"])
+            self._hardware_id(), functools.partial(servo_status, self),
+            values["diagnostics_period"])
         self.timer = self.create_timer(config.period_s, self.step) if start_timer else None
         if self.servo is None:
             self.get_logger().info(
@@ -139,16 +149,10 @@ class CooperativeServoNode(Node):
             robot, values["max_abs_joint_value"], not self._by_sequence)
         servo = None
         if len(robots) == len(ROLES):
-            tool, part = robots["tool"], robots["part"]
-            cooperation = Cooperation(tool, part, base_pose_matrix(values["tool_base_pose"]),
-                                      base_pose_matrix(values["part_base_pose"]))
-            # the constructor runs every kernel and branch once (CooperativeServo.warm_up)
-            servo = CooperativeServo(
-                cooperation, JointLimitSet.concatenate(limits["tool"], limits["part"]),
-                servo_config(values))
+            servo = servo_for_pair(values, robots, limits)
             if self.servo is not None:
                 servo.command, servo.feedforward = self.servo.command, self.servo.feedforward
-                servo.previous[:] = self._previous_by_name(robots)
+                servo.previous[:] = velocities_by_name(self.servo.previous, self.robots, robots)
         # everything built: apply
         self._limits, self.robots, self.sources[role] = limits, robots, source
         if servo is None:
@@ -164,19 +168,6 @@ class CooperativeServoNode(Node):
             f"tool robot '{tool.name}' {list(tool.joint_names)} -> {self.tool_frame}; part "
             f"robot '{part.name}' {list(part.joint_names)} -> {self.part_frame}; every "
             f"{servo.config.period_s:g} s to {values['command_out_type']}")
-
-    def _previous_by_name(self, robots: dict) -> np.ndarray:
-        """The servo's previous joint velocities, carried by joint name into ``robots``."""
-        old = self.servo
-        before = {}
-        start = 0
-        for role in ROLES:
-            names = self.robots[role].joint_names
-            for i, name in enumerate(names):
-                before[(role, name)] = old.previous[start + i]
-            start += len(names)
-        return np.array([before.get((role, name), 0.0) for role in ROLES
-                         for name in robots[role].joint_names])
 
     # -- inputs ------------------------------------------------------------------------
 
@@ -215,7 +206,16 @@ class CooperativeServoNode(Node):
             return
         self._take_command("relative_pose_cmd", pose_command_from_message(msg, self.part_frame))
 
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response
+                  ) -> SetBool.Response:
+        response.message = self.pause.set(request.data, self.servo)
+        response.success = True
+        self.get_logger().info(f"~/pause_servo: {response.message}")
+        return response
+
     def _take_command(self, topic: str, command) -> None:
+        if self.pause.holds():  # counted, not applied
+            return
         refusal = command if isinstance(command, Refusal) else self.servo.accept(
             command, self.clock_ns())
         if refusal is None:
@@ -238,10 +238,15 @@ class CooperativeServoNode(Node):
             return None  # no positions known yet: nothing to command
         live = all(s.live(now, self.stale_timeout) for s in self.sources.values())
         previous = self.last_step.state if self.last_step is not None else None
+        servo = self.servo
+        failures_before = servo.solver_failures + servo.non_finite_results
+        failed = False
         try:
-            out = self.servo.step(now, tool.q, part.q, live)
+            out = servo.step(now, tool.q, part.q, live)
+            failed = servo.solver_failures + servo.non_finite_results > failures_before
         except Exception as exc:  # an internal error stops both robots at once
             self.internal_errors += 1
+            failed = True
             self.get_logger().error(f"servo period failed: {type(exc).__name__}: {exc}",
                                     throttle_duration_sec=1.0)
             self.servo.previous[:] = 0.0
@@ -261,24 +266,9 @@ class CooperativeServoNode(Node):
         self._at_rest = self._at_rest + 1 if resting else 0
         if self.halt_message_count == 0 or self._at_rest <= self.halt_message_count:
             self.outputs.publish(out)
+        self.status.data = int(status_code(out.state, self.pause.paused, failed))
+        self.status_publisher.publish(self.status)
         return out
-
-    # -- diagnostics -------------------------------------------------------------------
-
-    def _fill_status(self, status: DiagnosticStatus) -> None:
-        described = [(level, problem) for level, problem in
-                     (d.status() for d in self.descriptions.values()) if problem is not None]
-        description_pairs = [pair for role, d in self.descriptions.items()
-                             for pair in d.key_values(f"{role}.robot_description")]
-        if self.servo is None:  # waiting for (or refused) a robot's first description
-            status.level = max(level for level, _ in described)
-            status.message = "; ".join(problem for _, problem in described)
-            status.values = key_values([("state", "waiting"),
-                                        ("commands_without_model", self.commands_without_model),
-                                        *description_pairs])
-            return
-        servo_status(self, status, described, description_pairs)
-
 
 _SUMMARY = (
     "Drives the tool robot and the part robot so that the tool moves relative to the part as "

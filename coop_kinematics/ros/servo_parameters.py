@@ -18,14 +18,17 @@ from typing import Any
 
 import numpy as np
 
+from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.parameters import description_parameter_specs
 from coop_kinematics.ros import cooperation_node
+from coop_kinematics.ros.cooperation_node import base_pose_matrix
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
 from coop_kinematics.ros.io import COMMAND_OUT_TYPES
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
-from coop_kinematics.servo import JointLimitSet, ServoConfig, limits_from_model
+from coop_kinematics.servo import CooperativeServo, JointLimitSet, ServoConfig, limits_from_model
 
-__all__ = ["LIMIT_KINDS", "PARAMETERS", "joint_limits", "servo_config"]
+__all__ = ["LIMIT_KINDS", "PARAMETERS", "joint_limits", "servo_config", "servo_for_pair",
+           "velocities_by_name"]
 
 LIMIT_KINDS = ("lower", "upper", "velocity", "acceleration")
 _COOPERATION = {spec.name: spec for spec in cooperation_node.PARAMETERS}
@@ -170,3 +173,30 @@ def servo_config(values: Mapping[str, Any]) -> ServoConfig:
         )
     except ValueError as exc:
         raise ConfigurationError(f"parameters 'pose_gain'/'publish_period': {exc}") from exc
+
+
+def servo_for_pair(values: Mapping[str, Any], robots: Mapping[str, Any],
+                   limits: Mapping[str, JointLimitSet]) -> CooperativeServo:
+    """The servo of ``robots["tool"]`` and ``robots["part"]`` with their ``limits`` and the
+    base poses of the parameters (its constructor runs every kernel once: warm)."""
+    cooperation = Cooperation(robots["tool"], robots["part"],
+                              base_pose_matrix(values["tool_base_pose"]),
+                              base_pose_matrix(values["part_base_pose"]))
+    return CooperativeServo(cooperation, JointLimitSet.concatenate(limits["tool"],
+                                                                   limits["part"]),
+                            servo_config(values))
+
+
+def velocities_by_name(previous: np.ndarray, old: Mapping[str, Any],
+                       new: Mapping[str, Any]) -> np.ndarray:
+    """A servo's joint velocities ``previous`` (robots ``old``, tool first) carried by joint
+    name into the joint order of the robots ``new`` (0 for a joint ``old`` has not)."""
+    before = {}
+    start = 0
+    for role in ("tool", "part"):
+        names = old[role].joint_names
+        for i, name in enumerate(names):
+            before[(role, name)] = previous[start + i]
+        start += len(names)
+    return np.array([before.get((role, name), 0.0) for role in ("tool", "part")
+                     for name in new[role].joint_names])
