@@ -389,7 +389,20 @@ def test_no_command_at_all_is_idle_with_zero_output(seed_pair):
     servo = new_servo(seed_pair, SEED_LIMITS)
     out = servo.step(T0, *SEED_Q, True)
     assert out.state is ServoState.IDLE and not out.qd.any() and out.command_age_s is None
-    assert out.sigma_min == pytest.approx(0.4074, abs=1e-4)
+    # sigma_min of the relative Jacobian built here by central differences of the pose
+    q, h = np.concatenate(SEED_Q), 1e-6
+    rotation = seed_pair.evaluate(*SEED_Q[:1], None, None, SEED_Q[1], None, None).pose[:3, :3]
+    columns = []
+    for j in range(6):
+        step = np.zeros(6)
+        step[j] = h
+        plus, minus = (seed_pair.evaluate(x[:4], None, None, x[4:], None, None).pose
+                       for x in (q + step, q - step))
+        rate = (plus - minus) / (2 * h)
+        omega = rate[:3, :3] @ rotation.T  # dR/dq R^T: skew
+        columns.append(np.concatenate((rate[:3, 3], [omega[2, 1], omega[0, 2], omega[1, 0]])))
+    sigma = np.linalg.svd(np.array(columns).T, compute_uv=False)
+    assert out.sigma_min == pytest.approx(sigma[-1], abs=1e-6)
 
 
 def test_command_refusals_and_zero_stamp_means_now(seed_pair):

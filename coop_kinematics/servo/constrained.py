@@ -32,7 +32,8 @@ the task). The solver runs only as far as needed:
 1. ``qd_t + qd_null`` (eqs. S2, S5) satisfies eqs. C1-C2: that is the output, no solver call;
 2. no null space (``k = n - rank = 0``, e.g. the 6-joint seed pair): ``s*`` by a ratio test;
 3. else eq. C4 at ``s = 1`` (a QP); only if it is infeasible, eq. C3 (an LP), then eq. C4 at
-   ``s*`` (if that QP fails by rounding, stage 1's own ``z`` is used: it is feasible);
+   ``s*`` (if that QP fails because ``s*`` is exact only to the LP's tolerance, at ``s*``
+   less 1e-9, then 1e-6; failing those, stage 1's own ``z`` is used);
 4. no ``s`` in [0, 1] is feasible (a damper or the acceleration limit forbids even ``s = 0``):
    the task is dropped for the period and the output is the motion closest to the
    decelerating stop ``ramp(qd_prev, 0)`` within eqs. C1-C2 (``safe_stop``); if none exists,
@@ -77,6 +78,7 @@ FloatArray = NDArray[np.float64]
 
 INFINITY = 1e30  # DAQP's "no bound"
 FEASIBILITY_TOLERANCE = 1e-10  # m/s or rad/s: DAQP's primal tolerance, and "active" below it
+SCALE_BACK_OFF = (1e-9, 1e-6)  # stage 2 again at s* less these when it failed at s*
 _OPTIMAL = (1, 2)  # DAQP exit flags: optimal, soft optimal
 _INFEASIBLE = -1
 
@@ -346,12 +348,18 @@ class ConstrainedSolver:
             if x is None and flag == _INFEASIBLE:
                 return self.safe_stop(stop, bounds, a, b, infeasible_task=True)
             if x is not None:
-                scale = min(1.0, max(0.0, float(x[0])))
+                scale = stage_one = min(1.0, max(0.0, float(x[0])))
                 self.branches["qp_scaled_task"] += 1
                 z, _ = self._stage_two(scale, z0)
-                if z is None:  # rounding at s*: stage 1's own z is feasible
+                for back_off in SCALE_BACK_OFF:  # s* is exact only to the LP's tolerance
+                    if z is not None:
+                        break
+                    self.branches["qp_backed_off"] += 1
+                    scale = max(0.0, scale - back_off)
+                    z, _ = self._stage_two(scale, z0)
+                if z is None:  # stage 1's own z is feasible (to its tolerance)
                     self.branches["lp_solution"] += 1
-                    z = x[1:]
+                    scale, z = stage_one, x[1:]
         if z is None:
             return self._failed(stop, bounds, a, b)
         qd = scale * qd_task + null_basis @ z[:k]
@@ -439,7 +447,8 @@ def warm_up_solver(solver: ConstrainedSolver) -> list[SolvePath]:
         solver.solve(task, task, basis[:, :0], None, tight, no_rows, no_b, stop),
         solver.solve(task, task, basis[:, :0], None, pinned, no_rows, no_b, stop),
         solver.solve(task, far, basis, task, box, rows, np.array([-20.0]), stop),
-        solver.solve(task, far, basis[:, :2], None, tight, rows, np.array([-20.0]), stop),
+        solver.solve(task, far, np.ascontiguousarray(basis[:, :2]), None, tight, rows,
+                     np.array([-20.0]), stop),
         solver.solve(task, far, basis, None, pinned, rows, np.array([0.3]), stop),
         solver.safe_stop(stop, box, rows, np.array([-5.0])),
         solver.safe_stop(stop, pinned, rows, np.array([5.0])),

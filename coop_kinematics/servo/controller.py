@@ -383,7 +383,7 @@ class CooperativeServo:
         if self.collision is None:
             return self._no_dampers
         rows = self.collision.damper_rows(q[: self.n_tool], q[self.n_tool:])
-        a, b = np.asarray(rows.A, dtype=float), np.asarray(rows.b, dtype=float)
+        a, b = _rows(rows)
         if (a.ndim != 2 or a.shape[1] != self.n_joints or b.shape != (a.shape[0],)
                 or not (np.isfinite(a).all() and np.isfinite(b).all())):
             return None
@@ -392,9 +392,9 @@ class CooperativeServo:
     def _halt(self, stop: FloatArray, bounds: MotionBounds,
               dampers: DamperRows) -> ConstrainedSolution | None:
         """No live command: the decelerating stop, made safe if a damper forbids it."""
-        if dampers.b.size == 0:
+        if np.size(dampers.b) == 0:
             return None
-        a, b = np.asarray(dampers.A, dtype=float), np.asarray(dampers.b, dtype=float)
+        a, b = _rows(dampers)
         return self.solver.safe_stop(stop_within(stop, bounds), bounds, a, b)
 
     def _track(self, q: FloatArray, pose: FloatArray, jacobian: FloatArray,
@@ -416,7 +416,7 @@ class CooperativeServo:
                 and np.isfinite(solution.null_basis).all()):
             self.non_finite_results += 1
             return None, ServoState.HALTING
-        a, b = np.asarray(dampers.A, dtype=float), np.asarray(dampers.b, dtype=float)
+        a, b = _rows(dampers)
         result = self.solver.solve(solution.qd, solution.qd + solution.qd_null,
                                    solution.null_basis, secondary, bounds, a, b,
                                    stop_within(stop, bounds))
@@ -455,6 +455,12 @@ class CooperativeServo:
         (previous, self.command, self.feedforward, self.non_finite_results,
          self.solver_failures, self.infeasible_periods, self.acceleration_overrides) = saved
         self.previous = previous
+
+
+def _rows(dampers: DamperRows) -> tuple[FloatArray, FloatArray]:
+    """``A`` and ``b`` as C-contiguous float64 (one compiled signature for every source)."""
+    return (np.ascontiguousarray(dampers.A, dtype=np.float64),
+            np.ascontiguousarray(dampers.b, dtype=np.float64))
 
 
 def tracking_state(result: ConstrainedSolution, singular: bool) -> ServoState:
