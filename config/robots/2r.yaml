@@ -23,3 +23,13 @@ joints:
      limits: {lower: -pi, upper: pi, velocity: 3.0, acceleration: 10.0}}
 tip:
   position: [a8, -b8, d7 + d8]
+# Collision shapes (metres; chosen here to match the lengths above), each in the frame of the
+# body it belongs to (frames {1}, {2} start at the base origin, on both axes): the base below
+# the tilt axis, the cradle along the tilt axis y, the turntable's column up to G and its
+# table just below G (d7); the workpiece itself is given with the cell.
+collision:
+  - {name: base, frame: base_link, shape: box, size: [0.4, 0.3, 0.1], xyz: [0, 0, -0.2]}
+  - {name: cradle, frame: q5, shape: cylinder, radius: 0.06, length: 0.3, rpy: [pi/2, 0, 0]}
+  - {name: column, frame: q6, shape: cylinder, radius: 0.06, length: d7 - 0.09,
+     xyz: [0, 0, (d7 + 0.01)/2]}
+  - {name: table, frame: q6, shape: cylinder, radius: 0.2, length: 0.04, xyz: [0, 0, d7 - 0.02]}

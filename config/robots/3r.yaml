@@ -25,3 +25,16 @@ joints:
 tip:
   position: [l1, l2, l0 + l3]   # eq. 38 at q = 0
   rpy: [0, 0, pi/2]             # x_tool along y0, y_tool along -x0: reproduces eq. 37
+# Collision shapes (metres; chosen here to match the lengths above): each in the frame of the
+# link it belongs to (frame {i}: origin at the joint's point p_i, axes aligned with the base
+# at q = 0). A pedestal up to just below joint 1, the hub from joint 1 to joint 2 along x,
+# the upper arm from joint 2 to joint 3 along y, the wrist from joint 3 up to the tool point.
+collision:
+  - {name: pedestal, frame: base_link, shape: cylinder, radius: 0.08, length: l0 - 0.08,
+     xyz: [0, 0, (l0 - 0.08)/2]}
+  - {name: hub, frame: q1, shape: capsule, radius: 0.05, length: l1, xyz: [l1/2, 0, 0],
+     rpy: [0, pi/2, 0]}
+  - {name: upper_arm, frame: q2, shape: capsule, radius: 0.045, length: l2 - 0.06,
+     xyz: [0, (l2 + 0.06)/2, 0], rpy: [pi/2, 0, 0]}
+  - {name: wrist, frame: q3, shape: capsule, radius: 0.035, length: l3 - 0.08,
+     xyz: [0, 0, l3/2], rpy: [0, 0, 0]}

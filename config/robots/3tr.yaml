@@ -29,3 +29,15 @@ joints:
      limits: {lower: -pi, upper: pi, velocity: 3.0, acceleration: 10.0}}
 tip:
   position: [lx, ly, lz]
+# Collision shapes (metres; chosen here to match the lengths and travels above), each in the
+# frame of the body it belongs to (every joint frame starts at the tool point, axes aligned
+# with the base at q = 0): the column that q1 moves along y (beside the arm, floor to 1.6 m),
+# the carriage that q2 moves up and down it (around the column), the horizontal arm that q3
+# slides along x beside the carriage (long enough for the whole travel), the spindle that q4
+# turns above the tool point. No two of them can come within 5 cm of each other.
+collision:
+  - {name: column, frame: q1, shape: box, size: [0.12, 0.12, 1.6], xyz: [-0.55, -0.17, -0.1]}
+  - {name: carriage, frame: q2, shape: box, size: [0.16, 0.16, 0.2], xyz: [-0.55, -0.17, 0.1]}
+  - {name: arm, frame: q3, shape: capsule, radius: 0.04, length: 1.2, xyz: [-0.6, 0, 0.1],
+     rpy: [0, pi/2, 0]}
+  - {name: spindle, frame: q4, shape: cylinder, radius: 0.035, length: 0.06, xyz: [0, 0, 0.03]}

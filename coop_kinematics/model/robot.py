@@ -26,6 +26,7 @@ from typing import Literal
 
 import numpy as np
 
+from coop_kinematics.model.collision import CollisionBody
 from coop_kinematics.model.expressions import Expression
 
 JointType = Literal["R", "T"]
@@ -127,7 +128,10 @@ class RobotModel:
     ``axes`` (n, 3), ``points`` (n, 3), ``revolute`` (n,) bool,
     ``frame_poses_zero`` (n, 4, 4) joint frames {1}..{n}, ``tip_pose_zero`` (4, 4);
     joint limits ``lower_limits``, ``upper_limits``, ``velocity_limits``,
-    ``acceleration_limits`` (n,), +-inf where a joint has no bound.
+    ``acceleration_limits`` (n,), +-inf where a joint has no bound. ``collision_bodies``:
+    the shapes fixed to its frames 0..n+1 (:mod:`coop_kinematics.model.collision`; a robot
+    file's ``collision:`` block, or a URDF's ``<collision>`` read by
+    :func:`~coop_kinematics.model.urdf_collision.with_urdf_collision`), empty when none.
 
     Example:
         >>> m = RobotModel.from_arrays("slider", ["x"], ["T"], [[1, 0, 0]], [[0, 0, 0]],
@@ -146,6 +150,7 @@ class RobotModel:
     tip_frame: str = "tool"
     source: str = "<memory>"
     description: str = ""
+    collision_bodies: tuple[CollisionBody, ...] = ()
 
     axes: np.ndarray = field(init=False, repr=False)
     points: np.ndarray = field(init=False, repr=False)

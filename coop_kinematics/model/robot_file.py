@@ -28,6 +28,21 @@ infinite (:class:`~coop_kinematics.model.robot.JointLimits`).
 Axes must have unit length: an axis whose length is within 1e-6 of 1 is
 normalised (so that rounded decimals are accepted); anything else is refused.
 
+An optional ``collision:`` block lists the robot's shapes (metres), each fixed to one frame
+(:mod:`coop_kinematics.model.collision`)::
+
+    collision:
+      - {name: pedestal, frame: base_link, shape: cylinder, radius: 0.08, length: 0.37,
+         xyz: [0, 0, 0.185]}
+      - {name: upper_arm, frame: q2, shape: capsule, radius: 0.045, length: 0.34,
+         xyz: [0, 0.23, 0], rpy: [pi/2, 0, 0]}
+
+``frame``: the base frame's name (frame 0), a joint's name (its frame {i}, the link joint i
+moves), the tip frame's name (n + 1), or the number 0..n+1. ``shape``: ``sphere``
+(``radius``), ``box`` (``size``: full edge lengths), ``cylinder`` or ``capsule`` (``radius``,
+``length``; axis = the shape's z). ``xyz``, ``rpy``: the shape's pose in that frame (the
+frame's origin is the joint's point p_i, its axes those of ``frame_rpy``); default 0.
+
 Every coordinate is a number or an expression of the declared lengths, read by
 :mod:`coop_kinematics.model.expressions` (never ``eval``). Every error is a
 :class:`RobotFileError` whose message is one line naming the file, the key
@@ -47,15 +62,30 @@ from typing import Any
 import yaml
 
 from coop_kinematics.model.builtin import builtin_robot_names, builtin_robot_path
+from coop_kinematics.model.collision import (
+    Box,
+    Capsule,
+    CollisionBody,
+    Cylinder,
+    Sphere,
+    pose_from_xyz_rpy,
+)
 from coop_kinematics.model.errors import RobotFileError
 from coop_kinematics.model.expressions import Expression, ExpressionError, parse_expression
-from coop_kinematics.model.robot import Joint, JointLimits, RobotModel, Vec3Expr
+from coop_kinematics.model.robot import (
+    Joint,
+    JointLimits,
+    RobotModel,
+    Vec3Expr,
+    rotation_from_rpy,
+)
 
 MAX_FILE_BYTES = 1_000_000
 MAX_JOINTS = 64
 AXIS_UNIT_TOLERANCE = 1e-6
 
-_TOP_KEYS = {"name", "description", "lengths", "base_frame", "tip_frame", "joints", "tip"}
+_TOP_KEYS = {"name", "description", "lengths", "base_frame", "tip_frame", "joints", "tip",
+             "collision"}
 _REQUIRED_TOP_KEYS = ("joints", "tip")
 _JOINT_KEYS = {"name", "type", "axis", "point", "frame_rpy", "limits"}
 _LIMIT_KEYS = {"lower", "upper", "velocity", "acceleration"}
@@ -211,6 +241,8 @@ def robot_from_mapping(data: Any, source: str, name: str | None = None) -> Robot
         r.fail("tip_frame", f"{tip_frame!r} is also a joint name")
     tip_position = r.vec3(tip["position"], "tip.position", lengths)
     tip_rpy = r.vec3(tip.get("rpy", [0, 0, 0]), "tip.rpy", lengths)
+    frame_names = (base_frame, *seen, tip_frame)  # frame k = its number in the paper
+    bodies = collision_block(r, data.get("collision", []), frame_names, lengths)
     return RobotModel(
         name=robot_name,
         joints=tuple(joints),
@@ -221,7 +253,67 @@ def robot_from_mapping(data: Any, source: str, name: str | None = None) -> Robot
         tip_frame=tip_frame,
         source=source,
         description=description,
+        collision_bodies=bodies,
     )
+
+
+def collision_block(r: _Reader, raw: Any, frame_names: tuple[str, ...],
+                    lengths: Mapping[str, float]) -> tuple[CollisionBody, ...]:
+    """The ``collision:`` block: a list of shapes, each fixed to one frame (module docstring).
+    ``frame_names``: the frames 0..n+1 by name (base frame, joints, tip frame)."""
+    if not isinstance(raw, list):
+        r.fail("collision", "must be a list of shapes (name, frame, shape, its sizes, "
+                            "optional xyz and rpy)")
+    bodies: list[CollisionBody] = []
+    names: set[str] = set()
+    for i, row in enumerate(raw):
+        key = f"collision[{i}]"
+        if not isinstance(row, dict):
+            r.fail(key, "must be a mapping with keys name, frame, shape and its sizes")
+        kind = row.get("shape")
+        if kind not in _SHAPE_KEYS:
+            r.fail(f"{key}.shape", f"must be one of {', '.join(sorted(_SHAPE_KEYS))}, got "
+                                   f"{kind!r}")
+        allowed = {"name", "frame", "shape", "xyz", "rpy", *_SHAPE_KEYS[kind]}
+        r.no_unknown_keys(row, allowed, key)
+        for required in ("name", "frame", *_SHAPE_KEYS[kind]):
+            if required not in row:
+                r.fail(f"{key}.{required}", "missing")
+        name = r.text(row, "name", key)
+        if name in names:
+            r.fail(f"{key}.name", f"duplicate shape name {name!r}")
+        names.add(name)
+        frame = row["frame"]
+        if frame in frame_names:
+            index = frame_names.index(frame)
+        elif isinstance(frame, int) and not isinstance(frame, bool) and (
+                0 <= frame < len(frame_names)):
+            index = frame
+        else:
+            r.fail(f"{key}.frame", f"must be one of {', '.join(frame_names)} or a number "
+                                   f"0..{len(frame_names) - 1}, got {frame!r}")
+        sizes = {k: r.expression(row[k], f"{key}.{k}", lengths).evaluate(lengths)
+                 for k in ("radius", "length") if k in row}
+        if "size" in row:
+            sizes["size"] = [e.evaluate(lengths) for e in r.vec3(row["size"], f"{key}.size",
+                                                                   lengths)]
+        xyz = [e.evaluate(lengths) for e in r.vec3(row.get("xyz", [0, 0, 0]), f"{key}.xyz",
+                                                    lengths)]
+        rpy = [e.evaluate(lengths) for e in r.vec3(row.get("rpy", [0, 0, 0]), f"{key}.rpy",
+                                                    lengths)]
+        try:
+            shape = _SHAPES[kind](**sizes)
+            body = CollisionBody(name, shape, index,
+                                 pose_from_xyz_rpy(xyz, rotation_from_rpy(*rpy)))
+        except ValueError as exc:
+            r.fail(key, str(exc))
+        bodies.append(body)
+    return tuple(bodies)
+
+
+_SHAPES = {"sphere": Sphere, "box": Box, "cylinder": Cylinder, "capsule": Capsule}
+_SHAPE_KEYS = {"sphere": ("radius",), "box": ("size",), "cylinder": ("radius", "length"),
+               "capsule": ("radius", "length")}
 
 
 class _Reader:
