@@ -21,6 +21,7 @@ import numpy as np
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.parameters import description_parameter_specs
 from coop_kinematics.ros import cooperation_node
+from coop_kinematics.ros.collision_parameters import COLLISION_PARAMETERS, collision_scene
 from coop_kinematics.ros.cooperation_node import base_pose_matrix
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
 from coop_kinematics.ros.io import COMMAND_OUT_TYPES
@@ -127,6 +128,7 @@ PARAMETERS = (
         "relative_twist_cmd / relative_pose_cmd subscription QoS (keep last 10): "
         "'sensor_data' (best effort, matches every publisher) or 'reliable'.",
         choices=_INPUT["joint_states_qos"].choices),
+    *COLLISION_PARAMETERS,
     *runtime_specs(),
 )
 
@@ -177,14 +179,20 @@ def servo_config(values: Mapping[str, Any]) -> ServoConfig:
 
 def servo_for_pair(values: Mapping[str, Any], robots: Mapping[str, Any],
                    limits: Mapping[str, JointLimitSet]) -> CooperativeServo:
-    """The servo of ``robots["tool"]`` and ``robots["part"]`` with their ``limits`` and the
-    base poses of the parameters (its constructor runs every kernel once: warm)."""
+    """The servo of ``robots["tool"]`` and ``robots["part"]`` with their ``limits``, the
+    base poses and the collision scene of the parameters (its constructor runs every kernel
+    and branch once: warm)."""
     cooperation = Cooperation(robots["tool"], robots["part"],
                               base_pose_matrix(values["tool_base_pose"]),
                               base_pose_matrix(values["part_base_pose"]))
-    return CooperativeServo(cooperation, JointLimitSet.concatenate(limits["tool"],
-                                                                   limits["part"]),
-                            servo_config(values))
+    scene = collision_scene(values, robots)
+    try:
+        return CooperativeServo(
+            cooperation, JointLimitSet.concatenate(limits["tool"], limits["part"]),
+            servo_config(values), collision=scene)
+    except ValueError as exc:  # the damper does not fit the period
+        raise ConfigurationError(f"parameters 'collision_gain' / 'publish_period': {exc}"
+                                 ) from exc
 
 
 def velocities_by_name(previous: np.ndarray, old: Mapping[str, Any],
