@@ -25,11 +25,13 @@ The motion is measured here independently of the servo and of ``Cooperation``:
 from __future__ import annotations
 
 import functools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from typing import Any
 
+import coal
 import numpy as np
 import pinocchio as pin
 from geometry_msgs.msg import PoseStamped, TwistStamped
@@ -235,6 +237,19 @@ class MeasuredPair:
                                     pinocchio_configuration(model, names, np.array(positions)))
         return self.bases[role] @ data.oMf[tip].homogeneous
 
+    def frame_poses(self, role: str, names: list[str], positions: list[float]
+                    ) -> list[np.ndarray]:
+        """The world poses of the ``role`` robot's frames 0..n+1 (base, joint frames, tip) by
+        Pinocchio: joint i of the model is frame {i}."""
+        model, tip = self.models[role]
+        data = self.data[role]
+        pin.framesForwardKinematics(model, data,
+                                    pinocchio_configuration(model, names, np.array(positions)))
+        base = self.bases[role]
+        n = self.robots[role].n_joints
+        return [base] + [base @ data.oMi[i].homogeneous for i in range(1, n + 1)] + [
+            base @ data.oMf[tip].homogeneous]
+
     def pose(self, tool_state: Any, part_state: Any) -> np.ndarray:
         """From two JointState messages (positions by name)."""
         return self.pose_at(tool_state.name, tool_state.position, part_state.name,
@@ -267,3 +282,49 @@ def twist_by_difference(first: np.ndarray, second: np.ndarray, dt: float) -> np.
     twist[:3] = (second[:3, 3] - first[:3, 3]) / dt
     twist[3:] = pin.log3(second[:3, :3] @ first[:3, :3].T) / dt
     return twist
+
+
+def coal_geometry(shape: Any) -> coal.CollisionGeometry:
+    """A primitive of ``coop_kinematics.model.collision`` as the test's own coal shape."""
+    kind = type(shape).__name__
+    if kind == "Sphere":
+        return coal.Sphere(shape.radius)
+    if kind == "Box":
+        return coal.Box(*map(float, shape.size))
+    if kind == "Capsule":
+        return coal.Capsule(shape.radius, shape.length)
+    if kind == "Cylinder":
+        return coal.Cylinder(shape.radius, shape.length)
+    raise NotImplementedError(f"no test shape for {kind}")
+
+
+class MeasuredDistance:
+    """The smallest signed distance between the tool robot's and the part robot's bodies,
+    measured independently of the servo's scene: the test's own coal shapes, placed from
+    Pinocchio's frame poses (``MeasuredPair.frame_poses``) and each body's origin."""
+
+    def __init__(self, pair: MeasuredPair) -> None:
+        self.pair = pair
+        self.bodies = {role: [(body.name, body.frame, body.origin, coal_geometry(body.shape))
+                              for body in robot.model.collision_bodies]
+                       for role, robot in pair.robots.items()}
+        self.request = coal.DistanceRequest()
+        self.request.enable_signed_distance = True
+
+    def between_robots(self, tool_state: Any, part_state: Any) -> tuple[float, str]:
+        """(distance m, "tool body / part body") of the closest tool/part pair."""
+        placed = {}
+        for role, state in (("tool", tool_state), ("part", part_state)):
+            frames = self.pair.frame_poses(role, list(state.name), list(state.position))
+            placed[role] = []
+            for name, frame, origin, geometry in self.bodies[role]:
+                pose = frames[frame] @ origin
+                placed[role].append((name, coal.CollisionObject(
+                    geometry, coal.Transform3s(pose[:3, :3], pose[:3, 3]))))
+        best = (math.inf, "")
+        for tool_name, tool_object in placed["tool"]:
+            for part_name, part_object in placed["part"]:
+                result = coal.DistanceResult()
+                d = coal.distance(tool_object, part_object, self.request, result)
+                best = min(best, (float(d), f"{tool_name} / {part_name}"))
+        return best

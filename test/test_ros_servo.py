@@ -23,6 +23,7 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from servo_cell import (
     SECOND,
+    MeasuredDistance,
     MeasuredPair,
     ServoCell,
     base_pose,
@@ -249,6 +250,59 @@ def test_stale_joint_states_bring_both_robots_to_zero_and_read_stale():
     assert values["part.stale"] == "True" and values["tool.stale"] == "False"
     assert values["part.stale_events"] == "1"
     assert "part robot stale" in status.message
+
+
+COLLISION_START = {"tool": [0.0, 0.45, 0.30, 0.1], "part": [0.6, 0.2]}
+TOWARD_THE_TABLE = [0.0, 0.07, -0.07, 0.0, 0.0, 0.0]  # part frame: the spindle into the table
+
+
+@pytest.mark.parametrize("collision_check", [True, False])
+def test_a_twist_into_the_part_robot_stops_at_the_safety_distance_measured_independently(
+        collision_check):
+    """3TR + 2R: a relative twist that drives the tool robot's spindle (link 4) into the part
+    robot's table (6 cm deep within 2.5 s without collision checking). The distance is
+    measured in the test (coal on the test's own shapes placed from Pinocchio's frame poses
+    of the published joint states), never by the servo's scene. Without collision checking
+    the same command goes through the table (the measurement sees it)."""
+    pair = measured_pair()
+    meter = MeasuredDistance(pair)
+    d_s = 0.01
+    periods = 260
+    parameters = {**SERVO, "collision_check": collision_check,
+                  "tool_lower_limits": [-1.0, -1.0, -1.0, -3.0],
+                  "tool_upper_limits": [1.0, 1.0, 1.0, 3.0]}
+    with RosHarness(executor=EXECUTOR) as ros:
+        cell = ServoCell(ros, parameters, COLLISION_START)
+        for _ in range(periods):
+            cell.period(command=twist_msg(cell.now_ns, "part", TOWARD_THE_TABLE))
+        cell.publish_states()
+        tool_states = cell.states["tool"].wait_for(periods + 1)
+        part_states = cell.states["part"].wait_for(periods + 1)
+        codes = [m.data for m in cell.status.wait_for(periods)]
+    measured = [meter.between_robots(t, p)
+                for t, p in zip(tool_states, part_states, strict=True)]
+    closest, where = min(measured)
+    print(f"collision_check {collision_check}: closest {closest * 1e3:.3f} mm ({where})")
+    states = [record.step.state for record in cell.records]
+    if not collision_check:
+        assert cell.servo.servo.collision is None
+        assert closest < d_s - 1e-3  # it would go through
+        return
+    assert closest >= d_s - 1e-3
+    assert closest < d_s + 1e-3  # it came up to d_s: the command did drive it there
+    slowed = [k for k, s in enumerate(states)
+              if s in (ServoState.COLLISION_SLOWING, ServoState.COLLISION_HALT)]
+    assert slowed and set(slowed) == set(range(slowed[0], periods))  # from then on
+    assert states[-1] in (ServoState.COLLISION_SLOWING, ServoState.COLLISION_HALT)
+    assert all(codes[k] in (StatusCode.DECELERATE_FOR_COLLISION,
+                            StatusCode.HALT_FOR_COLLISION) for k in slowed)
+    last = cell.records[-1].step
+    assert last.closest_pair == ("tool/spindle", "part/table") and last.active_constraints >= 1
+    assert last.min_distance == pytest.approx(measured[-2][0], abs=1e-5)
+    # it stops along the commanded direction: the last periods barely move
+    motion = twist_by_difference(pair.pose(tool_states[-2], part_states[-2]),
+                                 pair.pose(tool_states[-1], part_states[-1]), DT)
+    assert np.linalg.norm(motion) < 0.05 * np.linalg.norm(TOWARD_THE_TABLE)
 
 
 def test_status_codes_are_moveit_servos_where_the_meaning_is_the_same():
