@@ -351,6 +351,35 @@ def test_redundant_pair_near_an_obstacle_keeps_the_full_twist_and_the_distance(
     assert damped > 100  # the damper held the tip back while the twist stayed exact
 
 
+def test_a_damper_row_on_the_task_direction_caps_the_scale_exactly(arm_pair):
+    """A row that no null-space motion can satisfy (``A N = 0``): only slowing the task does;
+    DAQP's set-up itself finds stage 2 infeasible, and stage 1 gives s* = 1/2."""
+    v = np.array([0.01, -0.005, 0.008, 0.02, -0.03, 0.05])
+    jac0 = relative_jacobian(arm_pair, np.concatenate(ARM_Q), 6)
+    w = v / np.linalg.norm(v)
+
+    class TaskCap:
+        influence_distance, safety_distance, gain = D_INFLUENCE, D_SAFETY, 0.1
+
+        def damper_rows(self, q_tool, q_part):  # -w^T J qd = -s |v| >= -|v| / 2
+            row = -(relative_jacobian(arm_pair, np.concatenate((q_tool, q_part)), 6).T @ w)
+            return Rows(row[None, :], np.array([-0.5 * np.linalg.norm(v)]), np.array([0.03]),
+                        (("a", "b"),), 0.03, ("a", "b"))
+
+    assert np.linalg.norm(jac0.T @ w) > 0.1
+    servo = CooperativeServo(arm_pair, arm_limits(),
+                             ServoConfig(period_s=DT, nullspace_gain=0.0), collision=TaskCap())
+    pose_prev = None
+    for k, (q, out) in enumerate(run(servo, np.concatenate(ARM_Q), 60, v)):
+        pose = relative_pose(arm_pair, q, 6)
+        if k > 10:
+            assert out.task_scale == pytest.approx(0.5, abs=1e-9)
+            assert out.state is ServoState.COLLISION_SLOWING
+            twist = measured_twist(pose_prev, pose, DT)
+            np.testing.assert_allclose(twist, 0.5 * v, rtol=0, atol=1e-3 * np.linalg.norm(v))
+        pose_prev = pose
+
+
 # ----------------------------------------------------------------------------- states
 
 

@@ -293,11 +293,14 @@ class ConstrainedSolver:
     @staticmethod
     def _solve(model: daqp.Model, **data: FloatArray) -> tuple[FloatArray | None, int]:
         """Update and solve; on a failure other than infeasibility, once more from an empty
-        working set (a warm start from a very different period can stall)."""
-        model.update(**data)
-        x, _, flag, _ = model.solve()
-        if flag not in _OPTIMAL and flag != _INFEASIBLE:
-            model.update(sense=np.zeros(data["bupper"].size, dtype=np.intc))
+        working set (a warm start from a very different period can stall). DAQP's update
+        rejects a problem whose rows already contradict their bounds (e.g. a damper row on
+        the task direction alone, ``0 >= b - s A qd_t > 0``): that is infeasibility too."""
+        flag = model.update(**data)  # < 0: its setup already proves the problem infeasible
+        if flag >= 0:
+            x, _, flag, _ = model.solve()
+        if (flag not in _OPTIMAL and flag != _INFEASIBLE
+                and model.update(sense=np.zeros(data["bupper"].size, dtype=np.intc)) >= 0):
             x, _, flag, _ = model.solve()
         return (np.array(x) if flag in _OPTIMAL else None), flag
 
