@@ -68,7 +68,8 @@ def _arm_servo(collision=None) -> tuple[CooperativeServo, np.ndarray, np.ndarray
 
 
 def bench_servo_cpu(calls: int, repeats: int) -> list[Row]:
-    """CPU per servo period against evaluate + lstsq, for the seed pair and a redundant pair."""
+    """CPU per servo period against evaluate + lstsq, for the seed pair and a redundant pair;
+    then :func:`bench_servo_collision_cpu`."""
     rows = []
     v = [0.01, -0.005, 0.008, 0.02, -0.03, 0.05]
     for label, make in (("3tr + 2r (6 joints)", _seed_servo),
@@ -95,7 +96,7 @@ def bench_servo_cpu(calls: int, repeats: int) -> list[Row]:
                         "(undamped, no limits)"))
         rows.append(Row("servo", f"{label}: the same against a 1 kHz period", times["servo"],
                         1000.0, "µs/period", "< 1x (fits the period)"))
-    return rows
+    return rows + bench_servo_collision_cpu(calls, repeats)
 
 
 class FixedRows:

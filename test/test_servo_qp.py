@@ -562,7 +562,7 @@ def test_the_constructor_takes_every_branch_and_nothing_compiles_afterwards(
     if numba_enabled():  # the loop's own kernels (their callees compile with them)
         assert all(before[f"coop_kinematics.servo.{name}"] == 1 for name in (
             "constrained.task_rows_into", "constrained.largest_violation",
-            "constrained.scale_range", "constrained.active_counts",
+            "constrained.scale_range", "constrained.clip_and_count",
             "law.damped_solution_into", "law.mid_range_velocity", "law.pose_error",
             "law.twist_between_poses", "limits.motion_bounds_into",
             "limits.acceleration_ramp", "limits.offset_scale"))

@@ -2,8 +2,10 @@
 
 - :mod:`.law`: weighted damped least squares with Chiaverini's variable damping, the
   null-space pull toward mid-range, the pose error (eqs. S1-S6);
-- :mod:`.limits`: ``JointLimitSet``, velocity/position bounds (eq. L1), uniform scaling, the
-  acceleration ramp, ``limits_from_model``;
+- :mod:`.limits`: ``JointLimitSet``, velocity/position bounds (eq. L1), the period's motion
+  bounds (eq. C1), uniform scaling, the acceleration ramp, ``limits_from_model``;
+- :mod:`.constrained`: one constrained solve per period (eqs. C1-C4: limits and collision
+  dampers as constraints, task scaling, DAQP), the ``CollisionSource`` protocol;
 - :mod:`.commands`: ``TwistCommand``, ``PoseCommand`` and their validation (``Refusal``);
 - :mod:`.controller`: ``CooperativeServo`` (one period: ``step``), ``ServoConfig``,
   ``ServoState``, ``ServoStep``.

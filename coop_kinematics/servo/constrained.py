@@ -220,12 +220,14 @@ def scale_range(task_rows, lo, hi, rows):  # pragma: no cover - numba or plain
 
 
 @compiled
-def active_counts(qd, lo, hi, position_low, position_high, a, b, m, tolerance
-                  ):  # pragma: no cover - numba or plain
-    """``(active sides and rows, a position bound active, a damper row active)`` at ``qd``."""
+def clip_and_count(qd, lo, hi, position_low, position_high, a, b, m, tolerance
+                   ):  # pragma: no cover - numba or plain
+    """Clip ``qd`` into ``[lo, hi]`` in place (rounding of the solver); return ``(active
+    sides and rows, a position bound active, a damper row active)`` at the clipped ``qd``."""
     count = 0
     position = False
     for i in range(qd.size):
+        qd[i] = min(max(qd[i], lo[i]), hi[i])
         if qd[i] >= hi[i] - tolerance:
             count += 1
             position = position or position_high[i]
@@ -325,21 +327,22 @@ class ConstrainedSolver:
         n, k = self.n, null_basis.shape[1]
         rows = n + m
         task_rows_into(null_basis, qd_task, a, m, self.lp_rows, self.qp_rows, self.task_rows)
-        self.row_lo[:n], self.row_hi[:n] = bounds.lo, bounds.hi
-        self.row_lo[n:rows], self.row_hi[n:rows] = b, INFINITY
+        self.row_lo[:n], self.row_hi[:n] = bounds.lo, bounds.hi  # eq. C1
+        self.row_lo[n:rows], self.row_hi[n:rows] = b, INFINITY  # eq. C2
         self.row_lo[rows:], self.row_hi[rows:] = -INFINITY, INFINITY
         self.qp_rows[rows:] = 0.0
         self.lp_rows[rows:] = 0.0
         if k == 0:
             self.branches["ratio_test"] += 1
-            s_low, s_high = scale_range(self.task_rows, self.row_lo, self.row_hi, rows)
+            s_low, s_high = scale_range(self.task_rows, self.row_lo, self.row_hi,
+                                        rows)  # eq. C3 without z
             if s_low > s_high:
                 return self.safe_stop(stop, bounds, a, b, infeasible_task=True)
             return self._finish(s_high * qd_task, s_high, SolvePath.SCALED, bounds, a, b)
         z0 = self.qp_cost
         z0[:] = 0.0
         if qd_pull is not None:
-            z0[:k] = null_basis.T @ qd_pull
+            z0[:k] = null_basis.T @ qd_pull  # eq. C4: z_0 = N^T qd_0
         self.branches["qp_full_task"] += 1
         z, flag = self._stage_two(1.0, z0)
         scale = 1.0
@@ -347,7 +350,7 @@ class ConstrainedSolver:
             self.branches["lp"] += 1
             self.lp_lo[n + 1:], self.lp_hi[n + 1:] = self.row_lo, self.row_hi
             x, flag = self._solve(self.lp, A=self.lp_rows, bupper=self.lp_hi,
-                                  blower=self.lp_lo)  # eq. C3
+                                  blower=self.lp_lo)  # eq. C3: max s
             if x is None and flag == _INFEASIBLE:
                 return self.safe_stop(stop, bounds, a, b, infeasible_task=True)
             if x is not None:
@@ -365,7 +368,7 @@ class ConstrainedSolver:
                     scale, z = stage_one, x[1:]
         if z is None:
             return self._failed(stop, bounds, a, b)
-        qd = scale * qd_task + null_basis @ z[:k]
+        qd = scale * qd_task + null_basis @ z[:k]  # eqs. C3-C4: qd = s* qd_t + N z*
         return self._finish(qd, scale, SolvePath.SCALED, bounds, a, b)
 
     def _stage_two(self, scale: float, z0: FloatArray) -> tuple[FloatArray | None, int]:
@@ -376,7 +379,7 @@ class ConstrainedSolver:
         np.maximum(self.qp_lo, -INFINITY, out=self.qp_lo)
         np.minimum(self.qp_hi, INFINITY, out=self.qp_hi)
         return self._solve(self.qp, f=-z0, A=self.qp_rows, bupper=self.qp_hi,
-                           blower=self.qp_lo)
+                           blower=self.qp_lo)  # eq. C4
 
     def safe_stop(self, stop: FloatArray, bounds: MotionBounds, a: FloatArray, b: FloatArray,
                   infeasible_task: bool = False) -> ConstrainedSolution:
@@ -421,8 +424,7 @@ class ConstrainedSolver:
         active."""
         lo = bounds.lo if lo is None else lo
         hi = bounds.hi if hi is None else hi
-        np.clip(qd, lo, hi, out=qd)
-        count, position, damper = active_counts(
+        count, position, damper = clip_and_count(
             qd, lo, hi, bounds.position_low, bounds.position_high, a, b, b.size,
             FEASIBILITY_TOLERANCE)
         return ConstrainedSolution(qd, scale, path, int(count), bool(position), bool(damper))

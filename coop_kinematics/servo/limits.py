@@ -18,16 +18,15 @@ ROS-free. ``JointLimitSet`` holds per-joint arrays (``lower``, ``upper`` positio
    ``b(d) <= d / dt``: one period at ``b(d)`` never passes the limit. With ``a = inf``,
    ``b(d) = d / dt`` (full speed up to the limit, then a stop). A joint past a limit may
    only move back.
-2. **Uniform scaling** (:func:`uniform_scale`): the whole joint-velocity vector is multiplied
-   by the largest ``k`` in [0, 1] that puts every joint inside its bounds, so the direction of
-   the relative motion is kept (the limit scale factor in diagnostics).
-3. **Acceleration ramp** (:func:`acceleration_ramp`): the output moves from the previous
-   output toward that target by ``beta`` in [0, 1], the largest step with
-   ``|qd_i - qd_prev,i| <= a_i dt`` for every joint: all joints arrive together, and a ramp
-   from rest or to rest keeps the direction of the target.
-4. The ramped vector is scaled once more into the bounds of step 1 (position limits win over
-   the acceleration limit; by eq. L1's consistency this only happens when the target itself
-   jumps) and clipped against rounding.
+2. **Motion bounds** (:func:`motion_bounds`): those bounds intersected with the acceleration
+   limit, ``|qd_i - qd_prev,i| <= a_i dt``: eq. C1 of :mod:`coop_kinematics.servo.constrained`,
+   which holds them, with the collision dampers, as the constraints of one solve per period.
+3. **Uniform scaling** (:func:`uniform_scale`) and the **acceleration ramp**
+   (:func:`acceleration_ramp`: the output moves from the previous output toward a target by
+   the largest ``beta`` in [0, 1] with ``|qd_i - qd_prev,i| <= a_i dt``, all joints arriving
+   together) make the decelerating stop of a servo without a live command: the ramp toward
+   zero, scaled into the bounds of step 1 (position limits win over the acceleration limit;
+   by eq. L1's consistency that only happens when a measured position jumps).
 
 ``limits_from_model(robot)`` reads a robot description's limits (see its docstring).
 """
@@ -191,8 +190,8 @@ def motion_bounds_into(q, previous, lower, upper, velocity, acceleration, period
         h_pv = min(velocity[i], up, NO_BOUND)
         l_pv = -min(velocity[i], down, NO_BOUND)
         step = acceleration[i] * period
-        h = min(h_pv, previous[i] + step)
-        low = max(l_pv, previous[i] - step)
+        h = min(h_pv, previous[i] + step)  # eq. C1
+        low = max(l_pv, previous[i] - step)  # eq. C1
         position_high[i] = up < velocity[i] and up <= previous[i] + step
         position_low[i] = down < velocity[i] and -down >= previous[i] - step
         if low > h:
