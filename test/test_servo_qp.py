@@ -446,9 +446,12 @@ def linear_source(rng: np.random.Generator, q: np.ndarray, rows: int, gain: floa
     rows=st.integers(0, 40),
     speed=st.sampled_from([0.01, 0.3, 10.0]),
     pose=st.booleans(),
+    commanded=st.integers(0, 30),
 )
 def test_fuzz_never_a_limit_exceeded_never_non_finite_dampers_always_held(
-        seed_pair, arm_pair, pair, seed, rows, speed, pose):
+        seed_pair, arm_pair, pair, seed, rows, speed, pose, commanded):
+    """Random positions (some past a limit), 0-40 damper rows, twists or pose targets for the
+    first ``commanded`` periods, then none (the command expires: the stop, kept safe)."""
     rng = np.random.default_rng(seed)
     if pair == "seed":
         coop, lim, n_tool = seed_pair, SEED_LIMITS, 4
@@ -457,10 +460,13 @@ def test_fuzz_never_a_limit_exceeded_never_non_finite_dampers_always_held(
         coop, lim, n_tool = arm_pair, arm_limits(), 6
         q = rng.uniform(-2.9, 2.9, 13)
     source = linear_source(rng, q, rows, gain=float(rng.uniform(0.01, 0.5)))
-    servo = CooperativeServo(coop, lim, ServoConfig(period_s=DT), collision=source)
+    servo = CooperativeServo(coop, lim, ServoConfig(period_s=DT, command_timeout_s=0.005),
+                             collision=source)
     target = relative_pose(coop, q, n_tool) @ pose_matrix(list(rng.normal(size=6) * speed * 0.1))
 
     def command(s, now):
+        if now >= T0 + commanded * PERIOD_NS:
+            return
         if pose:
             s.accept(PoseCommand(now, target), now)
         else:
@@ -469,7 +475,7 @@ def test_fuzz_never_a_limit_exceeded_never_non_finite_dampers_always_held(
 
     previous, overrides = np.zeros(q.size), 0
     inside = (q >= lim.lower) & (q <= lim.upper)
-    for q_now, out in run(servo, q, 30, command=command):
+    for q_now, out in run(servo, q, 40, command=command):
         assert np.isfinite(out.qd).all()
         assert np.all(np.abs(out.qd) <= lim.velocity)
         after = q_now + out.qd * DT
