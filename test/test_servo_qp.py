@@ -351,6 +351,35 @@ def test_redundant_pair_near_an_obstacle_keeps_the_full_twist_and_the_distance(
     assert damped > 100  # the damper held the tip back while the twist stayed exact
 
 
+def test_a_damper_row_on_the_task_direction_caps_the_scale_exactly(arm_pair):
+    """A row that no null-space motion can satisfy (``A N = 0``): only slowing the task does;
+    DAQP's set-up itself finds stage 2 infeasible, and stage 1 gives s* = 1/2."""
+    v = np.array([0.01, -0.005, 0.008, 0.02, -0.03, 0.05])
+    jac0 = relative_jacobian(arm_pair, np.concatenate(ARM_Q), 6)
+    w = v / np.linalg.norm(v)
+
+    class TaskCap:
+        influence_distance, safety_distance, gain = D_INFLUENCE, D_SAFETY, 0.1
+
+        def damper_rows(self, q_tool, q_part):  # -w^T J qd = -s |v| >= -|v| / 2
+            row = -(relative_jacobian(arm_pair, np.concatenate((q_tool, q_part)), 6).T @ w)
+            return Rows(row[None, :], np.array([-0.5 * np.linalg.norm(v)]), np.array([0.03]),
+                        (("a", "b"),), 0.03, ("a", "b"))
+
+    assert np.linalg.norm(jac0.T @ w) > 0.1
+    servo = CooperativeServo(arm_pair, arm_limits(),
+                             ServoConfig(period_s=DT, nullspace_gain=0.0), collision=TaskCap())
+    pose_prev = None
+    for k, (q, out) in enumerate(run(servo, np.concatenate(ARM_Q), 60, v)):
+        pose = relative_pose(arm_pair, q, 6)
+        if k > 10:
+            assert out.task_scale == pytest.approx(0.5, abs=1e-9)
+            assert out.state is ServoState.COLLISION_SLOWING
+            twist = measured_twist(pose_prev, pose, DT)
+            np.testing.assert_allclose(twist, 0.5 * v, rtol=0, atol=1e-3 * np.linalg.norm(v))
+        pose_prev = pose
+
+
 # ----------------------------------------------------------------------------- states
 
 
@@ -417,9 +446,12 @@ def linear_source(rng: np.random.Generator, q: np.ndarray, rows: int, gain: floa
     rows=st.integers(0, 40),
     speed=st.sampled_from([0.01, 0.3, 10.0]),
     pose=st.booleans(),
+    commanded=st.integers(0, 30),
 )
 def test_fuzz_never_a_limit_exceeded_never_non_finite_dampers_always_held(
-        seed_pair, arm_pair, pair, seed, rows, speed, pose):
+        seed_pair, arm_pair, pair, seed, rows, speed, pose, commanded):
+    """Random positions (some past a limit), 0-40 damper rows, twists or pose targets for the
+    first ``commanded`` periods, then none (the command expires: the stop, kept safe)."""
     rng = np.random.default_rng(seed)
     if pair == "seed":
         coop, lim, n_tool = seed_pair, SEED_LIMITS, 4
@@ -428,10 +460,13 @@ def test_fuzz_never_a_limit_exceeded_never_non_finite_dampers_always_held(
         coop, lim, n_tool = arm_pair, arm_limits(), 6
         q = rng.uniform(-2.9, 2.9, 13)
     source = linear_source(rng, q, rows, gain=float(rng.uniform(0.01, 0.5)))
-    servo = CooperativeServo(coop, lim, ServoConfig(period_s=DT), collision=source)
+    servo = CooperativeServo(coop, lim, ServoConfig(period_s=DT, command_timeout_s=0.005),
+                             collision=source)
     target = relative_pose(coop, q, n_tool) @ pose_matrix(list(rng.normal(size=6) * speed * 0.1))
 
     def command(s, now):
+        if now >= T0 + commanded * PERIOD_NS:
+            return
         if pose:
             s.accept(PoseCommand(now, target), now)
         else:
@@ -440,7 +475,7 @@ def test_fuzz_never_a_limit_exceeded_never_non_finite_dampers_always_held(
 
     previous, overrides = np.zeros(q.size), 0
     inside = (q >= lim.lower) & (q <= lim.upper)
-    for q_now, out in run(servo, q, 30, command=command):
+    for q_now, out in run(servo, q, 40, command=command):
         assert np.isfinite(out.qd).all()
         assert np.all(np.abs(out.qd) <= lim.velocity)
         after = q_now + out.qd * DT
@@ -533,7 +568,7 @@ def test_the_constructor_takes_every_branch_and_nothing_compiles_afterwards(
     if numba_enabled():  # the loop's own kernels (their callees compile with them)
         assert all(before[f"coop_kinematics.servo.{name}"] == 1 for name in (
             "constrained.task_rows_into", "constrained.largest_violation",
-            "constrained.scale_range", "constrained.active_counts",
+            "constrained.scale_range", "constrained.clip_and_count",
             "law.damped_solution_into", "law.mid_range_velocity", "law.pose_error",
             "law.twist_between_poses", "limits.motion_bounds_into",
             "limits.acceleration_ramp", "limits.offset_scale"))
