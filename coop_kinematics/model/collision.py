@@ -60,7 +60,7 @@ class Box:
 
     def __post_init__(self) -> None:
         size = _frozen_array(self.size, (3,), "box size")
-        for edge in size:
+        for edge in size.tolist():
             _positive(edge, "box edge length")
         object.__setattr__(self, "size", size)
 

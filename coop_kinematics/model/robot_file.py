@@ -55,7 +55,7 @@ import functools
 import keyword
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
@@ -67,6 +67,7 @@ from coop_kinematics.model.collision import (
     Capsule,
     CollisionBody,
     Cylinder,
+    HalfSpace,
     Sphere,
     pose_from_xyz_rpy,
 )
@@ -261,49 +262,63 @@ def collision_block(r: _Reader, raw: Any, frame_names: tuple[str, ...],
                     lengths: Mapping[str, float]) -> tuple[CollisionBody, ...]:
     """The ``collision:`` block: a list of shapes, each fixed to one frame (module docstring).
     ``frame_names``: the frames 0..n+1 by name (base frame, joints, tip frame)."""
+
+    def frame_of(row: dict, key: str) -> int:
+        frame = row["frame"]
+        if frame in frame_names:
+            return frame_names.index(frame)
+        if isinstance(frame, int) and not isinstance(frame, bool) and (
+                0 <= frame < len(frame_names)):
+            return frame
+        return r.fail(f"{key}.frame", f"must be one of {', '.join(frame_names)} or a number "
+                                      f"0..{len(frame_names) - 1}, got {frame!r}")
+
+    return shape_rows(r, raw, "collision", lengths, frame_of, with_frame=True)
+
+
+def shape_rows(r: _Reader, raw: Any, where: str, lengths: Mapping[str, float],
+               frame_of: Callable[[dict, str], int], with_frame: bool = False,
+               planes: bool = False) -> tuple[CollisionBody, ...]:
+    """A list of shape rows (name, shape, its sizes, optional xyz and rpy; ``frame`` when
+    ``with_frame``) as bodies on ``frame_of(row, key)``. ``planes``: also ``shape: plane``
+    (``normal``, ``offset``: the solid side normal . x <= offset, world obstacles only)."""
+    kinds = {**_SHAPE_KEYS, **({"plane": ("normal", "offset")} if planes else {})}
     if not isinstance(raw, list):
-        r.fail("collision", "must be a list of shapes (name, frame, shape, its sizes, "
-                            "optional xyz and rpy)")
+        r.fail(where, f"must be a list of shapes (name, {'frame, ' if with_frame else ''}"
+                      "shape, its sizes, optional xyz and rpy)")
     bodies: list[CollisionBody] = []
     names: set[str] = set()
     for i, row in enumerate(raw):
-        key = f"collision[{i}]"
+        key = f"{where}[{i}]"
         if not isinstance(row, dict):
-            r.fail(key, "must be a mapping with keys name, frame, shape and its sizes")
+            r.fail(key, f"must be a mapping with keys name, {'frame, ' if with_frame else ''}"
+                        "shape and its sizes")
         kind = row.get("shape")
-        if kind not in _SHAPE_KEYS:
-            r.fail(f"{key}.shape", f"must be one of {', '.join(sorted(_SHAPE_KEYS))}, got "
-                                   f"{kind!r}")
-        allowed = {"name", "frame", "shape", "xyz", "rpy", *_SHAPE_KEYS[kind]}
-        r.no_unknown_keys(row, allowed, key)
-        for required in ("name", "frame", *_SHAPE_KEYS[kind]):
+        if kind not in kinds:
+            r.fail(f"{key}.shape", f"must be one of {', '.join(sorted(kinds))}, got {kind!r}")
+        placed = () if kind == "plane" else ("xyz", "rpy")
+        fixed = ("frame",) if with_frame else ()
+        r.no_unknown_keys(row, {"name", "shape", *fixed, *placed, *kinds[kind]}, key)
+        for required in ("name", *fixed, *kinds[kind]):
             if required not in row:
                 r.fail(f"{key}.{required}", "missing")
         name = r.text(row, "name", key)
         if name in names:
             r.fail(f"{key}.name", f"duplicate shape name {name!r}")
         names.add(name)
-        frame = row["frame"]
-        if frame in frame_names:
-            index = frame_names.index(frame)
-        elif isinstance(frame, int) and not isinstance(frame, bool) and (
-                0 <= frame < len(frame_names)):
-            index = frame
-        else:
-            r.fail(f"{key}.frame", f"must be one of {', '.join(frame_names)} or a number "
-                                   f"0..{len(frame_names) - 1}, got {frame!r}")
+        frame = frame_of(row, key)
         sizes = {k: r.expression(row[k], f"{key}.{k}", lengths).evaluate(lengths)
-                 for k in ("radius", "length") if k in row}
-        if "size" in row:
-            sizes["size"] = [e.evaluate(lengths) for e in r.vec3(row["size"], f"{key}.size",
-                                                                   lengths)]
+                 for k in ("radius", "length", "offset") if k in row}
+        for k in ("size", "normal"):
+            if k in row:
+                sizes[k] = [e.evaluate(lengths) for e in r.vec3(row[k], f"{key}.{k}", lengths)]
         xyz = [e.evaluate(lengths) for e in r.vec3(row.get("xyz", [0, 0, 0]), f"{key}.xyz",
                                                     lengths)]
         rpy = [e.evaluate(lengths) for e in r.vec3(row.get("rpy", [0, 0, 0]), f"{key}.rpy",
                                                     lengths)]
         try:
             shape = _SHAPES[kind](**sizes)
-            body = CollisionBody(name, shape, index,
+            body = CollisionBody(name, shape, frame,
                                  pose_from_xyz_rpy(xyz, rotation_from_rpy(*rpy)))
         except ValueError as exc:
             r.fail(key, str(exc))
@@ -311,7 +326,8 @@ def collision_block(r: _Reader, raw: Any, frame_names: tuple[str, ...],
     return tuple(bodies)
 
 
-_SHAPES = {"sphere": Sphere, "box": Box, "cylinder": Cylinder, "capsule": Capsule}
+_SHAPES = {"sphere": Sphere, "box": Box, "cylinder": Cylinder, "capsule": Capsule,
+           "plane": HalfSpace}
 _SHAPE_KEYS = {"sphere": ("radius",), "box": ("size",), "cylinder": ("radius", "length"),
                "capsule": ("radius", "length")}
 
