@@ -444,6 +444,14 @@ def test_trajectory_output_holds_joint_names_and_one_point_a_period_ahead():
      "parameter 'tool_velocity_limits': joint 'q1' has no finite velocity limit"),
     (["-p", "tool_velocity_limits:=[1.0]", "-p", "part_velocity_limits:=[1.0]", "-p",
       "pose_gain:=200.0"], "pose_gain x period_s = 2 must be in [0, 1]"),
+    (["-p", "cell:=/nonexistent/cell.yaml"], "/nonexistent/cell.yaml: no such file"),
+    (["-p", 'tool_shapes:="[{name: tool, shape: cone, radius: 0.02}]"'],
+     "parameter 'tool_shapes'"),
+    (["-p", "srdf:=/nonexistent/pair.srdf"], "/nonexistent/pair.srdf"),
+    (["-p", "disabled_collision_pairs:=['tool/arm']"],
+     "parameter 'disabled_collision_pairs': 'tool/arm' is not two different names"),
+    (["-p", "disabled_collision_pairs:=['tool/arm part/nothing']"], "part/nothing"),
+    (["-p", "collision_gain:=5.0"], "parameters 'collision_gain' / 'publish_period'"),
 ])
 def test_bad_configuration_stops_at_start_with_one_line_and_exit_2(arguments, message):
     code = "import sys; from coop_kinematics.ros.servo_node import main; sys.exit(main())"

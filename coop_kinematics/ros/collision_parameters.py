@@ -12,7 +12,18 @@ each shape is, docs/ros-interface-servo.md how the servo uses them):
 - ``disabled_collision_pairs``: pairs never checked, each ``"name_a name_b"`` (scene body
   names such as ``tool/arm``, or link names);
 - ``tool_workpiece_margin``: negative (default) leaves the tool / workpiece pair out (the
-  task is to reach the surface); >= 0 checks it with that safety distance.
+  task is to reach the surface); >= 0 checks it with that safety distance;
+- ``cell``: a cell file (YAML: the world obstacles, ``model/cell_file.py``);
+- ``srdf``: an SRDF file whose ``<disable_collisions>`` pairs are left out, within each robot
+  (the pairs of one robot's links; pairs across the robots go in ``disabled_collision_pairs``);
+- ``tool_shapes`` / ``workpiece_shapes``: YAML rows of shapes on the tool robot's / part
+  robot's tip frame (the tool, the workpiece; rows as in a cell file);
+- ``mesh_search_paths``: where a URDF robot's ``package://`` and relative mesh files are
+  looked for (after the ament index), before the URDF's own directory.
+
+A robot from a robot file or a built-in brings its ``collision:`` block; a URDF robot given
+by ``<role>_robot`` (a .urdf file) or ``<role>_robot_description`` (text) brings its
+``<collision>`` shapes, read here with ``mesh_search_paths``.
 
 ``collision_scene(values, robots)`` builds the scene (None with ``collision_check`` false);
 a bad value raises :class:`~coop_kinematics.ros.params.ConfigurationError` naming the
@@ -22,13 +33,18 @@ parameter (the node then exits 2 with that one line).
 from __future__ import annotations
 
 from collections.abc import Mapping
+from pathlib import Path
 from typing import Any
 
 from coop_kinematics.collision import CollisionScene
+from coop_kinematics.model.cell_file import load_cell_file, tip_bodies
+from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.model.srdf import srdf_disabled_pairs
+from coop_kinematics.model.urdf_collision import urdf_collision_bodies
 from coop_kinematics.ros.cooperation_node import base_pose_matrix
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
 
-__all__ = ["COLLISION_PARAMETERS", "collision_scene", "disabled_pairs"]
+__all__ = ["COLLISION_PARAMETERS", "collision_scene", "disabled_pairs", "robot_bodies"]
 
 COLLISION_PARAMETERS = (
     ParameterSpec(
@@ -55,6 +71,27 @@ COLLISION_PARAMETERS = (
         "part/link1, or link names); empty strings are ignored.",
         read_only=True),
     ParameterSpec(
+        "cell", "", "Cell file (YAML) of the world obstacles (docs/collision.md); empty: none.",
+        read_only=True),
+    ParameterSpec(
+        "srdf", "",
+        "SRDF file: its <disable_collisions> pairs are not checked (within each robot); "
+        "empty: none.", read_only=True),
+    ParameterSpec(
+        "tool_shapes", "",
+        "The tool: YAML list of shapes on the tool robot's tip frame, rows as in a cell file "
+        "(e.g. '[{name: tool, shape: cylinder, radius: 0.02, length: 0.1, xyz: [0, 0, "
+        "-0.05]}]'); empty: none.", read_only=True),
+    ParameterSpec(
+        "workpiece_shapes", "",
+        "The workpiece: YAML list of shapes on the part robot's tip frame; empty: none.",
+        read_only=True),
+    ParameterSpec(
+        "mesh_search_paths", [""],
+        "Directories where a URDF's package:// and relative mesh files are looked for (after "
+        "the ament index, before the URDF's directory); empty strings are ignored.",
+        read_only=True),
+    ParameterSpec(
         "tool_workpiece_margin", -1.0,
         "Safety distance (m) of the tool against the workpiece; negative: that pair is not "
         "checked (reaching the surface is the task).",
@@ -77,6 +114,21 @@ def disabled_pairs(entries: list[str]) -> set[frozenset[str]]:
     return pairs
 
 
+def robot_bodies(values: Mapping[str, Any], role: str, robot: Any) -> tuple:
+    """The ``role`` robot's link shapes, its tool or workpiece shapes added."""
+    bodies = tuple(robot.model.collision_bodies)
+    searched = [path for path in values["mesh_search_paths"] if path]
+    given = values[f"{role}_robot"].strip()
+    if not bodies and given.lower().endswith(".urdf"):
+        bodies = urdf_collision_bodies(Path(given).read_bytes(), robot.model, given,
+                                       Path(given).resolve().parent, searched)
+    elif not bodies and not given and values[f"{role}_robot_description"].strip():
+        bodies = urdf_collision_bodies(values[f"{role}_robot_description"], robot.model,
+                                       f"{role}_robot_description", None, searched)
+    name = "tool_shapes" if role == "tool" else "workpiece_shapes"
+    return bodies + tip_bodies(values[name], robot.n_joints, f"parameter '{name}'")
+
+
 def collision_scene(values: Mapping[str, Any], robots: Mapping[str, Any]
                     ) -> CollisionScene | None:
     """The cell's scene for ``robots["tool"]`` and ``robots["part"]`` (see the module
@@ -85,11 +137,20 @@ def collision_scene(values: Mapping[str, Any], robots: Mapping[str, Any]
         return None
     margin = values["tool_workpiece_margin"]
     try:
+        bodies = {role: robot_bodies(values, role, robots[role]) for role in ("tool", "part")}
+        obstacles = load_cell_file(values["cell"]) if values["cell"] else ()
+        disabled = disabled_pairs(list(values["disabled_collision_pairs"]))
+        if values["srdf"]:
+            for role in ("tool", "part"):
+                links = {body.link for body in bodies[role]}
+                disabled |= srdf_disabled_pairs(values["srdf"], links, f"{role}/")
+    except (RobotFileError, OSError) as exc:
+        raise ConfigurationError(f"collision model: {exc}") from exc
+    try:
         return CollisionScene(
             robots["tool"], robots["part"], base_pose_matrix(values["tool_base_pose"]),
-            base_pose_matrix(values["part_base_pose"]),
-            robots["tool"].model.collision_bodies, robots["part"].model.collision_bodies,
-            disabled_pairs=disabled_pairs(list(values["disabled_collision_pairs"])),
+            base_pose_matrix(values["part_base_pose"]), bodies["tool"], bodies["part"],
+            obstacles, disabled_pairs=disabled,
             influence_distance=values["collision_influence_distance"],
             safety_distance=values["collision_safety_distance"],
             gain=values["collision_gain"],
