@@ -32,6 +32,7 @@ from servo_cell import (
     twist_by_difference,
 )
 from trajectory_msgs.msg import JointTrajectory
+from visualization_msgs.msg import MarkerArray
 
 from coop_kinematics import load_robot
 from coop_kinematics.ros.io import fill_pose
@@ -279,6 +280,11 @@ def test_a_twist_into_the_part_robot_stops_at_the_safety_distance_measured_indep
         tool_states = cell.states["tool"].wait_for(periods + 1)
         part_states = cell.states["part"].wait_for(periods + 1)
         codes = [m.data for m in cell.status.wait_for(periods)]
+        markers = None
+        if collision_check:  # ~/collision_markers (10 Hz, wall clock) at the final state
+            collector = ros.collect("/cooperative_servo/collision_markers", MarkerArray)
+            ros.wait_for_matching(collector)
+            markers = collector.wait_for(1)[-1]
     measured = [meter.between_robots(t, p)
                 for t, p in zip(tool_states, part_states, strict=True)]
     closest, where = min(measured)
@@ -299,6 +305,23 @@ def test_a_twist_into_the_part_robot_stops_at_the_safety_distance_measured_indep
     last = cell.records[-1].step
     assert last.closest_pair == ("tool/spindle", "part/table") and last.active_constraints >= 1
     assert last.min_distance == pytest.approx(measured[-2][0], abs=1e-5)
+    # the markers: every body in world_frame, the closest pair's segment red at d_s
+    bodies = [m for m in markers.markers if m.ns == "bodies" and m.id < 1000]
+    assert len(bodies) == len(cell.servo.servo.collision.names)
+    assert all(m.header.frame_id == "world" for m in markers.markers)
+    (lines,) = [m for m in markers.markers if m.ns == "pairs"]
+    segments = [(np.array([a.x, a.y, a.z]), np.array([b.x, b.y, b.z]), c)
+                for a, b, c in zip(lines.points[::2], lines.points[1::2], lines.colors[::2],
+                                   strict=True)]
+    shortest = min(segments, key=lambda seg: np.linalg.norm(seg[0] - seg[1]))
+    assert np.linalg.norm(shortest[0] - shortest[1]) == pytest.approx(measured[-1][0],
+                                                                       abs=1e-5)
+    assert (shortest[2].r, shortest[2].g) == pytest.approx((1.0, 0.0), abs=1e-3)
+    spindle = bodies[cell.servo.servo.collision.names.index("tool/spindle")]
+    frames = pair.frame_poses("tool", list(tool_states[-1].name), list(tool_states[-1].position))
+    expected = frames[4] @ load_robot("3tr").model.collision_bodies[3].origin
+    p = spindle.pose.position
+    np.testing.assert_allclose([p.x, p.y, p.z], expected[:3, 3], rtol=0, atol=1e-9)
     # it stops along the commanded direction: the last periods barely move
     motion = twist_by_difference(pair.pose(tool_states[-2], part_states[-2]),
                                  pair.pose(tool_states[-1], part_states[-1]), DT)

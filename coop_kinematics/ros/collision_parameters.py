@@ -18,6 +18,7 @@ each shape is, docs/ros-interface-servo.md how the servo uses them):
   (the pairs of one robot's links; pairs across the robots go in ``disabled_collision_pairs``);
 - ``tool_shapes`` / ``workpiece_shapes``: YAML rows of shapes on the tool robot's / part
   robot's tip frame (the tool, the workpiece; rows as in a cell file);
+- ``collision_markers_period`` (0.1 s): ``~/collision_markers`` (``ros/collision_markers.py``);
 - ``mesh_search_paths``: where a URDF robot's ``package://`` and relative mesh files are
   looked for (after the ament index), before the URDF's own directory.
 
@@ -91,6 +92,11 @@ COLLISION_PARAMETERS = (
         "Directories where a URDF's package:// and relative mesh files are looked for (after "
         "the ament index, before the URDF's directory); empty strings are ignored.",
         read_only=True),
+    ParameterSpec(
+        "collision_markers_period", 0.1,
+        "Period (s) of ~/collision_markers (visualization_msgs/MarkerArray in world_frame: "
+        "the bodies, and the pairs within the influence distance); 0: not published.",
+        minimum=0.0, maximum=3600.0, read_only=True),
     ParameterSpec(
         "tool_workpiece_margin", -1.0,
         "Safety distance (m) of the tool against the workpiece; negative: that pair is not "

@@ -9,8 +9,11 @@ base poses are chosen as in ``cooperation`` (same parameters;
   ``relative_pose_cmd`` (PoseStamped) (messages read in ``ros.io``; the last command
   received wins, refused ones are counted by reason, logged at most once a second, ignored).
 - Out, on a timer every ``publish_period`` from the latest state of each robot:
-  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.io.CommandOutputs``);
-  ``/diagnostics`` (``ros.diagnostics.servo_status``).
+  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.io.CommandOutputs``), ``~/status``
+  (``ros.servo_status``); ``/diagnostics`` (``ros.diagnostics.servo_status``);
+  ``~/collision_markers`` on its own timer (``ros.collision_markers``).
+- ``~/pause_servo`` (``ros.servo_status.PauseSwitch``); the collision scene from the
+  parameters (``ros.collision_parameters``).
 
 ``CooperativeServoNode(start_timer=True, clock_ns=None, **node_kwargs)``: with
 ``start_timer=False`` and a ``clock_ns`` callable a harness steps it itself (``step()``), the
@@ -30,6 +33,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Int8
 from std_srvs.srv import SetBool
 
+from coop_kinematics.ros.collision_markers import CollisionMarkers
 from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, servo_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.io import (
@@ -41,9 +45,10 @@ from coop_kinematics.ros.io import (
 )
 from coop_kinematics.ros.params import declare_parameters
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
-from coop_kinematics.ros.robot_description import names_last_matched, robot_or_description
+from coop_kinematics.ros.robot_description import names_last_matched, role_descriptions
 from coop_kinematics.ros.servo_parameters import (
     PARAMETERS,
+    SUMMARY,
     joint_limits,
     servo_config,
     servo_for_pair,
@@ -83,6 +88,7 @@ class CooperativeServoNode(Node):
         self.robots: dict = {}
         self._limits: dict = {}
         self.sources: dict = {}
+        self.markers: CollisionMarkers | None = None
         self.servo: CooperativeServo | None = None
         self.part_frame = self.tool_frame = ""
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
@@ -103,22 +109,14 @@ class CooperativeServoNode(Node):
         self.create_service(SetBool, "~/pause_servo", self._on_pause)
         self.refused = {reason.value: 0 for reason in RefusalReason}
         self.last_refusal = ""
-        self.commands_accepted = 0
-        self.commands_without_model = 0
-        self.internal_errors = 0
-        self.cycles = 0
+        self.commands_accepted = self.commands_without_model = 0
+        self.internal_errors = self.cycles = 0
         self.periods_by_state = {state.value: 0 for state in ServoState}
         self.last_step: ServoStep | None = None
         self._at_rest = 0
         self._started_ns = self.clock_ns()
-        self.descriptions = {}
-        for role in ROLES:
-            source = robot_or_description(
-                self, values, f"{role}_", f"{role}/robot_description",
-                functools.partial(self._use_robot, role),
-                functools.partial(self._names_in_flight, role))
-            if source is not None:
-                self.descriptions[role] = source
+        self.descriptions = role_descriptions(self, values, ROLES, self._use_robot,
+                                              self._names_in_flight)
         self.diagnostics = DiagnosticsPublisher(
             self, f"{self.get_fully_qualified_name()}: cooperative_servo",
             self._hardware_id(), functools.partial(servo_status, self),
@@ -158,6 +156,7 @@ class CooperativeServoNode(Node):
         if servo is None:
             return
         self.servo = servo
+        self._use_markers(servo.collision)
         self.part_frame = values["part_frame"] or robots["part"].tip_frame
         self.tool_frame = values["tool_frame"] or robots["tool"].tip_frame
         self.outputs.set_robots({r: robots[r] for r in ROLES})
@@ -168,6 +167,22 @@ class CooperativeServoNode(Node):
             f"tool robot '{tool.name}' {list(tool.joint_names)} -> {self.tool_frame}; part "
             f"robot '{part.name}' {list(part.joint_names)} -> {self.part_frame}; every "
             f"{servo.config.period_s:g} s to {values['command_out_type']}")
+
+    def _use_markers(self, scene) -> None:
+        """~/collision_markers of ``scene`` (a rebuild replaces them), on their own timer."""
+        period = self._values["collision_markers_period"]
+        if scene is None or period <= 0.0:
+            return
+        if self.markers is not None:
+            self.destroy_publisher(self.markers.publisher)
+        else:
+            self.create_timer(period, self._publish_markers)
+        self.markers = CollisionMarkers(self, scene, self.world_frame)
+
+    def _publish_markers(self) -> None:
+        tool, part = self.sources["tool"], self.sources["part"]
+        if tool.q is not None and part.q is not None:
+            self.markers.publish(tool.q, part.q)
 
     # -- inputs ------------------------------------------------------------------------
 
@@ -270,17 +285,10 @@ class CooperativeServoNode(Node):
         self.status_publisher.publish(self.status)
         return out
 
-_SUMMARY = (
-    "Drives the tool robot and the part robot so that the tool moves relative to the part as "
-    "commanded (relative_twist_cmd or relative_pose_cmd): damped least squares on the relative "
-    "Jacobian, joint limits, command timeout; publishes <role>/commands or "
-    "<role>/joint_trajectory and /diagnostics."
-)
-
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``cooperative_servo``: returns 0 on shutdown, 2 on bad configuration."""
-    return run_node_main(CooperativeServoNode, args, "cooperative_servo", PARAMETERS, _SUMMARY)
+    return run_node_main(CooperativeServoNode, args, "cooperative_servo", PARAMETERS, SUMMARY)
 
 
 if __name__ == "__main__":

@@ -28,7 +28,7 @@ from coop_kinematics.ros.io import COMMAND_OUT_TYPES
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
 from coop_kinematics.servo import CooperativeServo, JointLimitSet, ServoConfig, limits_from_model
 
-__all__ = ["LIMIT_KINDS", "PARAMETERS", "joint_limits", "servo_config", "servo_for_pair",
+__all__ = ["LIMIT_KINDS", "PARAMETERS", "SUMMARY", "joint_limits", "servo_config", "servo_for_pair",
            "velocities_by_name"]
 
 LIMIT_KINDS = ("lower", "upper", "velocity", "acceleration")
@@ -130,6 +130,15 @@ PARAMETERS = (
         choices=_INPUT["joint_states_qos"].choices),
     *COLLISION_PARAMETERS,
     *runtime_specs(),
+)
+
+
+SUMMARY = (
+    "Drives the tool robot and the part robot so that the tool moves relative to the part as "
+    "commanded (relative_twist_cmd or relative_pose_cmd): one constrained solve per period "
+    "holds the joint limits and the collision dampers; command timeout, ~/pause_servo; "
+    "publishes <role>/commands or <role>/joint_trajectory, ~/status, ~/collision_markers "
+    "and /diagnostics."
 )
 
 
