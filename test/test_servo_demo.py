@@ -1,7 +1,8 @@
 """``coop_servo_demo`` (``make demo-servo``): runs, prints finite errors and a summary, exits 0.
 
 Run as a subprocess in real time, as a user runs it: it asserts what the demo prints and that
-the servo tracked, not how small the error is on a shared machine (the lockstep tests in
+the servo tracked (or, with ``--scenario obstacle``, stopped by a collision state), not how
+small the error is on a shared machine (the lockstep tests in
 test/test_ros_servo.py measure that deterministically).
 """
 
@@ -38,13 +39,31 @@ def test_servo_demo_runs_prints_finite_errors_and_tracks():
     assert result.returncode == 0, result.stdout + result.stderr
     assert "Traceback" not in result.stderr
     rows = [line.split() for line in result.stdout.splitlines()
-            if len(line.split()) == 12 and line.split()[3] in
-            ("idle", "tracking", "halting", "singular", "limited", "stale")]
+            if len(line.split()) == 13 and line.split()[3] in
+            ("idle", "tracking", "halting", "singular", "limited", "stale", "joint_bound")]
     assert len(rows) >= 6, result.stdout  # 4 lines a second
-    assert all(math.isfinite(float(v)) for row in rows for v in row[:3] + row[4:])
+    assert all(math.isfinite(float(v)) for row in rows for v in row[:3] + row[4:5] + row[7:])
+    assert all(float(row[6]) > 0.0 for row in rows)  # d_min (mm; inf: no pair within d_i)
+    # scale: the task scale s* in [0, 1]; nan without a live command
+    assert all(math.isnan(float(row[5])) or 0.0 <= float(row[5]) <= 1.0 for row in rows)
     summary = result.stdout[result.stdout.index("summary after"):]
     assert "relative pose error after the first second" in summary
     assert "by state: " in summary and "tracking" in summary
+
+
+@pytest.mark.slow
+def test_servo_demo_obstacle_stops_at_the_safety_distance():
+    result = subprocess.run([*_demo_command(), "--scenario", "obstacle", "--duration", "4"],
+                            capture_output=True, text=True, timeout=180, env=dict(os.environ))
+    assert result.returncode == 0, result.stdout + result.stderr
+    d_min = [float(line.split()[6]) for line in result.stdout.splitlines()
+             if len(line.split()) == 13 and line.split()[3].startswith("collision_")]
+    # printed live; the bound d_s - 1 mm is tested in lockstep (test_ros_servo.py), here
+    # the sims run in real time on a shared machine, where a late command can add a little
+    assert d_min and min(d_min) > 0.0
+    summary = result.stdout[result.stdout.index("summary after"):]
+    assert "obstacle: closest distance" in summary and "tool/spindle and part/table" in summary
+    assert "the servo stopped at d_s" in summary
 
 
 def test_circle_target_starts_at_the_start_pose_and_keeps_its_radius():

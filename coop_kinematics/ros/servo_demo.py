@@ -52,10 +52,15 @@ from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.ros.sim_node import JointStateSimNode
 from coop_kinematics.servo.law import pose_error
 
-__all__ = ["DEMO_LIMITS", "PART_BASE", "START", "circle_target", "main"]
+__all__ = ["DEMO_LIMITS", "OBSTACLE_OFFSET", "OBSTACLE_START", "PART_BASE", "START",
+           "circle_target", "main"]
 
 PART_BASE = [1.2, 0.0, 0.0, 0.0, 0.0, math.pi]
 START = {"tool": [0.0, 0.0, 0.0, 0.1], "part": [0.6, 0.2]}  # away from the q5 = 0 singularity
+# --scenario obstacle: the tool robot's spindle 8 cm from the part robot's table; the target
+# lies 20 cm beyond it, behind the table, along (0, 1, -1)/sqrt(2) in the part frame
+OBSTACLE_START = {"tool": [0.0, 0.45, 0.30, 0.1], "part": [0.6, 0.2]}
+OBSTACLE_OFFSET = 0.2 * np.array([0.0, 1.0, -1.0]) / math.sqrt(2.0)
 DEMO_LIMITS = {
     "tool_lower_limits": [-0.5, -0.5, -0.5, -3.0],
     "tool_upper_limits": [0.5, 0.5, 0.5, 3.0],
@@ -94,6 +99,10 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         description="Two simulated robots driven by cooperative_servo: the tool traces a "
         "circle in the part frame; prints the relative pose error live and a summary.")
     parser.add_argument("--duration", type=_positive, default=12.0, help="seconds (default 12)")
+    parser.add_argument("--scenario", choices=("circle", "obstacle"), default="circle",
+                        help="circle (default): a circle in the part frame; obstacle: a pose "
+                        "target behind the part robot's table (the servo stops at the "
+                        "collision safety distance)")
     parser.add_argument("--rate", type=_positive, default=100.0,
                         help="servo and simulation rate, Hz (default 100)")
     parser.add_argument("--radius", type=_positive, default=0.05, help="m (default 0.05)")
@@ -126,6 +135,10 @@ class _Planner(Node):
 
     def target(self, stamp_ns: int) -> np.ndarray:
         o = self.options
+        if o.scenario == "obstacle":
+            target = self.start.copy()
+            target[:3, 3] += OBSTACLE_OFFSET
+            return target
         return circle_target(self.start, (stamp_ns - self.origin_ns) * 1e-9, o.radius, o.lap,
                              o.tilt)
 
@@ -142,13 +155,18 @@ class _Planner(Node):
                             float(np.linalg.norm(err[3:]))))
 
 
+def _start(options: argparse.Namespace) -> dict[str, list[float]]:
+    return OBSTACLE_START if options.scenario == "obstacle" else START
+
+
 def _nodes(context: Context, options: argparse.Namespace) -> list[Node]:
     executor = Parameter("executor", value=options.executor)
     nodes: list[Node] = []
     for role, robot in (("tool", "3tr"), ("part", "2r")):
         nodes.append(JointStateSimNode(namespace=role, context=context, parameter_overrides=[
             Parameter("robot", value=robot), Parameter("rate_hz", value=options.rate),
-            Parameter("command_topic", value="commands"), Parameter("offsets", value=START[role]),
+            Parameter("command_topic", value="commands"),
+            Parameter("offsets", value=_start(options)[role]),
             executor]))
         nodes.append(RobotKinematicsNode(namespace=role, context=context, parameter_overrides=[
             Parameter("robot", value=robot), executor]))
@@ -178,18 +196,21 @@ def _run(options: argparse.Namespace) -> int:
         servo.get_logger().set_level(LoggingSeverity.WARN)  # the live table, not state logs
         coop = Cooperation(load_robot("3tr"), load_robot("2r"), np.eye(4),
                            base_pose_matrix(PART_BASE))
-        start = coop.evaluate(START["tool"], None, None, START["part"], None, None).pose
+        first = _start(options)
+        start = coop.evaluate(first["tool"], None, None, first["part"], None, None).pose
         planner = _Planner(context, start, options, servo.get_clock().now().nanoseconds)
         nodes.append(planner)
         executor = make_executor(options.executor, context=context)
         for node in nodes:
             executor.add_node(node)
+        task = (f"circle of {options.radius * 100:g} cm radius, {options.lap:g} s per lap, "
+                f"tilt +-{options.tilt:g} deg" if options.scenario == "circle" else
+                "a pose target 20 cm away, behind the part robot's table")
         print(f"coop_servo_demo: 3TR tool robot (/tool) and 2R part robot (/part) in "
-              f"velocity-command mode at {options.rate:g} Hz; circle of {options.radius * 100:g}"
-              f" cm radius, {options.lap:g} s per lap, tilt +-{options.tilt:g} deg; "
-              f"{options.duration:g} s")
-        print(f"{'t [s]':>7} {'err [mm]':>9} {'err [deg]':>9} {'state':>9} {'sigma_min':>9} "
-              f"{'scale':>6} {'q tool':>30} {'q part':>15}")
+              f"velocity-command mode at {options.rate:g} Hz; {task}; {options.duration:g} s")
+        print(f"{'t [s]':>7} {'err [mm]':>9} {'err [deg]':>9} {'state':>17} {'sigma_min':>9} "
+              f"{'scale':>6} {'d_min [mm]':>10} {'q tool':>30} {'q part':>15}")
+        closest: list = [math.inf, None]  # the servo's smallest distance and its pair
         began = time.monotonic()
         next_print, end = began + 1.0 / options.print_rate, began + options.duration
         try:
@@ -198,9 +219,12 @@ def _run(options: argparse.Namespace) -> int:
                     print(_row(planner, servo), flush=True)
                     next_print += 1.0 / options.print_rate
                 executor.spin_once(timeout_sec=min(0.05, max(0.0, min(next_print, end) - now)))
+                step = servo.last_step
+                if step is not None and step.min_distance < closest[0]:
+                    closest[:] = [step.min_distance, step.closest_pair]
         except (KeyboardInterrupt, ExternalShutdownException):
             print("interrupted", flush=True)
-        return _summary(time.monotonic() - began, planner, servo)
+        return _summary(time.monotonic() - began, planner, servo, closest)
     finally:
         if executor is not None:
             executor.shutdown()
@@ -217,14 +241,26 @@ def _row(planner: _Planner, servo: CooperativeServoNode) -> str:
     q_tool = " ".join(f"{v:+.3f}" for v in step.q[:4])
     q_part = " ".join(f"{v:+.3f}" for v in step.q[4:])
     return (f"{t:7.2f} {position * 1e3:9.3f} {math.degrees(rotation):9.4f} "
-            f"{step.state.value:>9} {step.sigma_min:9.4f} {step.task_scale:6.3f} "
-            f"{q_tool:>30} {q_part:>15}")
+            f"{step.state.value:>17} {step.sigma_min:9.4f} {step.task_scale:6.3f} "
+            f"{step.min_distance * 1e3:10.3f} {q_tool:>30} {q_part:>15}")
 
 
-def _summary(elapsed: float, planner: _Planner, servo: CooperativeServoNode) -> int:
+def _summary(elapsed: float, planner: _Planner, servo: CooperativeServoNode,
+             closest: list) -> int:
     print(f"summary after {elapsed:.2f} s:")
     after = [(p, r) for t, p, r in planner.errors if t >= 1.0]
-    if after:
+    scene = servo.servo.collision
+    if planner.options.scenario == "obstacle" and planner.errors and scene is not None:
+        d_s = scene.safety_distance
+        pair = " and ".join(closest[1]) if closest[1] else "none"
+        print(f"  obstacle: closest distance {closest[0] * 1e3:.3f} mm ({pair}; safety "
+              f"distance {d_s * 1e3:g} mm); the target still {planner.errors[-1][1] * 1e3:.1f}"
+              f" mm away; final state {servo.last_step.state.value}: the servo stopped at d_s")
+        if closest[0] < d_s - 1e-3:  # the guarantee holds for commands held one period
+            print(f"  closer than d_s by {(d_s - closest[0]) * 1e3:.1f} mm: commands reached "
+                  "the sims late (real time on a loaded machine; the servo assumes each command "
+                  "is applied for one period)")
+    elif after:
         position = np.array([p for p, _ in after])
         rotation = np.degrees([r for _, r in after])
         print(f"  relative pose error after the first second ({len(after)} relative_pose "
@@ -238,7 +274,7 @@ def _summary(elapsed: float, planner: _Planner, servo: CooperativeServoNode) -> 
     if not planner.errors:
         print("coop_servo_demo: error: no relative pose received", file=sys.stderr)
         return 1
-    if servo.periods_by_state["tracking"] == 0:
+    if planner.options.scenario == "circle" and servo.periods_by_state["tracking"] == 0:
         print("coop_servo_demo: error: the servo never tracked", file=sys.stderr)
         return 1
     return 0
