@@ -330,7 +330,7 @@ class CooperativeServo:
         q = np.concatenate((np.asarray(q_tool, dtype=float).reshape(-1),
                             np.asarray(q_part, dtype=float).reshape(-1)))
         bounds = motion_bounds(q, self.previous, self.limits, dt)
-        self.acceleration_overrides += bounds.acceleration_yielded
+        overridden = bounds.acceleration_yielded > 0
         stop, _ = acceleration_ramp(self.previous, np.zeros(self.n_joints),
                                     self.limits.acceleration, dt)
         info: dict[str, Any] = {}
@@ -361,7 +361,8 @@ class CooperativeServo:
             state = ServoState.HALTING if states_live else ServoState.STALE
         if solution is not None:
             self.solver_failures += solution.solver_failed
-            self.acceleration_overrides += solution.path is SolvePath.ACCELERATION_OVERRIDE
+            overridden |= solution.path is SolvePath.ACCELERATION_OVERRIDE
+        self.acceleration_overrides += overridden  # periods
         if state in (ServoState.IDLE, ServoState.HALTING):
             state = ServoState.IDLE if not out.any() else ServoState.HALTING
         self.previous = out
