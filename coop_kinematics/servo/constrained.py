@@ -63,7 +63,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from coop_kinematics.jit import compiled
-from coop_kinematics.servo.limits import MotionBounds
+from coop_kinematics.servo.limits import MotionBounds, stop_within
 
 __all__ = [
     "CollisionSource",
@@ -316,7 +316,8 @@ class ConstrainedSolver:
         ``qd_task`` = ``qd_t`` (eqs. S2-S3), ``qd_direct`` = ``qd_t + qd_null`` (eq. S5),
         ``null_basis`` = ``N`` (n, k), ``qd_pull`` = ``qd_0`` of eq. S4 or None; ``bounds``
         the period's :class:`MotionBounds`; ``a``, ``b`` the damper rows; ``stop`` the
-        decelerating stop ``ramp(qd_prev, 0)`` for branch 4.
+        decelerating stop ``ramp(qd_prev, 0)`` for branch 4 (scaled into the position bounds
+        there).
         """
         m = b.size
         if largest_violation(qd_direct, bounds.lo, bounds.hi, a, b, m) <= 0.0:
@@ -383,11 +384,13 @@ class ConstrainedSolver:
 
     def safe_stop(self, stop: FloatArray, bounds: MotionBounds, a: FloatArray, b: FloatArray,
                   infeasible_task: bool = False) -> ConstrainedSolution:
-        """``stop`` if it satisfies eqs. C1-C2, else branch 4 of the module docstring."""
+        """``stop`` (the ramp toward zero, scaled into the position bounds here) if it
+        satisfies eqs. C1-C2, else branch 4 of the module docstring."""
+        stop = stop_within(stop, bounds)
         m = b.size
         if not infeasible_task and largest_violation(stop, bounds.lo, bounds.hi, a, b, m) <= 0:
             self.branches["stop_feasible"] += 1
-            return self._finish(stop.copy(), 0.0, SolvePath.STOP, bounds, a, b)
+            return self._finish(stop, 0.0, SolvePath.STOP, bounds, a, b)
         if m > self.capacity:
             self._allocate(max(m, 2 * self.capacity))
         n = self.n
@@ -407,8 +410,8 @@ class ConstrainedSolver:
             if flag != _INFEASIBLE:
                 return self._failed(stop, bounds, a, b)
         self.branches["stop"] += 1
-        return self._finish(np.clip(stop, bounds.lo_pv, bounds.hi_pv), 0.0, SolvePath.STOP,
-                            bounds, a, b, bounds.lo_pv, bounds.hi_pv)
+        return self._finish(stop, 0.0, SolvePath.STOP, bounds, a, b, bounds.lo_pv,
+                            bounds.hi_pv)
 
     def _failed(self, stop: FloatArray, bounds: MotionBounds, a: FloatArray,
                 b: FloatArray) -> ConstrainedSolution:

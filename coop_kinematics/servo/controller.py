@@ -79,7 +79,7 @@ from coop_kinematics.servo.limits import (
     MotionBounds,
     acceleration_ramp,
     motion_bounds,
-    uniform_scale,
+    stop_within,
 )
 
 __all__ = ["CooperativeServo", "ServoConfig", "ServoState", "ServoStep"]
@@ -396,7 +396,7 @@ class CooperativeServo:
         if np.size(dampers.b) == 0:
             return None
         a, b = _rows(dampers)
-        return self.solver.safe_stop(stop_within(stop, bounds), bounds, a, b)
+        return self.solver.safe_stop(stop, bounds, a, b)
 
     def _track(self, q: FloatArray, pose: FloatArray, jacobian: FloatArray,
                bounds: MotionBounds, dampers: DamperRows, stop: FloatArray,
@@ -419,8 +419,7 @@ class CooperativeServo:
             return None, ServoState.HALTING
         a, b = _rows(dampers)
         result = self.solver.solve(solution.qd, solution.qd + solution.qd_null,
-                                   solution.null_basis, secondary, bounds, a, b,
-                                   stop_within(stop, bounds))
+                                   solution.null_basis, secondary, bounds, a, b, stop)
         self.infeasible_periods += result.path in (SolvePath.SAFE_STOP,
                                                    SolvePath.ACCELERATION_OVERRIDE,
                                                    SolvePath.STOP)
@@ -478,17 +477,6 @@ def tracking_state(result: ConstrainedSolution, singular: bool) -> ServoState:
     if s < 1.0 - TASK_SCALE_TOLERANCE:
         return ServoState.LIMITED
     return ServoState.TRACKING
-
-
-def stop_within(stop: FloatArray, bounds: MotionBounds) -> FloatArray:
-    """The decelerating stop scaled, then clipped, into the position bounds of eq. L1
-    (position limits win over the acceleration limit)."""
-    out = stop.copy()
-    k = uniform_scale(out, bounds.lo_pv, bounds.hi_pv)
-    if k < 1.0:
-        out *= k
-    np.clip(out, bounds.lo_pv, bounds.hi_pv, out=out)
-    return out
 
 
 def mid_range(limits: JointLimitSet) -> FloatArray:

@@ -47,6 +47,7 @@ __all__ = [
     "acceleration_ramp",
     "limits_from_model",
     "motion_bounds",
+    "stop_within",
     "uniform_scale",
     "velocity_bounds",
 ]
@@ -239,6 +240,18 @@ def uniform_scale(qd: FloatArray, lo: FloatArray, hi: FloatArray,
     so ``k = 0`` is always feasible.
     """
     return offset_scale(qd, lo, hi, np.zeros(qd.size) if base is None else base)
+
+
+def stop_within(stop: FloatArray, bounds: MotionBounds) -> FloatArray:
+    """The decelerating stop ``stop`` (a ramp toward zero) scaled, then clipped, into the
+    position bounds of eq. L1 (position limits win over the acceleration limit); a new
+    array."""
+    out = stop.copy()
+    k = uniform_scale(out, bounds.lo_pv, bounds.hi_pv)
+    if k < 1.0:
+        out *= k
+    np.clip(out, bounds.lo_pv, bounds.hi_pv, out=out)
+    return out
 
 
 @compiled
