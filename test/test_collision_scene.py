@@ -322,3 +322,52 @@ def test_bad_arguments_are_refused(seed_robots):
         scene.damper_rows([0.0, 0.0, math.nan, 0.0], [0.0, 0.0])
     with pytest.raises(ValueError, match="q_part must be 2 finite"):
         scene.damper_rows(np.zeros(4), np.zeros(3))
+
+
+def test_the_broadphase_never_drops_a_pair_within_reach(seed_robots):
+    """Over random configurations (the part robot 0.8 m from the tool robot, so that they
+    often come close), the pairs with rows are exactly the checked pairs whose distance
+    (every pair through coal, no broadphase) is below d_i."""
+    tool, part = seed_robots
+    seed_scene = CollisionScene(tool, part, np.eye(4), pose_matrix([0.8, 0.2, 0.0], (
+        0.0, 0.0, math.pi)), tool.model.collision_bodies, part.model.collision_bodies)
+    rng = np.random.default_rng(5)
+    lower = np.r_[tool.lower_limits, part.lower_limits]
+    upper = np.r_[tool.upper_limits, part.upper_limits]
+    within = 0
+    for _ in range(400):
+        q = rng.uniform(lower, upper)
+        rows = seed_scene.damper_rows(q[:4], q[4:])
+        near = {pair for pair, d in seed_scene.distances(q[:4], q[4:]).items() if d < D_I}
+        assert set(rows.pairs) == near
+        within += len(near)
+    assert within >= 15
+
+
+def test_segment_distances_and_bounding_capsules():
+    """Segment distances against a dense sampling of both segments (never above it, within
+    its resolution); every vertex of a box and of a random hull within its capsule."""
+    from coop_kinematics.collision.geometry import bounding_capsule, segment_distances
+    from coop_kinematics.model.collision import ConvexMesh
+
+    rng = np.random.default_rng(2)
+    s = np.linspace(0.0, 1.0, 801)
+    for case in range(300):
+        p0, p1, q0, q1 = rng.normal(size=(4, 1, 3))
+        if case % 5 == 1:
+            p1 = p0.copy()  # a point
+        if case % 7 == 2:
+            q1 = q0 + 0.5 * (p1 - p0)  # parallel
+        d = segment_distances(p0, p1, q0, q1)[0]
+        sampled = np.linalg.norm((p0 + (p1 - p0) * s[:, None])[:, None]
+                                 - (q0 + (q1 - q0) * s[:, None])[None], axis=2).min()
+        assert sampled - 0.01 <= d <= sampled + 1e-12
+    hull = ConvexMesh(rng.normal(size=(60, 3)) * [0.3, 0.05, 0.08])
+    for shape, points in ((Box([0.4, 0.1, 0.2]), np.array(
+            [[x, y, z] for x in (-0.2, 0.2) for y in (-0.05, 0.05) for z in (-0.1, 0.1)])),
+            (hull, hull.vertices)):
+        p0, p1, radius = bounding_capsule(shape)
+        gaps = segment_distances(np.tile(p0, (len(points), 1)), np.tile(p1, (len(points), 1)),
+                                 points, points)
+        assert gaps.max() <= radius + 1e-12
+        assert radius < 0.2  # about the long axis, not a ball

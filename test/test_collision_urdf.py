@@ -238,3 +238,27 @@ def test_bad_collision_elements_are_one_line_errors(tmp_path: Path, mesh: str, m
     text = str(error.value)
     assert text.startswith(f"{path}: {message}"), text
     assert "\n" not in text
+
+
+def test_the_broadphase_never_drops_a_ur5_panda_pair_within_reach():
+    """UR5 + Panda facing each other 0.9 m apart: over random configurations the pairs with
+    rows are exactly the checked pairs closer than d_i by coal (no broadphase)."""
+    robots = []
+    for name in ("ur5", "panda"):
+        base, tip, _ = example_robot_chain(name)
+        robots.append(load_robot(model_with_collision_from_urdf_file(example_robot_urdf(name),
+                                                                     base, tip)))
+    part_base = np.eye(4)
+    part_base[:3, :3] = [[-1, 0, 0], [0, -1, 0], [0, 0, 1]]
+    part_base[:3, 3] = [0.9, 0.0, 0.0]
+    scene = CollisionScene(*robots, np.eye(4), part_base, robots[0].model.collision_bodies,
+                           robots[1].model.collision_bodies)
+    rng = np.random.default_rng(8)
+    within = 0
+    for _ in range(40):
+        q_tool, q_part = rng.uniform(-2.5, 2.5, 6), rng.uniform(-2.5, 2.5, 7)
+        rows = scene.damper_rows(q_tool, q_part)
+        near = {pair for pair, d in scene.distances(q_tool, q_part).items() if d < 0.05}
+        assert set(rows.pairs) == near
+        within += len(near)
+    assert within >= 40

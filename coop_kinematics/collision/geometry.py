@@ -61,3 +61,62 @@ def bounding_sphere(shape: Shape) -> tuple[np.ndarray, float]:
         centre = (vertices.min(axis=0) + vertices.max(axis=0)) / 2.0
         return centre, float(np.linalg.norm(vertices - centre, axis=1).max())
     raise TypeError(f"no bounding sphere for {type(shape).__name__}")
+
+
+def bounding_capsule(shape: Shape) -> tuple[np.ndarray, np.ndarray, float]:
+    """(segment end p0, segment end p1, radius), in the shape's frame, of a capsule that
+    contains the shape (not for a half-space): exact for spheres, capsules and cylinders; for
+    boxes and convex meshes the capsule of their vertices about their longest principal
+    axis (convex, so containing the vertices contains the hull)."""
+    if isinstance(shape, Sphere):
+        return np.zeros(3), np.zeros(3), shape.radius
+    if isinstance(shape, (Cylinder, Capsule)):
+        half = np.array([0.0, 0.0, shape.length / 2.0])
+        return -half, half, shape.radius
+    if isinstance(shape, Box):
+        corners = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)])
+        return _capsule_of_points(corners * np.asarray(shape.size) / 2.0)
+    if isinstance(shape, ConvexMesh):
+        return _capsule_of_points(shape.vertices)
+    raise TypeError(f"no bounding capsule for {type(shape).__name__}")
+
+
+def _capsule_of_points(points: np.ndarray) -> tuple[np.ndarray, np.ndarray, float]:
+    centre = points.mean(axis=0)
+    _, _, axes = np.linalg.svd(points - centre)
+    axis = axes[0]
+    along = (points - centre) @ axis
+    across = np.linalg.norm(points - centre - np.outer(along, axis), axis=1)
+    radius = float(across.max())
+    reach = np.sqrt(np.maximum(radius**2 - across**2, 0.0))
+    start, end = float((along + reach).min()), float((along - reach).max())
+    if start > end:  # a short body: one ball about the middle
+        middle = (start + end) / 2.0
+        point = centre + middle * axis
+        return point, point, float(np.linalg.norm(points - point, axis=1).max())
+    # each point is within the radius of the segment [start, end] (its foot, or an end)
+    return centre + start * axis, centre + end * axis, radius
+
+
+def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray
+                      ) -> np.ndarray:
+    """(m,) distances between the segments [p0, p1] and [q0, q1] ((m, 3) each), by the clamped
+    closest points of Ericson, *Real-Time Collision Detection* (2005), sec. 5.1.9."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a = np.einsum("ij,ij->i", d1, d1)
+    e = np.einsum("ij,ij->i", d2, d2)
+    f = np.einsum("ij,ij->i", d2, r)
+    c = np.einsum("ij,ij->i", d1, r)
+    b = np.einsum("ij,ij->i", d1, d2)
+    tiny = 1e-18
+    safe_a, safe_e = np.where(a > tiny, a, 1.0), np.where(e > tiny, e, 1.0)
+    denominator = a * e - b * b
+    s = np.where(denominator > tiny, np.clip((b * f - c * e) / np.where(
+        denominator > tiny, denominator, 1.0), 0.0, 1.0), 0.0)
+    t = np.where(e > tiny, (b * s + f) / safe_e, 0.0)
+    s = np.where((t < 0.0) | (e <= tiny), np.clip(-c / safe_a, 0.0, 1.0), np.where(
+        t > 1.0, np.clip((b - c) / safe_a, 0.0, 1.0), s))
+    s = np.where(a > tiny, s, 0.0)
+    t = np.where(a > tiny, t, f / safe_e)  # p a point: its foot on q
+    t = np.clip(t, 0.0, 1.0)
+    return np.linalg.norm(p0 + d1 * s[:, None] - q0 - d2 * t[:, None], axis=1)

@@ -6,9 +6,9 @@ functor and buffer is made in its constructor; a query builds nothing. One query
 
 1. each frame that carries a body is evaluated once, by its generated evaluator (pose and
    base-frame Jacobian, linear rows first), and placed in the world by its robot's base pose;
-2. broadphase: per body a bounding sphere; a pair whose spheres are ``influence_distance`` or
-   more apart (for a half-space: the sphere's height above it) is skipped, since its
-   distance is at least that (numpy, all pairs at once);
+2. broadphase: per body a bounding sphere, then a bounding capsule; a pair whose spheres or
+   capsules are ``influence_distance`` or more apart (for a half-space: their height above
+   it) is skipped, since its distance is at least that (numpy, all pairs at once);
 3. narrow phase: coal's distance between the two shapes (signed: negative when they
    overlap), its witness points p_a, p_b and normal;
 4. a row per pair closer than ``influence_distance`` (eq. C2), from the witness points' point
@@ -24,7 +24,12 @@ from dataclasses import dataclass
 import coal
 import numpy as np
 
-from coop_kinematics.collision.geometry import bounding_sphere, coal_geometry
+from coop_kinematics.collision.geometry import (
+    bounding_capsule,
+    bounding_sphere,
+    coal_geometry,
+    segment_distances,
+)
 from coop_kinematics.collision.jacobian import point_jacobian
 from coop_kinematics.collision.pairs import OBSTACLE, PART, TOOL, SceneBody, checked_pairs
 from coop_kinematics.model.collision import WORLD, CollisionBody, HalfSpace, renamed
@@ -208,10 +213,12 @@ class CollisionScene:
         is_halfspace = [isinstance(e.body.shape, HalfSpace) for e in entries]
         spheres = [(np.zeros(3), 0.0) if flat else bounding_sphere(e.body.shape)
                    for e, flat in zip(entries, is_halfspace, strict=True)]
-        self._centres_in_frame = np.array(
-            [entry.body.origin[:3, :3] @ centre + entry.body.origin[:3, 3]
-             for entry, (centre, _) in zip(entries, spheres, strict=True)]).reshape(-1, 3)
+        self._centres_local = np.array([centre for centre, _ in spheres]).reshape(-1, 3)
         radii = np.array([radius for _, radius in spheres])
+        capsules = [(np.zeros(3), np.zeros(3), 0.0) if flat else bounding_capsule(e.body.shape)
+                    for e, flat in zip(entries, is_halfspace, strict=True)]
+        self._capsule_ends = np.array([[p0, p1] for p0, p1, _ in capsules]).reshape(-1, 2, 3)
+        capsule_radii = np.array([radius for _, _, radius in capsules])
 
         # the pairs, each with its coal functor and its d_s, d_i
         self._geometries = [coal_geometry(e.body.shape) for e in entries]
@@ -227,6 +234,7 @@ class CollisionScene:
         self._safety = np.where(tip_pair, margin, d_s)
         self._influence = np.where(tip_pair, margin + (d_i - d_s), d_i)
         halfspace_pair = np.array([is_halfspace[j] for j in self._pair_b], dtype=bool)
+        self._is_halfspace_pair = halfspace_pair
         self._halfspace_pairs = np.flatnonzero(halfspace_pair)
         self._hs_normal = np.array([entries[self._pair_b[k]].body.shape.normal
                                     for k in self._halfspace_pairs]).reshape(-1, 3)
@@ -237,6 +245,10 @@ class CollisionScene:
         # gap (or height above the half-space) is then below d_i
         self._broadphase_limit = (self._influence + radii[self._pair_a] + radii[self._pair_b]
                                   + hs_offset) if pairs else np.zeros(0)
+        self._capsule_limit = (self._influence + capsule_radii[self._pair_a]
+                               + capsule_radii[self._pair_b] + hs_offset) if pairs else np.zeros(0)
+        self._halfspace_normal = np.zeros((len(pairs), 3))
+        self._halfspace_normal[self._halfspace_pairs] = self._hs_normal
 
         self._transforms = [coal.Transform3s() for _ in entries]
         self._moving = np.array([e.moves for e in entries], dtype=bool)
@@ -253,10 +265,17 @@ class CollisionScene:
         self._default_request = coal.DistanceRequest()
         self._default_request.enable_signed_distance = True
         self._result = coal.DistanceResult()
-        self._body_poses = np.zeros((len(entries), 4, 4))
+        # world poses of the shapes as rotations and translations (contiguous, for coal)
+        self._rotations = np.zeros((len(entries), 3, 3))
+        self._translations = np.zeros((len(entries), 3))
+        self._origin_rotations = np.ascontiguousarray(self._origins[:, :3, :3])
+        self._origin_translations = np.ascontiguousarray(self._origins[:, :3, 3])
+        self._moving_bodies = np.flatnonzero(self._moving)
+        self._moving_rows = self._body_frame_row[self._moving_bodies]
         self._placed = np.zeros(len(entries), dtype=bool)
-        for body in np.flatnonzero(~self._moving):  # static: placed once, here
-            self._place(body)
+        self._place_bodies(np.flatnonzero(~self._moving))  # static: placed once, here
+        for body in np.flatnonzero(~self._moving):
+            self._set_transform(body)
 
     # -- the queries ------------------------------------------------------------------
 
@@ -265,16 +284,16 @@ class CollisionScene:
         influence distance (eq. C2). Raises ValueError for a q of the wrong size or not
         finite, CollisionQueryError when coal fails on a pair (no rows are then known)."""
         self._update(q_tool, q_part)
-        candidates = self._broadphase()
         rows: list[np.ndarray] = []
         bounds: list[float] = []
         distances: list[float] = []
         names: list[tuple[str, str]] = []
         best, best_pair = math.inf, None
-        for k in candidates:
-            d, p_a, p_b, normal = self._distance(k)
+        for k in self._broadphase():
+            d = self._measure(k)
             if d >= self._influence[k]:
                 continue
+            p_a, p_b, normal = self._witness(k)
             a, b = self._pair_a[k], self._pair_b[k]
             d_s, d_i = self._safety[k], self._influence[k]
             # eq. C2 (velocity damper, Faverjon & Tournassoud 1987):
@@ -298,76 +317,107 @@ class CollisionScene:
     def distances(self, q_tool: np.ndarray, q_part: np.ndarray) -> dict[tuple[str, str], float]:
         """The signed distance of every checked pair at (q_tool, q_part) (no broadphase)."""
         self._update(q_tool, q_part)
-        return {self.pairs[k]: self._distance(k)[0] for k in range(len(self.pairs))}
+        return {self.pairs[k]: self._measure(k) for k in range(len(self.pairs))}
 
     def witness_points(self, q_tool: np.ndarray, q_part: np.ndarray, pair: tuple[str, str]
                        ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
         """(signed distance, p_a, p_b, unit normal from b to a) of one checked pair, world
         frame."""
         self._update(q_tool, q_part)
-        return self._distance(self.pairs.index(tuple(pair)))
+        k = self.pairs.index(tuple(pair))
+        return (self._measure(k), *self._witness(k))
 
     def body_poses(self, q_tool: np.ndarray, q_part: np.ndarray) -> dict[str, np.ndarray]:
         """Every body's shape pose in the world at (q_tool, q_part)."""
         self._update(q_tool, q_part)
-        for body in range(len(self.names)):
-            self._place(body)
-        return {name: self._body_poses[k].copy() for k, name in enumerate(self.names)}
+        poses = {}
+        for k, name in enumerate(self.names):
+            pose = np.eye(4)
+            pose[:3, :3], pose[:3, 3] = self._rotations[k], self._translations[k]
+            poses[name] = pose
+        return poses
 
     # -- one query's steps --------------------------------------------------------------
 
     def _update(self, q_tool: np.ndarray, q_part: np.ndarray) -> None:
-        """Evaluate every frame once; the moving bodies are placed when first needed."""
+        """Evaluate every frame once and place every moving shape in the world (their coal
+        transforms are set when a pair first needs them)."""
         for side, q in ((TOOL, q_tool), (PART, q_part)):
             frames = self._robot_frames[side]
             q_array = np.asarray(q, dtype=float)
-            if q_array.shape != (frames.n,) or not np.all(np.isfinite(q_array)):
+            if q_array.shape != (frames.n,) or not np.isfinite(q_array).all():
                 which = ("q_tool", "q_part")[side]
                 raise ValueError(f"{which} must be {frames.n} finite joint positions, got "
                                  f"shape {q_array.shape}")
             start = self._frame_table_start[side]
             frames.evaluate(q_array, self._frame_poses[start:start + len(frames.frames)])
-        self._placed[self._moving] = False
+        self._place_bodies(self._moving_bodies)
+        self._placed[self._moving_bodies] = False
+
+    def _place_bodies(self, bodies: np.ndarray) -> None:
+        """World rotation and translation of the shapes ``bodies``: frame pose @ origin."""
+        frames = self._frame_poses[self._body_frame_row[bodies]]
+        rotations = frames[:, :3, :3]
+        self._rotations[bodies] = np.matmul(rotations, self._origin_rotations[bodies])
+        self._translations[bodies] = np.einsum(
+            "kij,kj->ki", rotations, self._origin_translations[bodies]) + frames[:, :3, 3]
 
     def _broadphase(self) -> np.ndarray:
-        """Indices of the pairs whose bounding spheres come within their influence distance
-        (lower bounds of the distance: centre gap minus radii; height above a half-space)."""
-        frames = self._frame_poses[self._body_frame_row]
-        centres = np.einsum("kij,kj->ki", frames[:, :3, :3], self._centres_in_frame)
-        centres += frames[:, :3, 3]
+        """Indices of the pairs that may be closer than their influence distance: first the
+        bounding spheres (centre gap minus radii, or a centre's height above a half-space),
+        then, for those left, the bounding capsules (segment gap minus radii, or the lower
+        end's height); both are lower bounds of the distance."""
+        centres = np.einsum("kij,kj->ki", self._rotations, self._centres_local)
+        centres += self._translations
         gaps = np.linalg.norm(centres[self._pair_a] - centres[self._pair_b], axis=1)
         # half-space pairs: the "gap" is the centre's height above the plane through 0
         gaps[self._halfspace_pairs] = np.einsum(
             "ki,ki->k", centres[self._pair_a[self._halfspace_pairs]], self._hs_normal)
-        return np.flatnonzero(gaps < self._broadphase_limit)
+        near = np.flatnonzero(gaps < self._broadphase_limit)
+        # the capsules of the bodies of those pairs, in the world
+        a, b = self._pair_a[near], self._pair_b[near]
+        ends_a = np.einsum("kij,kej->kei", self._rotations[a], self._capsule_ends[a])
+        ends_a += self._translations[a][:, None, :]
+        ends_b = np.einsum("kij,kej->kei", self._rotations[b], self._capsule_ends[b])
+        ends_b += self._translations[b][:, None, :]
+        gaps = segment_distances(ends_a[:, 0], ends_a[:, 1], ends_b[:, 0], ends_b[:, 1])
+        flat = self._is_halfspace_pair[near]
+        heights = np.einsum("kei,ki->ke", ends_a, self._halfspace_normal[near]).min(axis=1)
+        gaps = np.where(flat, heights, gaps)
+        return near[gaps < self._capsule_limit[near]]
 
-    def _distance(self, k: int) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:
-        """coal's signed distance of pair k, its witness points on a and b (world) and the
-        unit normal from b to a (coal's normal points from o1 = a to o2 = b)."""
+    def _measure(self, k: int) -> float:
+        """coal's signed distance of pair k; its result stays in ``self._result``."""
         a, b = self._pair_a[k], self._pair_b[k]
-        self._place(a)
-        self._place(b)
+        self._set_transform(a)
+        self._set_transform(b)
         result = self._result
         for request in (self._request, self._default_request):
             result.clear()  # a result keeps the smallest distance it has seen
             d = float(self._functors[k](self._transforms[a], self._transforms[b], request,
                                         result))
-            p_a, p_b = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
-            normal = -np.array(result.normal)
-            if abs(d) < _LARGEST_DISTANCE and np.all(np.isfinite(p_a + p_b + normal)):
-                return d, p_a, p_b, normal
+            if abs(d) < _LARGEST_DISTANCE:
+                return d
         raise CollisionQueryError(f"coal's distance of {self.pairs[k][0]!r} and "
                                   f"{self.pairs[k][1]!r} failed (returned {d!r})")
 
-    def _place(self, body: int) -> None:
-        """Put a body's shape in the world (its pose and its coal transform)."""
+    def _witness(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        """The witness points on a and b (world) of the pair ``_measure`` just measured, and
+        the unit normal from b to a (coal's normal points from o1 = a to o2 = b)."""
+        result = self._result
+        p_a, p_b = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
+        normal = -np.array(result.normal)
+        if not np.isfinite(p_a + p_b + normal).all():
+            raise CollisionQueryError(f"coal's witness points of {self.pairs[k][0]!r} and "
+                                      f"{self.pairs[k][1]!r} are not finite")
+        return p_a, p_b, normal
+
+    def _set_transform(self, body: int) -> None:
+        """Give a shape's coal transform its world pose (once per query)."""
         if not self._placed[body]:
-            pose = self._body_poses[body]
-            np.matmul(self._frame_poses[self._body_frame_row[body]], self._origins[body],
-                      out=pose)
             transform = self._transforms[body]
-            transform.setRotation(np.ascontiguousarray(pose[:3, :3]))
-            transform.setTranslation(np.ascontiguousarray(pose[:3, 3]))
+            transform.setRotation(self._rotations[body])
+            transform.setTranslation(self._translations[body])
             self._placed[body] = True
 
     def _world_point_jacobian(self, body: int, point: np.ndarray) -> np.ndarray:
