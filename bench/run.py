@@ -161,7 +161,14 @@ def main(argv: list[str] | None = None) -> int:
     if "servo-e2e" in sections:
         from servo_bench import bench_servo_e2e  # ROS
 
-        rows += bench_servo_e2e(duration=10.0 if quick else 30.0, rate_hz=1000.0)
+        without = bench_servo_e2e(duration=10.0 if quick else 30.0, rate_hz=1000.0,
+                                  collision=False)
+        p99 = next(row.ours for row in without if row.item.endswith("latency, p99"))
+        rows += without + bench_servo_e2e(duration=10.0 if quick else 30.0, rate_hz=1000.0,
+                                          collision=True, reference_p99=p99)
+        from servo_bench import bench_servo_first_periods  # no lazy compile
+
+        rows += bench_servo_first_periods()
     if "analysis" in sections:
         from analysis import bench_analysis  # analyze_bag on a generated recording
 

@@ -306,8 +306,11 @@ def compare_qp_solvers(periods: int = 300, pairs: int = 40) -> list[str]:
     return lines
 
 
-def bench_servo_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0) -> list[Row]:
-    """The servo loop at ``rate_hz`` in separate processes (see the module docstring).
+def bench_servo_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.0,
+                    collision: bool = True, reference_p99: float | None = None) -> list[Row]:
+    """The servo loop at ``rate_hz`` in separate processes (see the module docstring), with
+    the built-in robots' collision shapes checked (``collision``) or not; ``reference_p99``:
+    the p99 of the run without collision checking, as the collision run's reference.
 
     Latency is measured on the tool robot's loop (its joint states serialized, its
     trajectories as messages): receiving both robots' 2 x 2 kHz in Python would make this
@@ -378,7 +381,8 @@ def bench_servo_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.
                   "-r", "part/joint_states:=/part_robot/joint_states",
                   "-p", f"publish_period:={period}", "-p", "executor:=events",
                   "-p", "command_out_type:=trajectory", "-p", "halt_message_count:=0",
-                  "-p", f"part_base_pose:=[{', '.join(str(v) for v in PART_BASE)}]"]
+                  "-p", f"part_base_pose:=[{', '.join(str(v) for v in PART_BASE)}]",
+                  "-p", f"collision_check:={'true' if collision else 'false'}"]
     for item in limits:
         servo_args += ["-p", item]
     gc.collect()
@@ -421,14 +425,18 @@ def bench_servo_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.
     def pct(p: float) -> float:
         return lat[min(len(lat) - 1, round(p / 100.0 * (len(lat) - 1)))] if lat else math.nan
 
-    label = f"[servo {rate_hz:.0f} Hz, inputs {rate_hz:.0f} Hz x 2]"
+    label = (f"[servo {rate_hz:.0f} Hz, inputs {rate_hz:.0f} Hz x 2, collision "
+             f"{'on' if collision else 'off'}]")
     rows = [
         Row("servo e2e", f"{label} latency JointState publish -> command receipt, p50", pct(50),
             None, "ms", "", f"{len(lat)} commands matched to their state; the other "
             f"{sum(unmatched.values())} came from a state already counted (no newer one had "
             "arrived) or one this process did not receive"),
-        Row("servo e2e", f"{label} latency, p99", pct(99), period * 1e3, "ms",
-            "", "reference: one servo period (the timer's phase adds up to one)"),
+        Row("servo e2e", f"{label} latency, p99", pct(99),
+            period * 1e3 if reference_p99 is None else reference_p99, "ms", "< 2 ms",
+            "reference: one servo period (the timer's phase adds up to one)"
+            if reference_p99 is None else "reference: the p99 without collision checking, "
+            "same run"),
         Row("servo e2e", f"{label} latency, max", lat[-1] if lat else math.nan, None, "ms"),
     ]
     values = next((v for k, v in diagnostics.items() if k.endswith(": cooperative_servo")), {})
@@ -453,6 +461,35 @@ def bench_servo_e2e(duration: float, rate_hz: float = 1000.0, warmup: float = 3.
         rows.append(Row("servo e2e", f"{label} CPU share: {name}", share, None, "%", "",
                         "of one core over the window"))
     return rows
+
+
+def bench_servo_first_periods() -> list[Row]:
+    """No lazy compile (bench/servo_first_periods.py): the longest period of a servo built as
+    the node builds it, in a fresh process with empty numba and generated-code caches, every
+    branch taken for the first time, against twice the publish period; the same scenario on
+    a second servo in that process (every branch taken before) gives the figure under the
+    same load."""
+    import os
+    import subprocess
+    import tempfile
+
+    with tempfile.TemporaryDirectory() as numba, tempfile.TemporaryDirectory() as generated:
+        env = {**os.environ, "NUMBA_CACHE_DIR": numba, "COOP_KINEMATICS_CACHE_DIR": generated}
+        result = subprocess.run([sys.executable, str(REPO / "bench" / "servo_first_periods.py")],
+                                capture_output=True, text=True, env=env, timeout=900,
+                                check=True)
+    report = json.loads(result.stdout.strip().splitlines()[-1])
+    label = "[3TR + 2R with collision, fresh process, empty caches]"
+    return [
+        Row("servo e2e", f"{label} longest period, every branch first taken (in phase "
+            f"{report['phase']!r}; states seen: {', '.join(report['states'])})",
+            report["first_s"] * 1e3, 2e3 * report["period_s"], "ms", "< 2 x publish_period",
+            "reference: twice publish_period"),
+        Row("servo e2e", f"{label} the same phase once every branch was taken before",
+            report["first_s"] * 1e3, report["again_same_phase_s"] * 1e3, "ms", "",
+            "reference: the second pass in the same process (same load): a lazy compile "
+            "would show as seconds here"),
+    ]
 
 
 if __name__ == "__main__":
