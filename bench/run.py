@@ -8,9 +8,10 @@ into a buffer, without numba), start-up, cooperation, batch (100,000 states vs a
 of Pinocchio calls: later calls, the first call of a fresh process, without numba), nodes
 (robot_kinematics CPU per message vs a bare relay publishing the same messages), end to end
 (two robots at 1 kHz through separate processes), servo (CPU per cooperative_servo period),
-servo-e2e (the servo loop at 1 kHz through separate processes) and analysis (analyze_bag on a
+servo-e2e (the servo loop at 1 kHz through separate processes), analysis (analyze_bag on a
 generated recording of two robots at 1 kHz, 10 minutes, against rosbags reading and
-deserializing the same messages: bench/analysis.py). Every ratio is against a reference
+deserializing the same messages: bench/analysis.py) and collision (CollisionScene.damper_rows
+against every pair through coal: bench/collision_bench.py). Every ratio is against a reference
 measured in the same run. CPU figures are process CPU time; medians over repeats.
 """
 
@@ -120,14 +121,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="shorter run (e2e 10 s)")
     parser.add_argument("--only", nargs="*", default=None,
                         choices=("kernel", "startup", "cooperation", "batch", "nodes", "e2e",
-                                 "servo", "servo-e2e", "analysis"),
+                                 "servo", "servo-e2e", "analysis", "collision"),
                         help="run only these sections")
     parser.add_argument("--write-doc", type=Path, default=None, metavar="PATH",
                         help="also put the machine, command and table into PATH "
                         "(the generated block of docs/benchmarks.md)")
     args = parser.parse_args(argv)
     sections = args.only or ["kernel", "startup", "cooperation", "batch", "nodes", "e2e",
-                             "servo", "servo-e2e", "analysis"]
+                             "servo", "servo-e2e", "analysis", "collision"]
     quick = args.quick
     started = time.time()
     machine = machine_description()
@@ -162,6 +163,10 @@ def main(argv: list[str] | None = None) -> int:
         from servo_bench import bench_servo_e2e  # ROS
 
         rows += bench_servo_e2e(duration=10.0 if quick else 30.0, rate_hz=1000.0)
+    if "collision" in sections:
+        from collision_bench import bench_collision  # damper_rows (bench/collision_bench.py)
+
+        rows += bench_collision(calls, repeats)
     if "analysis" in sections:
         from analysis import bench_analysis  # analyze_bag on a generated recording
 

@@ -371,3 +371,22 @@ def test_segment_distances_and_bounding_capsules():
                                  points, points)
         assert gaps.max() <= radius + 1e-12
         assert radius < 0.2  # about the long axis, not a ball
+
+
+def test_the_compiled_broadphase_and_the_numpy_one_pick_the_same_pairs(seed_robots):
+    """The broadphase loop (numba when enabled) and its numpy form agree pair for pair."""
+    tool, part = seed_robots
+    floor = CollisionBody("floor", HalfSpace([0.0, 0.0, 1.0], 0.3), WORLD)
+    scene = CollisionScene(tool, part, np.eye(4), pose_matrix([0.8, 0.2, 0.0], (
+        0.0, 0.0, math.pi)), tool.model.collision_bodies, part.model.collision_bodies, [floor])
+    rng = np.random.default_rng(9)
+    lower = np.r_[tool.lower_limits, part.lower_limits]
+    upper = np.r_[tool.upper_limits, part.upper_limits]
+    picked = 0
+    for _ in range(200):
+        q = rng.uniform(lower, upper)
+        scene.damper_rows(q[:4], q[4:])
+        compiled_pairs = scene._broadphase().tolist()
+        assert compiled_pairs == scene._broadphase_numpy().tolist()
+        picked += len(compiled_pairs)
+    assert picked > 200

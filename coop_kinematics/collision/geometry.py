@@ -6,6 +6,7 @@ from __future__ import annotations
 import coal
 import numpy as np
 
+from coop_kinematics.jit import compiled, numba_enabled
 from coop_kinematics.model.collision import (
     Box,
     Capsule,
@@ -120,3 +121,76 @@ def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.nda
     t = np.where(a > tiny, t, f / safe_e)  # p a point: its foot on q
     t = np.clip(t, 0.0, 1.0)
     return np.linalg.norm(p0 + d1 * s[:, None] - q0 - d2 * t[:, None], axis=1)
+
+
+# -- the broadphase as one compiled loop (numba, when enabled; bench/collision_bench.py) ----
+
+
+def _segment_gap(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> float:
+    """The distance of two segments (scalar ``segment_distances``: Ericson, sec. 5.1.9)."""
+    d1, d2, r = p1 - p0, q1 - q0, p0 - q0
+    a, e, f = d1 @ d1, d2 @ d2, d2 @ r
+    tiny = 1e-18
+    if a <= tiny and e <= tiny:
+        s, t = 0.0, 0.0
+    elif a <= tiny:
+        s, t = 0.0, min(max(f / e, 0.0), 1.0)
+    else:
+        c = d1 @ r
+        if e <= tiny:
+            s, t = min(max(-c / a, 0.0), 1.0), 0.0
+        else:
+            b = d1 @ d2
+            denominator = a * e - b * b
+            s = min(max((b * f - c * e) / denominator, 0.0), 1.0) if denominator > tiny else 0.0
+            t = (b * s + f) / e
+            if t < 0.0:
+                s, t = min(max(-c / a, 0.0), 1.0), 0.0
+            elif t > 1.0:
+                s, t = min(max((b - c) / a, 0.0), 1.0), 1.0
+    gap = p0 + d1 * s - q0 - d2 * t
+    return float(np.sqrt(gap @ gap))
+
+
+_segment_gap_compiled = compiled(_segment_gap) if numba_enabled() else _segment_gap
+
+
+def _near_pairs_loop(rotations: np.ndarray, translations: np.ndarray, centres: np.ndarray,
+                     ends: np.ndarray, pair_a: np.ndarray, pair_b: np.ndarray,
+                     sphere_limit: np.ndarray, capsule_limit: np.ndarray,
+                     halfspace_normal: np.ndarray, is_halfspace: np.ndarray,
+                     world: np.ndarray, out: np.ndarray) -> int:
+    """The broadphase of ``CollisionScene`` in one loop: each body's sphere centre and capsule
+    ends in the world (into ``world`` (B, 3, 3)), then every pair's sphere and capsule test;
+    writes the indices of the pairs that pass both into ``out`` and returns how many."""
+    for body in range(len(rotations)):
+        for i in range(3):
+            for row, point in ((0, centres[body]), (1, ends[body, 0]), (2, ends[body, 1])):
+                world[body, row, i] = (translations[body, i]
+                                       + rotations[body, i, 0] * point[0]
+                                       + rotations[body, i, 1] * point[1]
+                                       + rotations[body, i, 2] * point[2])
+    count = 0
+    for k in range(len(pair_a)):
+        a, b = pair_a[k], pair_b[k]
+        if is_halfspace[k]:
+            n = halfspace_normal[k]
+            if world[a, 0] @ n >= sphere_limit[k]:
+                continue
+            if min(world[a, 1] @ n, world[a, 2] @ n) >= capsule_limit[k]:
+                continue
+        else:
+            gap = 0.0
+            for i in range(3):
+                gap += (world[a, 0, i] - world[b, 0, i]) ** 2
+            if np.sqrt(gap) >= sphere_limit[k]:
+                continue
+            if _segment_gap_compiled(world[a, 1], world[a, 2], world[b, 1], world[b, 2]
+                                     ) >= capsule_limit[k]:
+                continue
+        out[count] = k
+        count += 1
+    return count
+
+
+near_pairs_compiled = compiled(_near_pairs_loop) if numba_enabled() else None

@@ -28,6 +28,7 @@ from coop_kinematics.collision.geometry import (
     bounding_capsule,
     bounding_sphere,
     coal_geometry,
+    near_pairs_compiled,
     segment_distances,
 )
 from coop_kinematics.collision.jacobian import point_jacobian
@@ -249,6 +250,8 @@ class CollisionScene:
                                + capsule_radii[self._pair_b] + hs_offset) if pairs else np.zeros(0)
         self._halfspace_normal = np.zeros((len(pairs), 3))
         self._halfspace_normal[self._halfspace_pairs] = self._hs_normal
+        self._near = np.zeros(len(pairs), dtype=np.int64)
+        self._world_points = np.zeros((len(entries), 3, 3))  # sphere centre, capsule ends
 
         self._transforms = [coal.Transform3s() for _ in entries]
         self._moving = np.array([e.moves for e in entries], dtype=bool)
@@ -276,6 +279,7 @@ class CollisionScene:
         self._place_bodies(np.flatnonzero(~self._moving))  # static: placed once, here
         for body in np.flatnonzero(~self._moving):
             self._set_transform(body)
+        self._broadphase()  # compiles (or loads) the kernel now, not in the first period
 
     # -- the queries ------------------------------------------------------------------
 
@@ -298,8 +302,10 @@ class CollisionScene:
             d_s, d_i = self._safety[k], self._influence[k]
             # eq. C2 (velocity damper, Faverjon & Tournassoud 1987):
             #   n^T (J_pa - J_pb) qd >= -xi (d - d_s) / (d_i - d_s)
-            rows.append(normal @ (self._world_point_jacobian(a, p_a)
-                                  - self._world_point_jacobian(b, p_b)))
+            row = np.zeros(self.n_columns)
+            self._add_rate(row, a, p_a, normal, 1.0)
+            self._add_rate(row, b, p_b, normal, -1.0)
+            rows.append(row)
             bounds.append(-self.gain * (d - d_s) / (d_i - d_s))
             distances.append(d)
             names.append(self.pairs[k])
@@ -363,6 +369,17 @@ class CollisionScene:
             "kij,kj->ki", rotations, self._origin_translations[bodies]) + frames[:, :3, 3]
 
     def _broadphase(self) -> np.ndarray:
+        """Indices of the pairs that may be closer than their influence distance (the
+        compiled loop when numba is on, else numpy; the same tests, the same pairs)."""
+        if near_pairs_compiled is None:
+            return self._broadphase_numpy()
+        count = near_pairs_compiled(
+            self._rotations, self._translations, self._centres_local, self._capsule_ends,
+            self._pair_a, self._pair_b, self._broadphase_limit, self._capsule_limit,
+            self._halfspace_normal, self._is_halfspace_pair, self._world_points, self._near)
+        return self._near[:count]
+
+    def _broadphase_numpy(self) -> np.ndarray:
         """Indices of the pairs that may be closer than their influence distance: first the
         bounding spheres (centre gap minus radii, or a centre's height above a half-space),
         then, for those left, the bounding capsules (segment gap minus radii, or the lower
@@ -420,18 +437,18 @@ class CollisionScene:
             transform.setTranslation(self._translations[body])
             self._placed[body] = True
 
-    def _world_point_jacobian(self, body: int, point: np.ndarray) -> np.ndarray:
-        """(3, n_tool + n_part) world-frame Jacobian of a point fixed to ``body``; zero for a
-        static body and in the other robot's columns."""
-        jacobian = np.zeros((3, self.n_columns))
-        row = self._body_frame_row[body]
-        side = self._frame_robot[row]
+    def _add_rate(self, row: np.ndarray, body: int, point: np.ndarray, normal: np.ndarray,
+                  sign: float) -> None:
+        """Add sign * n^T J_p to ``row``: J_p the world-frame Jacobian of ``point`` fixed to
+        ``body`` (eq. C1 in the robot's base frame, where the frame Jacobians are; n^T R_B J_p
+        = (R_B^T n)^T J_p); nothing for a static body."""
+        frame_row = self._body_frame_row[body]
+        side = self._frame_robot[frame_row]
         if side < 0:
-            return jacobian
+            return
         frames = self._robot_frames[side]
-        local = self._frame_local[row]
-        base = frames.base
-        point_base = frames.base_inverse[:3, :3] @ point + frames.base_inverse[:3, 3]
-        jacobian[:, frames.columns] = base[:3, :3] @ point_jacobian(
-            frames.jacobians[local], frames.poses[local, :3, 3], point_base)
-        return jacobian
+        local = self._frame_local[frame_row]
+        rotation_t = frames.base_inverse[:3, :3]
+        point_base = rotation_t @ point + frames.base_inverse[:3, 3]
+        jacobian = point_jacobian(frames.jacobians[local], frames.poses[local, :3, 3], point_base)
+        row[frames.columns] += sign * ((rotation_t @ normal) @ jacobian)
