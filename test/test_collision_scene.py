@@ -324,21 +324,33 @@ def test_bad_arguments_are_refused(seed_robots):
         scene.damper_rows(np.zeros(4), np.zeros(3))
 
 
+def close_seed_cell(robots, obstacles=()):
+    """The seed pair with the part robot 0.8 m from the tool robot (they often come close),
+    and random configurations within the limits."""
+    tool, part = robots
+    scene = CollisionScene(tool, part, np.eye(4), pose_matrix([0.8, 0.2, 0.0], (
+        0.0, 0.0, math.pi)), tool.model.collision_bodies, part.model.collision_bodies,
+        obstacles)
+
+    def configurations(count: int, seed: int):
+        rng = np.random.default_rng(seed)
+        lower = np.r_[tool.lower_limits, part.lower_limits]
+        upper = np.r_[tool.upper_limits, part.upper_limits]
+        for _ in range(count):
+            q = rng.uniform(lower, upper)
+            yield q[:4], q[4:]
+
+    return scene, configurations
+
+
 def test_the_broadphase_never_drops_a_pair_within_reach(seed_robots):
-    """Over random configurations (the part robot 0.8 m from the tool robot, so that they
-    often come close), the pairs with rows are exactly the checked pairs whose distance
-    (every pair through coal, no broadphase) is below d_i."""
-    tool, part = seed_robots
-    seed_scene = CollisionScene(tool, part, np.eye(4), pose_matrix([0.8, 0.2, 0.0], (
-        0.0, 0.0, math.pi)), tool.model.collision_bodies, part.model.collision_bodies)
-    rng = np.random.default_rng(5)
-    lower = np.r_[tool.lower_limits, part.lower_limits]
-    upper = np.r_[tool.upper_limits, part.upper_limits]
+    """Over random configurations, the pairs with rows are exactly the checked pairs whose
+    distance (every pair through coal, no broadphase) is below d_i."""
+    seed_scene, configurations = close_seed_cell(seed_robots)
     within = 0
-    for _ in range(400):
-        q = rng.uniform(lower, upper)
-        rows = seed_scene.damper_rows(q[:4], q[4:])
-        near = {pair for pair, d in seed_scene.distances(q[:4], q[4:]).items() if d < D_I}
+    for q_tool, q_part in configurations(400, seed=5):
+        rows = seed_scene.damper_rows(q_tool, q_part)
+        near = {pair for pair, d in seed_scene.distances(q_tool, q_part).items() if d < D_I}
         assert set(rows.pairs) == near
         within += len(near)
     assert within >= 15
@@ -375,17 +387,11 @@ def test_segment_distances_and_bounding_capsules():
 
 def test_the_compiled_broadphase_and_the_numpy_one_pick_the_same_pairs(seed_robots):
     """The broadphase loop (numba when enabled) and its numpy form agree pair for pair."""
-    tool, part = seed_robots
     floor = CollisionBody("floor", HalfSpace([0.0, 0.0, 1.0], 0.3), WORLD)
-    scene = CollisionScene(tool, part, np.eye(4), pose_matrix([0.8, 0.2, 0.0], (
-        0.0, 0.0, math.pi)), tool.model.collision_bodies, part.model.collision_bodies, [floor])
-    rng = np.random.default_rng(9)
-    lower = np.r_[tool.lower_limits, part.lower_limits]
-    upper = np.r_[tool.upper_limits, part.upper_limits]
+    scene, configurations = close_seed_cell(seed_robots, [floor])
     picked = 0
-    for _ in range(200):
-        q = rng.uniform(lower, upper)
-        scene.damper_rows(q[:4], q[4:])
+    for q_tool, q_part in configurations(200, seed=9):
+        scene.damper_rows(q_tool, q_part)
         compiled_pairs = scene._broadphase().tolist()
         assert compiled_pairs == scene._broadphase_numpy().tolist()
         picked += len(compiled_pairs)

@@ -33,7 +33,13 @@ from coop_kinematics.collision.geometry import (
 )
 from coop_kinematics.collision.jacobian import point_jacobian
 from coop_kinematics.collision.pairs import OBSTACLE, PART, TOOL, SceneBody, checked_pairs
-from coop_kinematics.model.collision import WORLD, CollisionBody, HalfSpace, renamed
+from coop_kinematics.model.collision import (
+    WORLD,
+    CollisionBody,
+    HalfSpace,
+    renamed,
+    rigid_inverse,
+)
 from coop_kinematics.robot import Robot
 
 TOOL_PREFIX, PART_PREFIX = "tool/", "part/"
@@ -68,12 +74,6 @@ class DamperRows:
     closest_pair: tuple[str, str] | None
 
 
-def _rigid_inverse(pose: np.ndarray) -> np.ndarray:
-    inverse = np.eye(4)
-    inverse[:3, :3] = pose[:3, :3].T
-    inverse[:3, 3] = -pose[:3, :3].T @ pose[:3, 3]
-    return inverse
-
 
 def _pose(value: object, what: str) -> np.ndarray:
     pose = np.array(value, dtype=float)
@@ -93,7 +93,7 @@ class _RobotFrames:
     def __init__(self, robot: Robot, base: np.ndarray, frames: Sequence[int],
                  columns: slice) -> None:
         self.base = base
-        self.base_inverse = _rigid_inverse(base)
+        self.base_inverse = rigid_inverse(base)
         self.frames = tuple(frames)  # paper numbers 1..n+1
         self.columns = columns
         self.n = robot.n_joints

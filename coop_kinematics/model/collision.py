@@ -178,6 +178,14 @@ def pose_from_xyz_rpy(xyz: object, rotation: np.ndarray) -> np.ndarray:
     return pose
 
 
+def rigid_inverse(pose: np.ndarray) -> np.ndarray:
+    """The inverse of a rigid (4, 4) pose (transpose, not a numerical inverse)."""
+    inverse = np.eye(4)
+    inverse[:3, :3] = pose[:3, :3].T
+    inverse[:3, 3] = -pose[:3, :3].T @ pose[:3, 3]
+    return inverse
+
+
 def renamed(body: CollisionBody, prefix: str) -> CollisionBody:
     """The same body with ``prefix`` in front of its name and link (``tool/``, ``part/``)."""
     return CollisionBody(prefix + body.name, body.shape, body.frame, body.origin,

@@ -46,6 +46,7 @@ from coop_kinematics.model.collision import (
     Shape,
     Sphere,
     pose_from_xyz_rpy,
+    rigid_inverse,
 )
 from coop_kinematics.model.errors import RobotFileError
 from coop_kinematics.model.robot import RobotModel
@@ -99,7 +100,7 @@ def urdf_collision_bodies(xml: str | bytes, model: RobotModel, source: str = "ro
         link, pose, frame = stack.pop()
         element = link_elements[link]
         frame_pose = np.eye(4) if frame == 0 else frames_zero[frame - 1]
-        in_frame = _rigid_inverse(frame_pose) @ pose  # the link in its frame (constant)
+        in_frame = rigid_inverse(frame_pose) @ pose  # the link in its frame (constant)
         collisions = list(element.each("collision"))
         for k, collision in enumerate(collisions):
             name = link if len(collisions) == 1 else f"{link}_{k}"
@@ -111,12 +112,6 @@ def urdf_collision_bodies(xml: str | bytes, model: RobotModel, source: str = "ro
             stack.append((child, child_pose, chain_index.get(joint.name, frame)))
     return tuple(bodies)
 
-
-def _rigid_inverse(pose: np.ndarray) -> np.ndarray:
-    inverse = np.eye(4)
-    inverse[:3, :3] = pose[:3, :3].T
-    inverse[:3, 3] = -pose[:3, :3].T @ pose[:3, 3]
-    return inverse
 
 
 def _numbers(element: XmlElement, attribute: str, count: int, source: str, key: str,
