@@ -144,6 +144,16 @@ class ServoCell:
         self.command_publishers[type(msg)].publish(msg)
         wait_for_event(self.ros, lambda: taken() > before, "the servo to take the command")
 
+    def run(self, periods: int, command: Callable[[int], TwistStamped | PoseStamped]
+            ) -> tuple[list[JointState], list[JointState]]:
+        """``periods`` lockstep periods with the command ``command(now_ns)``, then the final
+        states: every joint state published so far, tool and part."""
+        for _ in range(periods):
+            self.period(command=command(self.now_ns))
+        self.publish_states()
+        count = len(self.records) + 1
+        return self.states["tool"].wait_for(count), self.states["part"].wait_for(count)
+
     def set_paused(self, paused: bool) -> SetBool.Response:
         """Call the servo's ``~/pause_servo`` and wait for the response (the servo has then
         applied it: its callback runs before the response is sent)."""

@@ -56,6 +56,9 @@ LIMITS = {
 SERVO = {"part_base_pose": PART_BASE, **LIMITS}
 OFFSETS = {"tool": [0.0, 0.0, 0.0, 0.1], "part": [0.6, 0.2]}
 DT = 0.01
+MOVING_TWIST = np.array([0.02, 0.0, 0.01, 0.0, 0.05, 0.1])  # the stop and pause tests
+ACCELERATION = np.array(LIMITS["tool_acceleration_limits"] + LIMITS["part_acceleration_limits"]
+                        * 2)
 EXECUTOR = "events"  # the cheaper executor: a lockstep period costs a few callbacks each way
 
 
@@ -103,11 +106,7 @@ def test_constant_relative_twist_measured_from_the_motion_within_1e_3_for_10_s()
     periods = 1000
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, SERVO, OFFSETS)
-        for _ in range(periods):
-            cell.period(command=twist_msg(cell.now_ns, "part", v))
-        cell.publish_states()
-        tool_states = cell.states["tool"].wait_for(periods + 1)
-        part_states = cell.states["part"].wait_for(periods + 1)
+        tool_states, part_states = cell.run(periods, lambda now: twist_msg(now, "part", v))
         tool_commands = cell.commands["tool"].wait_for(periods)
         part_commands = cell.commands["part"].wait_for(periods)
     steps = [record.step for record in cell.records]
@@ -149,11 +148,7 @@ def test_pose_target_2cm_and_10deg_away_converges_below_0p1mm_and_0p01deg():
     assert math.degrees(rotation_error(start, target)) == pytest.approx(10.0, rel=1e-9)
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, {**SERVO, "pose_gain": 10.0}, OFFSETS)
-        for _ in range(300):
-            cell.period(command=pose_msg(cell.now_ns, "part", target))
-        cell.publish_states()
-        tool_states = cell.states["tool"].wait_for(301)
-        part_states = cell.states["part"].wait_for(301)
+        tool_states, part_states = cell.run(300, lambda now: pose_msg(now, "part", target))
     final = pair.pose(tool_states[-1], part_states[-1])
     print(f"pose target after 3 s: {position_error(final, target) * 1e3:.3g} mm, "
           f"{math.degrees(rotation_error(final, target)):.3g} deg")
@@ -198,8 +193,7 @@ def test_circle_in_the_part_frame_is_tracked_within_1mm_after_the_first_second()
 
 
 def test_stale_command_brings_both_robots_to_zero_within_timeout_deceleration_and_a_period():
-    v = np.array([0.02, 0.0, 0.01, 0.0, 0.05, 0.1])
-    accel = np.array(LIMITS["tool_acceleration_limits"] + [5.0, 5.0])
+    v, accel = MOVING_TWIST, ACCELERATION
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, SERVO, OFFSETS)
         for _ in range(50):
@@ -225,7 +219,7 @@ def test_stale_command_brings_both_robots_to_zero_within_timeout_deceleration_an
 
 
 def test_stale_joint_states_bring_both_robots_to_zero_and_read_stale():
-    v = np.array([0.02, 0.0, 0.01, 0.0, 0.05, 0.1])
+    v = MOVING_TWIST
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, SERVO, OFFSETS)
         for _ in range(50):
@@ -242,7 +236,7 @@ def test_stale_joint_states_bring_both_robots_to_zero_and_read_stale():
     first_stale = stale[0].now_ns
     assert first_stale - last_part_state == pytest.approx(0.26 * SECOND, abs=1)  # > 0.25 s
     moving = cell.records[49].step.qd
-    accel = np.array(LIMITS["tool_acceleration_limits"] + [5.0, 5.0])
+    accel = ACCELERATION
     zero = next(r.now_ns for r in records if not r.step.qd.any())
     assert zero - first_stale <= (float(np.max(np.abs(moving) / accel)) + DT) * SECOND
     assert records[-1].step.state is ServoState.STALE
@@ -274,11 +268,8 @@ def test_a_twist_into_the_part_robot_stops_at_the_safety_distance_measured_indep
                   "tool_upper_limits": [1.0, 1.0, 1.0, 3.0]}
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, parameters, COLLISION_START)
-        for _ in range(periods):
-            cell.period(command=twist_msg(cell.now_ns, "part", TOWARD_THE_TABLE))
-        cell.publish_states()
-        tool_states = cell.states["tool"].wait_for(periods + 1)
-        part_states = cell.states["part"].wait_for(periods + 1)
+        tool_states, part_states = cell.run(
+            periods, lambda now: twist_msg(now, "part", TOWARD_THE_TABLE))
         codes = [m.data for m in cell.status.wait_for(periods)]
         markers = None
         if collision_check:  # ~/collision_markers (10 Hz, wall clock) at the final state
@@ -342,8 +333,7 @@ def test_status_codes_are_moveit_servos_where_the_meaning_is_the_same():
 
 def test_pause_decelerates_to_zero_and_stays_counts_commands_and_resume_applies_the_next():
     pair = measured_pair()
-    v = np.array([0.02, 0.0, 0.01, 0.0, 0.05, 0.1])
-    accel = np.array(LIMITS["tool_acceleration_limits"] + [5.0, 5.0])
+    v, accel = MOVING_TWIST, ACCELERATION
     with RosHarness(executor=EXECUTOR) as ros:
         cell = ServoCell(ros, SERVO, OFFSETS)
         for _ in range(50):
