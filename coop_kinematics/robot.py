@@ -26,6 +26,7 @@ import numpy as np
 
 from coop_kinematics.kinematics.evaluator import Evaluator, evaluator_for, load_if_compiled_before
 from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
+from coop_kinematics.model.collision import CollisionBody
 from coop_kinematics.model.robot import Joint, JointLimits, JointType, RobotModel, Vec3Expr
 from coop_kinematics.model.robot_file import load_robot_model
 
@@ -259,6 +260,11 @@ class Robot:
     @property
     def lower_limits(self) -> np.ndarray:
         return self._model.lower_limits
+
+    @property
+    def collision_bodies(self) -> tuple[CollisionBody, ...]:
+        """The shapes fixed to the robot's frames (docs/collision.md)."""
+        return self._model.collision_bodies
 
     @property
     def upper_limits(self) -> np.ndarray:

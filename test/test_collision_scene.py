@@ -405,3 +405,12 @@ def test_check_period_refuses_a_gain_that_crosses_the_margin_in_one_period(seed_
     with pytest.raises(ValueError, match=r"collision gain 0\.5 m/s x period 0\.1 s = 0\.05 m "
                                          r"is more than influence_distance - safety_distance"):
         seed_scene.check_period(0.1)
+
+
+def test_a_scene_without_pairs_answers_empty(seed_robots):
+    tool, part = seed_robots
+    scene = CollisionScene(tool, part, np.eye(4), PART_BASE, (), ())
+    rows = scene.damper_rows(np.zeros(4), np.zeros(2))
+    assert rows.A.shape == (0, 6) and rows.pairs == () and rows.min_distance == math.inf
+    assert scene.distances(np.zeros(4), np.zeros(2)) == {}
+    assert tool.collision_bodies == tool.model.collision_bodies
