@@ -272,9 +272,10 @@ def test_a_twist_into_the_part_robot_stops_at_the_safety_distance_measured_indep
             periods, lambda now: twist_msg(now, "part", TOWARD_THE_TABLE))
         codes = [m.data for m in cell.status.wait_for(periods)]
         markers = None
-        if collision_check:  # ~/collision_markers (10 Hz, wall clock) at the final state
+        if collision_check:  # ~/collision_markers at the final state (stepped: no timer)
             collector = ros.collect("/cooperative_servo/collision_markers", MarkerArray)
             ros.wait_for_matching(collector)
+            cell.servo.publish_markers()
             markers = collector.wait_for(1)[-1]
     measured = [meter.between_robots(t, p)
                 for t, p in zip(tool_states, part_states, strict=True)]

@@ -16,8 +16,9 @@ base poses are chosen as in ``cooperation`` (same parameters;
   parameters (``ros.collision_parameters``).
 
 ``CooperativeServoNode(start_timer=True, clock_ns=None, **node_kwargs)``: with
-``start_timer=False`` and a ``clock_ns`` callable a harness steps it itself (``step()``), the
-same clock stamping arrivals. ``main(args=None)``: the console script (exit 0 / 2).
+``start_timer=False`` and a ``clock_ns`` callable a harness steps it itself (``step()``,
+``publish_markers()``: no timer of its own then), the same clock stamping arrivals.
+``main(args=None)``: the console script (exit 0 / 2).
 """
 
 from __future__ import annotations
@@ -75,6 +76,7 @@ class CooperativeServoNode(Node):
     def __init__(self, node_name: str = "cooperative_servo", start_timer: bool = True,
                  clock_ns: Callable[[], int] | None = None, **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
+        self._timers_on = start_timer
         values = declare_parameters(self, PARAMETERS)
         self._values = values
         prepare()  # the compiled JointState reader, before the first message
@@ -176,10 +178,12 @@ class CooperativeServoNode(Node):
         if self.markers is not None:
             self.destroy_publisher(self.markers.publisher)
         else:
-            self.create_timer(period, self._publish_markers)
+            if self._timers_on:  # a harness that steps the node publishes them itself
+                self.create_timer(period, self.publish_markers)
         self.markers = CollisionMarkers(self, scene, self.world_frame)
 
-    def _publish_markers(self) -> None:
+    def publish_markers(self) -> None:
+        """~/collision_markers at the latest joint states (the markers' timer calls it)."""
         tool, part = self.sources["tool"], self.sources["part"]
         if tool.q is not None and part.q is not None:
             self.markers.publish(tool.q, part.q)
