@@ -13,6 +13,7 @@ MODULES = [
     "coop_kinematics.model.robot",
     "coop_kinematics.model.robot_file",
     "coop_kinematics.model.expressions",
+    "coop_kinematics.model.xml_reader",
     "coop_kinematics.kinematics.algebra",
     "coop_kinematics.kinematics.sweep",
     "coop_kinematics.kinematics.reference",
@@ -23,7 +24,7 @@ MODULES = [
     "coop_kinematics.cooperation.relative",
     "coop_kinematics.cooperation.evaluator",
     "coop_kinematics.simulation",
-    "coop_kinematics.kinematics.quaternion",
+    "coop_kinematics.rotation",
     "coop_kinematics.output_messages",
 ]
 

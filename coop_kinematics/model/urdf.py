@@ -39,12 +39,12 @@ from coop_kinematics.model.urdf_document import (
     parse_number,
     read_urdf_document,
 )
-from coop_kinematics.model.xml_reader import shown
+from coop_kinematics.model.xml_reader import quoted, shown
+from coop_kinematics.rotation import rotation_from_rpy, rpy_from_rotation
 
 _MOVING_TYPES = {"revolute": "R", "continuous": "R", "prismatic": "T"}
 _REFUSED_TYPES = ("floating", "planar")
 _AXIS_TOLERANCE = 1e-12
-_SNAP = 1e-15
 _LARGEST = float(np.finfo(float).max)  # 1.7976931348623157e+308
 
 
@@ -179,7 +179,7 @@ def _choose_base(document: UrdfDocument, base_link: str | None, source: str) -> 
         if base_link not in set(document.links):
             links = _link_list(document.links)
             raise RobotFileError(source, "base_link",
-                                 f"no link '{shown(base_link)}' (links: {links})")
+                                 f"no link {quoted(base_link)} (links: {links})")
         return base_link
     roots = [name for name in document.links if name not in document.parent_joint]
     if len(roots) != 1:
@@ -193,7 +193,7 @@ def _choose_tip(document: UrdfDocument, base: str, tip_link: str | None, source:
         if tip_link not in set(document.links):
             links = _link_list(document.links)
             raise RobotFileError(source, "tip_link",
-                                 f"no link '{shown(tip_link)}' (links: {links})")
+                                 f"no link {quoted(tip_link)} (links: {links})")
         return tip_link
     leaves: list[str] = []
     stack = [base]
@@ -204,7 +204,7 @@ def _choose_tip(document: UrdfDocument, base: str, tip_link: str | None, source:
             leaves.append(link)
         stack.extend(below)
     if len(leaves) != 1:
-        raise RobotFileError(source, "tip_link", f"not given and '{shown(base)}' has {len(leaves)} "
+        raise RobotFileError(source, "tip_link", f"not given and {quoted(base)} has {len(leaves)} "
                              f"leaf links below it ({_link_list(leaves)}): name one")
     return leaves[0]
 
@@ -213,14 +213,14 @@ def _joints_between(document: UrdfDocument, base: str, tip: str,
                     source: str) -> list[UrdfJoint]:
     """URDF joints from base down to tip, in chain order."""
     if base == tip:
-        raise RobotFileError(source, "tip_link", f"'{shown(tip)}' is the base link itself")
+        raise RobotFileError(source, "tip_link", f"{quoted(tip)} is the base link itself")
     chain: list[UrdfJoint] = []
     link = tip
     while link != base:
         joint = document.parent_joint.get(link)
         if joint is None:
             raise RobotFileError(source, "tip_link",
-                                 f"link '{shown(tip)}' is not below base link '{shown(base)}'")
+                                 f"link {quoted(tip)} is not below base link {quoted(base)}")
         chain.append(joint)
         link = joint.parent
     chain.reverse()
@@ -249,7 +249,7 @@ def chain_joint_limits(joint: UrdfJoint, source: str) -> UrdfJointLimits | None:
     limit = joint.limit
     if limit is None:
         return None
-    key = f"joint '{shown(joint.name)}'"
+    key = f"joint {quoted(joint.name)}"
     lower, upper = -math.inf, math.inf
     if joint.type in ("revolute", "prismatic"):
         # the largest double, Pinocchio's "no limit" and what model_to_urdf writes, is none
@@ -263,7 +263,7 @@ def chain_joint_limits(joint: UrdfJoint, source: str) -> UrdfJointLimits | None:
         value = parse_number(limit.drake_acceleration)
         if value is None or value < 0.0:
             raise RobotFileError(source, key, f"limit drake:acceleration "
-                                 f"'{shown(limit.drake_acceleration)}' is not a number >= 0")
+                                 f"{quoted(limit.drake_acceleration)} is not a number >= 0")
         acceleration = value
     return UrdfJointLimits(lower, upper, velocity, acceleration)
 
@@ -274,46 +274,14 @@ def chain_joint_limits(joint: UrdfJoint, source: str) -> UrdfJointLimits | None:
 def _origin_transform(joint: UrdfJoint) -> np.ndarray:
     """4x4 transform of the joint's <origin> (parent link frame -> joint frame at q = 0)."""
     transform = np.eye(4)
-    transform[:3, :3] = urdf_rotation(*joint.rpy)
+    transform[:3, :3] = rotation_from_rpy(*joint.rpy, exact_right_angles=True)
     transform[:3, 3] = joint.xyz
     return transform
 
 
-def _cos_sin(angle: float) -> tuple[float, float]:
-    """cos and sin of an angle, with cos(pi/2) = 6e-17 and sin(pi) = 1e-16 made exact.
-
-    Only values below 1e-15 are snapped (the rounding of cos/sin near a multiple of pi/2);
-    sin(3.14159265359) = -2e-13 stays, as it is geometry the URDF wrote.
-    """
-    c, s = math.cos(angle), math.sin(angle)
-    if abs(c) < _SNAP:
-        return 0.0, math.copysign(1.0, s)
-    if abs(s) < _SNAP:
-        return math.copysign(1.0, c), 0.0
-    return c, s
-
-
-def urdf_rotation(roll: float, pitch: float, yaw: float) -> np.ndarray:
-    """URDF rpy rotation Rz(yaw) Ry(pitch) Rx(roll), with exact 0 and +-1 for multiples of pi/2.
-
-    Same matrix as ``rotation_from_rpy`` up to rounding; rpy written as multiples of pi/2
-    give exactly axis-aligned frames, so no 1e-17 noise reaches axes, points and closed forms.
-    """
-    cr, sr = _cos_sin(roll)
-    cp, sp = _cos_sin(pitch)
-    cy, sy = _cos_sin(yaw)
-    return np.array(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ]
-    ) + 0.0
-
-
 def _joint_axis(joint: UrdfJoint, source: str) -> np.ndarray:
     """Unit axis of a moving joint in its own frame ((1, 0, 0) when <axis> is absent)."""
-    key = f"joint '{shown(joint.name)}'"
+    key = f"joint {quoted(joint.name)}"
     axis = np.array(joint.axis, dtype=float)
     norm = float(np.linalg.norm(axis))
     if joint.axis_without_xyz:
@@ -334,12 +302,12 @@ def _chain_arrays(document: UrdfDocument, chain: list[UrdfJoint], base: str, tip
     limits: list[UrdfJointLimits | None] = []
     pose = np.eye(4)  # current frame in base_link, zero configuration
     for joint in chain:
-        key = f"joint '{shown(joint.name)}'"
+        key = f"joint {quoted(joint.name)}"
         if joint.type in _REFUSED_TYPES:
             raise RobotFileError(source, key, f"type '{joint.type}' is not supported (only "
                                  "revolute, continuous, prismatic and fixed joints)")
         if joint.type in _MOVING_TYPES and joint.mimic is not None:
-            raise RobotFileError(source, key, f"mimics joint '{shown(joint.mimic)}': mimic "
+            raise RobotFileError(source, key, f"mimics joint {quoted(joint.mimic)}: mimic "
                                  "joints are not supported")
         pose = pose @ _origin_transform(joint)
         if not np.all(np.isfinite(pose)):
@@ -355,8 +323,8 @@ def _chain_arrays(document: UrdfDocument, chain: list[UrdfJoint], base: str, tip
         limits.append(chain_joint_limits(joint, source))
     if not names:
         raise RobotFileError(source, "tip_link",
-                             f"no revolute, continuous or prismatic joint between '{shown(base)}' "
-                             f"and '{shown(tip)}'")
+                             f"no revolute, continuous or prismatic joint between {quoted(base)} "
+                             f"and {quoted(tip)}")
     return UrdfChain(
         robot_name=document.name,
         joint_names=tuple(names),
@@ -373,23 +341,6 @@ def _chain_arrays(document: UrdfDocument, chain: list[UrdfJoint], base: str, tip
 
 
 # -- export --------------------------------------------------------------------------------
-
-
-def rpy_from_rotation(rotation: np.ndarray) -> tuple[float, float, float]:
-    """URDF roll, pitch, yaw of a rotation matrix: R = Rz(yaw) Ry(pitch) Rx(roll).
-
-    pitch is in [-pi/2, pi/2]; at pitch = +-pi/2 (gimbal lock) roll absorbs the whole
-    rotation about x and yaw is 0.
-    """
-    r = np.asarray(rotation, dtype=float)
-    pitch = math.atan2(-r[2, 0], math.hypot(r[0, 0], r[1, 0]))
-    if math.hypot(r[0, 0], r[1, 0]) > 1e-12:
-        roll = math.atan2(r[2, 1], r[2, 2])
-        yaw = math.atan2(r[1, 0], r[0, 0])
-    else:
-        roll = math.atan2(-r[1, 2], r[1, 1])
-        yaw = 0.0
-    return roll, pitch, yaw
 
 
 def _numbers(values: Any) -> str:

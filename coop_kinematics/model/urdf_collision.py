@@ -10,10 +10,11 @@ gripper's fingers) are held at those joints' zero position, as Pinocchio's
 ``buildReducedModel`` at the neutral configuration holds them. Links outside base_link's
 subtree are not part of the robot's model and are left out.
 
-Each ``<collision>``: its ``<origin>`` (xyz, rpy as in ``urdf.py``) and ``<geometry>``: ``box
-size``, ``cylinder radius length``, ``sphere radius``, ``capsule radius length`` (axis z, as
-urdfdom's and Pinocchio's capsule) or ``mesh filename scale``. A mesh is read with trimesh
-(STL, OBJ; DAE through pycollada), scaled, and reduced once, here, to its convex hull
+Each ``<collision>``: its ``<origin>`` (xyz, rpy as in ``urdf.py``: exact right angles)
+and ``<geometry>``: ``box size``, ``cylinder radius length``, ``sphere radius``, ``capsule
+radius length`` (axis z, as urdfdom's and Pinocchio's capsule) or ``mesh filename scale``.
+A mesh is read with trimesh (STL, OBJ; DAE through pycollada), scaled, and reduced once,
+here, to its convex hull
 (:class:`ConvexMesh`, hull vertices and triangles). Mesh filenames:
 
 - ``package://<package>/<path>``: the package's share directory from the ament index when
@@ -50,9 +51,10 @@ from coop_kinematics.model.collision import (
 )
 from coop_kinematics.model.errors import RobotFileError
 from coop_kinematics.model.robot import RobotModel
-from coop_kinematics.model.urdf import model_from_urdf_string, urdf_rotation
+from coop_kinematics.model.urdf import model_from_urdf_string
 from coop_kinematics.model.urdf_document import parse_number, read_urdf_document
 from coop_kinematics.model.xml_reader import XmlElement, decode_xml_bytes, read_xml, shown
+from coop_kinematics.rotation import rotation_from_rpy
 
 
 def model_with_collision_from_urdf_file(
@@ -108,10 +110,16 @@ def urdf_collision_bodies(xml: str | bytes, model: RobotModel, source: str = "ro
             bodies.append(CollisionBody(name, shape, frame, in_frame @ origin, link))
         for child in reversed(document.child_links.get(link, ())):
             joint = document.parent_joint[child]
-            child_pose = pose @ pose_from_xyz_rpy(joint.xyz, urdf_rotation(*joint.rpy))
+            child_pose = pose @ pose_from_xyz_rpy(joint.xyz, _urdf_rotation(joint.rpy))
             stack.append((child, child_pose, chain_index.get(joint.name, frame)))
     return tuple(bodies)
 
+
+
+def _urdf_rotation(rpy: tuple[float, ...]) -> np.ndarray:
+    """The URDF rotation of an origin's rpy, as ``model/urdf.py`` makes the chain's (exact
+    right angles), so that shapes and frames agree to the last bit."""
+    return rotation_from_rpy(*rpy, exact_right_angles=True)
 
 
 def _numbers(element: XmlElement, attribute: str, count: int, source: str, key: str,
@@ -137,7 +145,7 @@ def _collision(collision: XmlElement, finder: _MeshFinder, source: str, key: str
     if origin_element is not None:
         xyz = _numbers(origin_element, "xyz", 3, source, key, xyz)
         rpy = _numbers(origin_element, "rpy", 3, source, key, rpy)
-    origin = pose_from_xyz_rpy(xyz, urdf_rotation(*rpy))
+    origin = pose_from_xyz_rpy(xyz, _urdf_rotation(rpy))
     geometry = collision.first("geometry")
     shapes = [] if geometry is None else list(geometry.children)
     if not shapes:

@@ -5,7 +5,7 @@ The tool robot (``tool_robot``) carries the tool frame {T} at its tip, the part 
 interface (topics, QoS, parameters, pairing, staleness, diagnostics). This file is the wiring
 of the ROS-free rules (``coop_kinematics.streams``, which the offline analysis runs too):
 ``<role>/joint_states`` into each robot's ``RobotStream``, pairs by ``StampPairing``, each
-pair's ``Cooperation.combine_into`` out on the ``outputs`` topics (``ros.io.RowOutputs``),
+pair's ``Cooperation.combine_into`` out on the ``outputs`` topics (``ros.outputs.RowOutputs``),
 staleness by ``StalenessJudge`` on a timer, ``/diagnostics`` by
 ``ros.diagnostics.cooperation_status``. Robots named by no parameter come from
 ``<role>/robot_description`` (``ros.robot_description``; ``_use_robot`` rebuilds the pair).
@@ -37,29 +37,27 @@ from coop_kinematics.parameters import (
     set_stale_timeout,
     stale_check_period_s,
 )
-from coop_kinematics.ros.diagnostics import (
-    INTERNAL_ERROR,
-    LOSS_COUNTING_SEQUENCE,
-    LOSS_COUNTING_STAMPS,
-    DiagnosticsPublisher,
-    PeriodRate,
-    cooperation_status,
-)
+from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, cooperation_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.io import RowOutputs, output_publishers, relative_outputs
+from coop_kinematics.ros.joint_state_input import deserialize_joint_state
+from coop_kinematics.ros.outputs import RowOutputs, output_publishers, relative_outputs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (
-    RoleInput,
-    continued_role_inputs,
     description_report,
     fill_waiting_status,
-    names_last_matched,
     role_descriptions,
     waiting_role_values,
 )
 from coop_kinematics.streams import ROLES, RejectReason, pair_stamp
+from coop_kinematics.streams.input_report import (
+    INTERNAL_ERROR,
+    LOSS_COUNTING_SEQUENCE,
+    LOSS_COUNTING_STAMPS,
+    PeriodRate,
+)
+from coop_kinematics.streams.joint_state_intake import RoleInput, continued_role_inputs
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
@@ -126,7 +124,7 @@ class CooperationNode(Node):
 
     def _names_in_flight(self, role: str) -> list[str] | tuple[str, ...] | None:
         entry = self.inputs.get(role)
-        return None if entry is None else names_last_matched(entry.stream.validator)
+        return None if entry is None else entry.stream.validator.last_names
 
     def _use_robot(self, role: str, robot) -> None:
         """Take ``robot`` as the ``role`` robot (from the parameters at start, or a
@@ -140,7 +138,8 @@ class CooperationNode(Node):
             self._robots = robots
             return
         cooperation = cooperation_from_parameters(robots, self._base_values)
-        inputs = continued_role_inputs(robots, self.inputs, ROLES, self._stream_args)
+        inputs = continued_role_inputs(robots, self.inputs, ROLES, self._stream_args,
+                                       deserialize_joint_state)
         part_frame = self._frames["part"] or robots["part"].tip_frame
         tool_frame = self._frames["tool"] or robots["tool"].tip_frame
         specs = relative_outputs(self.outputs, part_frame, tool_frame, cooperation.n_joints)
@@ -157,8 +156,8 @@ class CooperationNode(Node):
         tool, part = self.tool_robot, self.part_robot
         self.diagnostics.status.hardware_id = f"{tool.name}+{part.name}"
         self.get_logger().info(
-            f"tool robot '{tool.name}' {list(tool.joint_names)} -> {tool_frame}; part robot "
-            f"'{part.name}' {list(part.joint_names)} -> {part_frame}; publishing "
+            f"tool robot {tool.name!r} {list(tool.joint_names)} -> {tool_frame}; part robot "
+            f"{part.name!r} {list(part.joint_names)} -> {part_frame}; publishing "
             f"{list(self.outputs)}")
 
     @property
@@ -231,7 +230,7 @@ class CooperationNode(Node):
                 throttle_duration_sec=1.0)
             return
         if self.staleness.arrived(entry.index, self._monotonic()):
-            self.get_logger().info(f"{role} robot '{entry.robot.name}' is back")
+            self.get_logger().info(f"{role} robot {entry.robot.name!r} is back")
             self.diagnostics.publish_now()
         row = entry.stream.row
         partner = self.pairing.offer(entry.index, stamp_ns, row.copy(), header_stamp=stamped)
