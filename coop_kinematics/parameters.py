@@ -42,6 +42,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from coop_kinematics.kinematics.method import METHODS
 from coop_kinematics.output_messages import RELATIVE_OUTPUT_MESSAGES, ROBOT_OUTPUT_MESSAGES
 from coop_kinematics.streams.estimator import ACCELERATION_MODES, EstimatorConfig
 from coop_kinematics.streams.pairing import StampPairing
@@ -353,7 +354,7 @@ def robot_kinematics_method_specs() -> tuple[ParameterSpec, ...]:
             "fast",
             "Kinematics evaluator: 'fast' (generated closed forms, filled in place) or "
             "'reference' (the generic matrix-exponential sweep); same numbers to 1e-12.",
-            choices=("fast", "reference"),
+            choices=METHODS,
         ),
     )
 
@@ -394,7 +395,7 @@ def _check_pose6(value: list[float]) -> str | None:
 
 def base_pose_matrix(xyz_rpy: list[float]) -> np.ndarray:
     """4x4 pose from ``[x, y, z, roll, pitch, yaw]`` (URDF rpy: Rz(yaw) Ry(pitch) Rx(roll))."""
-    from coop_kinematics.model.robot import rotation_from_rpy
+    from coop_kinematics.rotation import rotation_from_rpy
 
     pose = np.eye(4)
     pose[:3, :3] = rotation_from_rpy(*xyz_rpy[3:])

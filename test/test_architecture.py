@@ -16,10 +16,11 @@ PACKAGE = Path(__file__).resolve().parents[1] / "coop_kinematics"
 # what each part of the core may import from coop_kinematics
 ALLOWED = {
     "jit": set(),
-    "model": {"model"},
-    "kinematics": {"jit", "model", "kinematics"},
-    "cooperation": {"jit", "model", "kinematics", "cooperation"},
-    "robot": {"jit", "model", "kinematics"},
+    "model": {"model", "rotation"},
+    "kinematics": {"jit", "model", "kinematics", "rotation"},
+    "cooperation": {"jit", "model", "kinematics", "cooperation", "rotation"},
+    "robot": {"jit", "model", "kinematics", "rotation"},
+    "rotation": {"jit"},
 }
 ROS_MODULES = {"rclpy", "rosidl_runtime_py", "std_msgs", "geometry_msgs", "sensor_msgs",
                "diagnostic_msgs", "builtin_interfaces"}
@@ -58,7 +59,8 @@ def test_imports_point_only_toward_the_model(part: str) -> None:
 
 # parts that run without ROS (offline, in plain Python): nothing from coop_kinematics.ros and
 # no ROS package, even inside a function (ast.walk sees every import statement)
-ROS_FREE = ("analysis", "cli/analyze_bag.py", "output_messages.py", "parameters.py", "streams")
+ROS_FREE = ("analysis", "cli/analyze_bag.py", "description_rules.py", "output_messages.py",
+            "parameters.py", "rotation.py", "serialized_outputs.py", "streams")
 
 
 @pytest.mark.parametrize("part", ROS_FREE)

@@ -28,7 +28,7 @@ from coop_kinematics.model.collision import (
     HalfSpace,
     Sphere,
 )
-from coop_kinematics.model.robot import rotation_from_rpy
+from coop_kinematics.rotation import rotation_from_rpy
 
 D_I, D_S, XI = 0.05, 0.01, 0.5
 

@@ -35,7 +35,7 @@ from trajectory_msgs.msg import JointTrajectory
 from visualization_msgs.msg import MarkerArray
 
 from coop_kinematics import load_robot
-from coop_kinematics.ros.io import fill_pose
+from coop_kinematics.ros.message_conversions import fill_pose
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, START, circle_target
 from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.ros.servo_status import STATE_CODES, StatusCode

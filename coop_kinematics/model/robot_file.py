@@ -73,13 +73,8 @@ from coop_kinematics.model.collision import (
 )
 from coop_kinematics.model.errors import RobotFileError
 from coop_kinematics.model.expressions import Expression, ExpressionError, parse_expression
-from coop_kinematics.model.robot import (
-    Joint,
-    JointLimits,
-    RobotModel,
-    Vec3Expr,
-    rotation_from_rpy,
-)
+from coop_kinematics.model.robot import Joint, JointLimits, RobotModel, Vec3Expr
+from coop_kinematics.rotation import rotation_from_rpy
 
 MAX_FILE_BYTES = 1_000_000
 MAX_JOINTS = 64

@@ -24,9 +24,9 @@ from std_msgs.msg import ColorRGBA
 from visualization_msgs.msg import Marker, MarkerArray
 
 from coop_kinematics.collision import CollisionQueryError, CollisionScene
-from coop_kinematics.kinematics.quaternion import quaternion_from_rotation
 from coop_kinematics.model.collision import Box, Capsule, ConvexMesh, Cylinder, HalfSpace, Sphere
 from coop_kinematics.ros.qos import output_qos
+from coop_kinematics.rotation import quaternion_from_rotation
 
 __all__ = ["CollisionMarkers", "distance_colour"]
 

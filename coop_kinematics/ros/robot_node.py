@@ -2,9 +2,9 @@
 
 One process per robot; all topic names are relative (``-r __ns:=/tool_robot``). The full
 interface (topics, QoS, parameters, diagnostics) is docs/ros-interface-robot.md. This file
-is the wiring: ``joint_states`` (serialized, ``ros.io.JointStatesIn``) into the robot's
+is the wiring: ``joint_states`` (serialized, ``ros.joint_state_input``) into the robot's
 ``streams.RobotStream`` (validate -> estimate qd/qdd -> evaluate -> finite check), the row
-out through ``ros.io.RowOutputs`` (only the topics in ``outputs``), ``/diagnostics``
+out through ``ros.outputs.RowOutputs`` (only the topics in ``outputs``), ``/diagnostics``
 (``"<node fqn>: kinematics"``, ``ros.diagnostics.robot_status``). The robot comes from
 ``robot`` / ``robot_description``, else from the ``robot_description`` topic
 (``ros.robot_description``; a later different one rebuilds the model: ``_use_robot``).
@@ -32,28 +32,27 @@ from coop_kinematics.parameters import (
     robot_output_specs,
     robot_singularity_specs,
 )
-from coop_kinematics.ros.diagnostics import (
-    INTERNAL_ERROR,
-    LOSS_COUNTING_SEQUENCE,
-    LOSS_COUNTING_STAMPS,
-    DiagnosticsPublisher,
-    acceleration_source_text,
-    robot_status,
-    velocity_source_text,
-)
+from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, robot_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.io import RowOutputs, output_publishers, robot_outputs
+from coop_kinematics.ros.joint_state_input import deserialize_joint_state
+from coop_kinematics.ros.outputs import RowOutputs, output_publishers, robot_outputs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (
-    continued_input,
     description_report,
     fill_waiting_status,
-    names_last_matched,
     robot_or_description,
 )
 from coop_kinematics.streams import RobotStream
+from coop_kinematics.streams.input_report import (
+    INTERNAL_ERROR,
+    LOSS_COUNTING_SEQUENCE,
+    LOSS_COUNTING_STAMPS,
+    acceleration_source_text,
+    velocity_source_text,
+)
+from coop_kinematics.streams.joint_state_intake import continued_input
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -118,7 +117,7 @@ class RobotKinematicsNode(Node):
         self.robot = self.stream = self.joint_input = None
         self.robot_description = robot_or_description(
             self, values, "", "robot_description", self._use_robot,
-            lambda: None if self.stream is None else names_last_matched(self.stream.validator),
+            lambda: None if self.stream is None else self.stream.validator.last_names,
         )
         install_runtime_validation(self, PARAMETERS, self._apply_parameters)
         if self.robot is None:
@@ -136,13 +135,13 @@ class RobotKinematicsNode(Node):
         tip_frame = self._frames[1] or robot.tip_frame
         specs = robot_outputs(self.outputs, base_frame, tip_frame, robot.n_joints)
         output = RowOutputs(self, self._qos, specs, stream.layout, self.output_publishers)
-        joint_input = continued_input(stream, self.joint_input, keep_state=False)
+        joint_input = continued_input(stream, self.joint_input, False, deserialize_joint_state)
         self.stream, self.joint_input, self.output = stream, joint_input, output
         self.base_frame, self.tip_frame = base_frame, tip_frame
         self.diagnostics.status.hardware_id = robot.name
         self.robot = robot
         self.get_logger().info(
-            f"robot '{robot.name}' joints {list(robot.joint_names)}; "
+            f"robot {robot.name!r} joints {list(robot.joint_names)}; "
             f"publishing {list(self.outputs)} in frames {base_frame}/{tip_frame}"
         )
 

@@ -6,10 +6,10 @@ base poses are chosen as in ``cooperation`` (same parameters;
 :mod:`coop_kinematics.ros.servo_parameters`). All topic names are relative.
 
 - In: ``tool/joint_states``, ``part/joint_states``; ``relative_twist_cmd`` (TwistStamped) or
-  ``relative_pose_cmd`` (PoseStamped) (messages read in ``ros.io``; the last command
+  ``relative_pose_cmd`` (PoseStamped) (messages read in ``ros.servo_io``; the last command
   received wins, refused ones are counted by reason, logged at most once a second, ignored).
 - Out, on a timer every ``publish_period`` from the latest state of each robot:
-  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.io.CommandOutputs``), ``~/status``
+  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.servo_io.CommandOutputs``), ``~/status``
   (``ros.servo_status``); ``/diagnostics`` (``ros.diagnostics.servo_status``);
   ``~/collision_markers`` on its own timer (``ros.collision_markers``).
 - ``~/pause_servo`` (``ros.servo_status.PauseSwitch``); the collision scene from the
@@ -37,16 +37,15 @@ from std_srvs.srv import SetBool
 from coop_kinematics.ros.collision_markers import CollisionMarkers
 from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, servo_status
 from coop_kinematics.ros.executors import run_node_main
-from coop_kinematics.ros.io import (
+from coop_kinematics.ros.params import declare_parameters
+from coop_kinematics.ros.qos import joint_state_qos, output_qos
+from coop_kinematics.ros.robot_description import role_descriptions
+from coop_kinematics.ros.servo_io import (
     CommandOutputs,
     JointStateSource,
     pose_command_from_message,
-    prepare,
     twist_command_from_message,
 )
-from coop_kinematics.ros.params import declare_parameters
-from coop_kinematics.ros.qos import joint_state_qos, output_qos
-from coop_kinematics.ros.robot_description import names_last_matched, role_descriptions
 from coop_kinematics.ros.servo_parameters import (
     PARAMETERS,
     SUMMARY,
@@ -56,6 +55,7 @@ from coop_kinematics.ros.servo_parameters import (
     velocities_by_name,
 )
 from coop_kinematics.ros.servo_status import PauseSwitch, status_code
+from coop_kinematics.serialized_outputs import prepare
 from coop_kinematics.servo import (
     CooperativeServo,
     Refusal,
@@ -63,6 +63,7 @@ from coop_kinematics.servo import (
     ServoState,
     ServoStep,
 )
+from coop_kinematics.streams.joint_state_intake import names_last_matched
 
 __all__ = ["PARAMETERS", "CooperativeServoNode", "main"]
 

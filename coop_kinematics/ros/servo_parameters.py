@@ -24,8 +24,8 @@ from coop_kinematics.ros import cooperation_node
 from coop_kinematics.ros.collision_parameters import COLLISION_PARAMETERS, collision_scene
 from coop_kinematics.ros.cooperation_node import base_pose_matrix
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.io import COMMAND_OUT_TYPES
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
+from coop_kinematics.ros.servo_io import COMMAND_OUT_TYPES
 from coop_kinematics.servo import CooperativeServo, JointLimitSet, ServoConfig, limits_from_model
 
 __all__ = ["LIMIT_KINDS", "PARAMETERS", "SUMMARY", "joint_limits", "servo_config", "servo_for_pair",
