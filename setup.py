@@ -74,6 +74,14 @@ setup(
         "lz4>=4.4,<5",
         "matplotlib>=3.11,<4",
         "tqdm>=4.70,<5",
+        # the servo's constrained solve (coop_kinematics/servo/constrained.py)
+        "daqp>=0.11,<0.12",
+        # collision model and distance queries (issue 20): coal for distances, trimesh
+        # (scipy for its convex hulls, pycollada for DAE) for meshes
+        "coal>=3.0.3,<4",
+        "trimesh>=5.2,<6",
+        "scipy>=1.17,<2",
+        "pycollada>=0.9,<0.10",
     ],
     extras_require={
         # compiled fast path for the generated evaluators (optional: plain numpy without it)

@@ -13,21 +13,33 @@ clock. ``period()`` runs one lockstep period through DDS:
 
 Every wait is for a message or a counter, never for a fixed time, and time is the simulated
 clock, so a run is the same whatever the machine's load. ``records`` keeps, per period, the
-servo's step (its ``q`` is the state the command was computed from) and the sims' published
-joint states (``JointState`` messages, collected from DDS) follow in ``tool_states`` /
-``part_states``.
+servo's step (its ``q`` is the state the command was computed from); ``status`` collects
+``~/status`` (one a period) and ``set_paused`` calls ``~/pause_servo``. The sims' published
+joint states (``JointState`` messages, collected from DDS) follow in ``states``.
+
+The motion is measured here independently of the servo and of ``Cooperation``:
+``MeasuredPair`` gives the relative pose from joint states by Pinocchio, ``position_error`` /
+``rotation_error`` compare poses, ``twist_by_difference`` differentiates two poses.
 """
 
 from __future__ import annotations
 
 import functools
+import math
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import Any
 
+import coal
+import numpy as np
+import pinocchio as pin
 from geometry_msgs.msg import PoseStamped, TwistStamped
+from pinocchio_reference import pinocchio_configuration, pinocchio_model_from_robot
+from rclpy.node import Node
 from sensor_msgs.msg import JointState
-from std_msgs.msg import Float64MultiArray
+from std_msgs.msg import Float64MultiArray, Int8
+from std_srvs.srv import SetBool
 
 from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.ros.sim_node import JointStateSimNode
@@ -59,6 +71,14 @@ class SimulatedClock:
 
     def __call__(self) -> int:
         return self.now_ns
+
+
+class PauseClient(Node):
+    """A client of the servo's ``~/pause_servo``."""
+
+    def __init__(self, **node_kwargs) -> None:
+        super().__init__("servo_cell_pause_client", **node_kwargs)
+        self.client = self.create_client(SetBool, "/cooperative_servo/pause_servo")
 
 
 @dataclass
@@ -95,7 +115,9 @@ class ServoCell:
                        for role in ("tool", "part")}
         self.commands = {role: ros.collect(f"/{role}/commands", Float64MultiArray)
                          for role in ("tool", "part")}
-        ros.wait_for_matching(*self.states.values(), *self.commands.values())
+        self.status = ros.collect("/cooperative_servo/status", Int8)
+        ros.wait_for_matching(*self.states.values(), *self.commands.values(), self.status)
+        self._pause_client: PauseClient | None = None
         for role, sim in self.sims.items():
             subscription = sim.command_subscription
             ros.wait_until(lambda s=subscription: s.get_publisher_count() > 0, 10.0,
@@ -111,13 +133,37 @@ class ServoCell:
         ros.wait_for_matching(*self.command_publishers.values())
 
     def send(self, msg: TwistStamped | PoseStamped) -> None:
-        """Publish a command and wait until the servo has taken it (accepted or refused)."""
+        """Publish a command and wait until the servo has taken it (accepted, refused, or
+        counted while paused)."""
         def taken() -> int:
-            return self.servo.commands_accepted + sum(self.servo.refused.values())
+            servo = self.servo
+            return (servo.commands_accepted + sum(servo.refused.values())
+                    + servo.pause.commands_while_paused)
 
         before = taken()
         self.command_publishers[type(msg)].publish(msg)
         wait_for_event(self.ros, lambda: taken() > before, "the servo to take the command")
+
+    def run(self, periods: int, command: Callable[[int], TwistStamped | PoseStamped]
+            ) -> tuple[list[JointState], list[JointState]]:
+        """``periods`` lockstep periods with the command ``command(now_ns)``, then the final
+        states: every joint state published so far, tool and part."""
+        for _ in range(periods):
+            self.period(command=command(self.now_ns))
+        self.publish_states()
+        count = len(self.records) + 1
+        return self.states["tool"].wait_for(count), self.states["part"].wait_for(count)
+
+    def set_paused(self, paused: bool) -> SetBool.Response:
+        """Call the servo's ``~/pause_servo`` and wait for the response (the servo has then
+        applied it: its callback runs before the response is sent)."""
+        if self._pause_client is None:
+            self._pause_client = self.ros.start_node(PauseClient)
+        client = self._pause_client.client
+        wait_for_event(self.ros, client.service_is_ready, "the ~/pause_servo service")
+        future = client.call_async(SetBool.Request(data=paused))
+        wait_for_event(self.ros, future.done, "the ~/pause_servo response")
+        return future.result()
 
     @property
     def now_ns(self) -> int:
@@ -164,3 +210,131 @@ class ServoCell:
         step = self.run_servo()
         self.advance()
         return step
+
+
+# -- measuring the motion, independently of the servo and of Cooperation ------------------
+
+
+def base_pose(xyz_rpy: list[float]) -> np.ndarray:
+    """A base pose parameter ``[x, y, z, roll, pitch, yaw]`` as a 4x4 (Pinocchio's rpy)."""
+    pose = np.eye(4)
+    pose[:3, :3] = pin.rpy.rpyToMatrix(*map(float, xyz_rpy[3:]))
+    pose[:3, 3] = xyz_rpy[:3]
+    return pose
+
+
+class MeasuredPair:
+    """The relative pose of the tool frame in the part frame, measured from joint states.
+
+    ``(part_base T_part)^-1 tool_base T_tool``, each tip pose by Pinocchio on a model built
+    from the robot's screw axes (test/pinocchio_reference.py), never through ``Cooperation``
+    or the servo: what a test compares the servo's effect with.
+    """
+
+    def __init__(self, tool: Any, part: Any, tool_base: np.ndarray, part_base: np.ndarray
+                 ) -> None:
+        self.robots = {"tool": tool, "part": part}
+        self.bases = {"tool": tool_base, "part": part_base}
+        self.models = {role: pinocchio_model_from_robot(robot)
+                       for role, robot in self.robots.items()}
+        self.data = {role: model.createData() for role, (model, _) in self.models.items()}
+
+    def world_pose(self, role: str, names: list[str], positions: list[float]) -> np.ndarray:
+        """The ``role`` robot's tip in the world at joint positions given by name."""
+        model, tip = self.models[role]
+        data = self.data[role]
+        pin.framesForwardKinematics(model, data,
+                                    pinocchio_configuration(model, names, np.array(positions)))
+        return self.bases[role] @ data.oMf[tip].homogeneous
+
+    def frame_poses(self, role: str, names: list[str], positions: list[float]
+                    ) -> list[np.ndarray]:
+        """The world poses of the ``role`` robot's frames 0..n+1 (base, joint frames, tip) by
+        Pinocchio: joint i of the model is frame {i}."""
+        model, tip = self.models[role]
+        data = self.data[role]
+        pin.framesForwardKinematics(model, data,
+                                    pinocchio_configuration(model, names, np.array(positions)))
+        base = self.bases[role]
+        n = self.robots[role].n_joints
+        return [base] + [base @ data.oMi[i].homogeneous for i in range(1, n + 1)] + [
+            base @ data.oMf[tip].homogeneous]
+
+    def pose(self, tool_state: Any, part_state: Any) -> np.ndarray:
+        """From two JointState messages (positions by name)."""
+        return self.pose_at(tool_state.name, tool_state.position, part_state.name,
+                            part_state.position)
+
+    def pose_at(self, tool_names: list[str], q_tool: Any, part_names: list[str], q_part: Any
+                ) -> np.ndarray:
+        """From positions given with their joint names."""
+        tool = self.world_pose("tool", list(tool_names), list(q_tool))
+        part = self.world_pose("part", list(part_names), list(q_part))
+        return np.linalg.inv(part) @ tool
+
+
+def position_error(pose: np.ndarray, target: np.ndarray) -> float:
+    """``|p - p*|`` (m)."""
+    return float(np.linalg.norm(pose[:3, 3] - target[:3, 3]))
+
+
+def rotation_error(pose: np.ndarray, target: np.ndarray) -> float:
+    """``arccos((tr(R^T R*) - 1) / 2)`` (rad)."""
+    cosine = (np.trace(pose[:3, :3].T @ target[:3, :3]) - 1.0) / 2.0
+    return float(np.arccos(np.clip(cosine, -1.0, 1.0)))
+
+
+def twist_by_difference(first: np.ndarray, second: np.ndarray, dt: float) -> np.ndarray:
+    """The relative twist between two relative poses ``dt`` apart, in the part frame:
+    ``[(p2 - p1) / dt; log(R2 R1^T) / dt]`` (Pinocchio's log3), linear = d/dt of the
+    position, angular = the rotation rate in the part frame (dR/dt = [w x] R)."""
+    twist = np.empty(6)
+    twist[:3] = (second[:3, 3] - first[:3, 3]) / dt
+    twist[3:] = pin.log3(second[:3, :3] @ first[:3, :3].T) / dt
+    return twist
+
+
+def coal_geometry(shape: Any) -> coal.CollisionGeometry:
+    """A primitive of ``coop_kinematics.model.collision`` as the test's own coal shape."""
+    kind = type(shape).__name__
+    if kind == "Sphere":
+        return coal.Sphere(shape.radius)
+    if kind == "Box":
+        return coal.Box(*map(float, shape.size))
+    if kind == "Capsule":
+        return coal.Capsule(shape.radius, shape.length)
+    if kind == "Cylinder":
+        return coal.Cylinder(shape.radius, shape.length)
+    raise NotImplementedError(f"no test shape for {kind}")
+
+
+class MeasuredDistance:
+    """The smallest signed distance between the tool robot's and the part robot's bodies,
+    measured independently of the servo's scene: the test's own coal shapes, placed from
+    Pinocchio's frame poses (``MeasuredPair.frame_poses``) and each body's origin."""
+
+    def __init__(self, pair: MeasuredPair) -> None:
+        self.pair = pair
+        self.bodies = {role: [(body.name, body.frame, body.origin, coal_geometry(body.shape))
+                              for body in robot.model.collision_bodies]
+                       for role, robot in pair.robots.items()}
+        self.request = coal.DistanceRequest()
+        self.request.enable_signed_distance = True
+
+    def between_robots(self, tool_state: Any, part_state: Any) -> tuple[float, str]:
+        """(distance m, "tool body / part body") of the closest tool/part pair."""
+        placed = {}
+        for role, state in (("tool", tool_state), ("part", part_state)):
+            frames = self.pair.frame_poses(role, list(state.name), list(state.position))
+            placed[role] = []
+            for name, frame, origin, geometry in self.bodies[role]:
+                pose = frames[frame] @ origin
+                placed[role].append((name, coal.CollisionObject(
+                    geometry, coal.Transform3s(pose[:3, :3], pose[:3, 3]))))
+        best = (math.inf, "")
+        for tool_name, tool_object in placed["tool"]:
+            for part_name, part_object in placed["part"]:
+                result = coal.DistanceResult()
+                d = coal.distance(tool_object, part_object, self.request, result)
+                best = min(best, (float(d), f"{tool_name} / {part_name}"))
+        return best

@@ -331,8 +331,7 @@ def test_joint_at_a_position_limit_stops_there_and_the_relative_motion_keeps_its
         assert np.all(q_now + out.qd * DT <= limits.upper + 1e-15)
         assert np.all(np.abs(out.qd - previous) <= limits.acceleration * DT * (1 + 1e-12))
         previous = out.qd
-        braking = out.acceleration_scale > 1.0 - 1e-9  # not the ramp-up from rest
-        if out.state is ServoState.LIMITED and braking and out.qd.any():
+        if out.state is ServoState.JOINT_BOUND and out.qd.any():  # q1's braking bound
             limited += 1
             jac = relative_jacobian(seed_pair, q_now[:4], q_now[4:])
             twist = jac @ out.qd
@@ -390,7 +389,20 @@ def test_no_command_at_all_is_idle_with_zero_output(seed_pair):
     servo = new_servo(seed_pair, SEED_LIMITS)
     out = servo.step(T0, *SEED_Q, True)
     assert out.state is ServoState.IDLE and not out.qd.any() and out.command_age_s is None
-    assert out.sigma_min == pytest.approx(0.4074, abs=1e-4)
+    # sigma_min of the relative Jacobian built here by central differences of the pose
+    q, h = np.concatenate(SEED_Q), 1e-6
+    rotation = seed_pair.evaluate(*SEED_Q[:1], None, None, SEED_Q[1], None, None).pose[:3, :3]
+    columns = []
+    for j in range(6):
+        step = np.zeros(6)
+        step[j] = h
+        plus, minus = (seed_pair.evaluate(x[:4], None, None, x[4:], None, None).pose
+                       for x in (q + step, q - step))
+        rate = (plus - minus) / (2 * h)
+        omega = rate[:3, :3] @ rotation.T  # dR/dq R^T: skew
+        columns.append(np.concatenate((rate[:3, 3], [omega[2, 1], omega[0, 2], omega[1, 0]])))
+    sigma = np.linalg.svd(np.array(columns).T, compute_uv=False)
+    assert out.sigma_min == pytest.approx(sigma[-1], abs=1e-6)
 
 
 def test_command_refusals_and_zero_stamp_means_now(seed_pair):

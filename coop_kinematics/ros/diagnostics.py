@@ -15,8 +15,8 @@ The input counts and what the nodes say about them are ROS-free
   ``extra``: another part's level, problem lines and values appended, e.g. the
   robot_description sources' of ``robot_description.description_report``).
 - ``robot_status(node, status, ...)``: the robot_kinematics node's report once it has a
-  model; ``servo_status(node, status, described, pairs)``: the cooperative_servo node's
-  once it has both robots.
+  model; ``servo_status(node, status)``: the cooperative_servo node's (a waiting report
+  until it has both robots).
 """
 
 from __future__ import annotations
@@ -257,15 +257,25 @@ def robot_status(node: Any, status: DiagnosticStatus, publishers: int, now_ns: i
     status.values = key_values(pairs)
 
 
-def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[bytes, str]],
-                 description_pairs: list[tuple[str, Any]]) -> None:
-    """The cooperative_servo node's report (docs/ros-interface-servo.md) into ``status``,
-    once it has both robots.
+def servo_status(node: Any, status: DiagnosticStatus) -> None:
+    """The cooperative_servo node's report (docs/ros-interface-servo.md) into ``status``.
 
-    Reads the node's ``clock_ns``, ``last_step``, ``servo``, ``sources``, frames, command and
-    refusal counts, ``outputs``; ``described``: the robot_description sources' (level,
-    problem) with a problem, ``description_pairs`` their values.
+    Reads the node's ``clock_ns``, ``last_step``, ``servo``, ``sources``, ``descriptions``
+    (robot_description sources), frames, command and refusal counts, ``pause``, ``status``,
+    ``outputs``. Until both robots' models exist: the descriptions' problems, ``state``
+    ``waiting`` and ``commands_without_model``.
     """
+    described = [(level, problem) for level, problem in
+                 (d.status() for d in node.descriptions.values()) if problem is not None]
+    description_pairs = [pair for role, d in node.descriptions.items()
+                         for pair in d.key_values(f"{role}.robot_description")]
+    if node.servo is None:  # waiting for (or refused) a robot's first description
+        status.level = max(level for level, _ in described)
+        status.message = "; ".join(problem for _, problem in described)
+        status.values = key_values([("state", "waiting"),
+                                    ("commands_without_model", node.commands_without_model),
+                                    *description_pairs])
+        return
     now = node.clock_ns()
     out = node.last_step
     state = out.state if out is not None else ServoState.STALE
@@ -275,6 +285,9 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
             role for role, s in node.sources.items() if s.q is None) + " yet")
     elif state is not ServoState.TRACKING and state is not ServoState.IDLE:
         problems.append(f"state {state.value}")
+    if node.pause.paused:
+        level = max(level, WARN)
+        problems.append("paused (~/pause_servo)")
     if any(node.refused.values()):
         level = max(level, WARN)
         problems.append(f"commands refused: {node.last_refusal}")
@@ -288,8 +301,12 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
         ("sigma_min", _number(out.sigma_min if out else None)),
         ("sigma_min_weighted", _number(out.sigma_min_weighted if out else None)),
         ("damping", _number(out.damping if out else None)),
-        ("limit_scale", _number(out.limit_scale if out else None)),
-        ("acceleration_scale", _number(out.acceleration_scale if out else None)),
+        ("task_scale", _number(out.task_scale if out else None)),
+        ("active_constraints", out.active_constraints if out else 0),
+        ("min_distance", _number(out.min_distance if out else None)),
+        ("closest_pair", " <-> ".join(out.closest_pair) if out and out.closest_pair else ""),
+        ("status_code", node.status.data), ("paused", node.pause.paused),
+        ("commands_while_paused", node.pause.commands_while_paused),
         ("command_type", type(node.servo.command).__name__ if node.servo.command else ""),
         ("command_age_s", _number(age)),
         ("commands_accepted", node.commands_accepted),
@@ -298,6 +315,9 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
         *((f"periods.{state}", n) for state, n in node.periods_by_state.items()),
         ("commands_published", node.outputs.published),
         ("non_finite_results", node.servo.non_finite_results),
+        ("solver_failures", node.servo.solver_failures),
+        ("infeasible_periods", node.servo.infeasible_periods),
+        ("acceleration_overrides", node.servo.acceleration_overrides),
         ("internal_errors", node.internal_errors),
         ("commands_without_model", node.commands_without_model),
         *description_pairs,
@@ -319,7 +339,9 @@ def servo_status(node: Any, status: DiagnosticStatus, described: list[tuple[byte
 
 
 _SERVO_LEVELS = {ServoState.IDLE: OK, ServoState.TRACKING: OK, ServoState.HALTING: WARN,
-                 ServoState.SINGULAR: WARN, ServoState.LIMITED: WARN, ServoState.STALE: ERROR}
+                 ServoState.SINGULAR: WARN, ServoState.LIMITED: WARN,
+                 ServoState.JOINT_BOUND: WARN, ServoState.COLLISION_SLOWING: WARN,
+                 ServoState.COLLISION_HALT: WARN, ServoState.STALE: ERROR}
 
 
 def _number(value: float | None) -> str:

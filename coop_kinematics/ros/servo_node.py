@@ -9,12 +9,16 @@ base poses are chosen as in ``cooperation`` (same parameters;
   ``relative_pose_cmd`` (PoseStamped) (messages read in ``ros.servo_io``; the last command
   received wins, refused ones are counted by reason, logged at most once a second, ignored).
 - Out, on a timer every ``publish_period`` from the latest state of each robot:
-  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.servo_io.CommandOutputs``);
-  ``/diagnostics`` (``ros.diagnostics.servo_status``).
+  ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.servo_io.CommandOutputs``), ``~/status``
+  (``ros.servo_status``); ``/diagnostics`` (``ros.diagnostics.servo_status``);
+  ``~/collision_markers`` on its own timer (``ros.collision_markers``).
+- ``~/pause_servo`` (``ros.servo_status.PauseSwitch``); the collision scene from the
+  parameters (``ros.collision_parameters``).
 
 ``CooperativeServoNode(start_timer=True, clock_ns=None, **node_kwargs)``: with
-``start_timer=False`` and a ``clock_ns`` callable a harness steps it itself (``step()``), the
-same clock stamping arrivals. ``main(args=None)``: the console script (exit 0 / 2).
+``start_timer=False`` and a ``clock_ns`` callable a harness steps it itself (``step()``,
+``publish_markers()``: no timer of its own then), the same clock stamping arrivals.
+``main(args=None)``: the console script (exit 0 / 2).
 """
 
 from __future__ import annotations
@@ -24,28 +28,36 @@ import sys
 from collections.abc import Callable
 
 import numpy as np
-from diagnostic_msgs.msg import DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
+from std_msgs.msg import Int8
+from std_srvs.srv import SetBool
 
-from coop_kinematics.cooperation import Cooperation
-from coop_kinematics.ros.cooperation_node import base_pose_matrix
-from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, key_values, servo_status
+from coop_kinematics.ros.collision_markers import CollisionMarkers
+from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, servo_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.params import declare_parameters
-from coop_kinematics.ros.qos import joint_state_qos
-from coop_kinematics.ros.robot_description import robot_or_description
+from coop_kinematics.ros.qos import joint_state_qos, output_qos
+from coop_kinematics.ros.robot_description import role_descriptions
 from coop_kinematics.ros.servo_io import (
     CommandOutputs,
     JointStateSource,
     pose_command_from_message,
     twist_command_from_message,
 )
-from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo_config
+from coop_kinematics.ros.servo_parameters import (
+    PARAMETERS,
+    SUMMARY,
+    joint_limits,
+    servo_config,
+    servo_for_pair,
+    velocities_by_name,
+)
+from coop_kinematics.ros.servo_status import PauseSwitch, status_code
+from coop_kinematics.serialized_outputs import prepare
 from coop_kinematics.servo import (
     CooperativeServo,
-    JointLimitSet,
     Refusal,
     RefusalReason,
     ServoState,
@@ -65,8 +77,10 @@ class CooperativeServoNode(Node):
     def __init__(self, node_name: str = "cooperative_servo", start_timer: bool = True,
                  clock_ns: Callable[[], int] | None = None, **node_kwargs) -> None:
         super().__init__(node_name, **node_kwargs)
+        self._timers_on = start_timer
         values = declare_parameters(self, PARAMETERS)
         self._values = values
+        prepare()  # the compiled JointState reader, before the first message
         self.clock_ns = clock_ns or (lambda: self.get_clock().now().nanoseconds)
         self.world_frame = values["world_frame"]
         config = servo_config(values)
@@ -77,6 +91,7 @@ class CooperativeServoNode(Node):
         self.robots: dict = {}
         self._limits: dict = {}
         self.sources: dict = {}
+        self.markers: CollisionMarkers | None = None
         self.servo: CooperativeServo | None = None
         self.part_frame = self.tool_frame = ""
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
@@ -91,27 +106,24 @@ class CooperativeServoNode(Node):
         self.create_subscription(PoseStamped, "relative_pose_cmd", self._on_pose, command_qos)
         self.outputs = CommandOutputs(self, values["command_out_type"], {},
                                       values["output_depth"], config.period_s, ROLES)
+        self.status_publisher = self.create_publisher(Int8, "~/status", output_qos(10))
+        self.status = Int8()
+        self.pause = PauseSwitch()
+        self.create_service(SetBool, "~/pause_servo", self._on_pause)
         self.refused = {reason.value: 0 for reason in RefusalReason}
         self.last_refusal = ""
-        self.commands_accepted = 0
-        self.commands_without_model = 0
-        self.internal_errors = 0
-        self.cycles = 0
+        self.commands_accepted = self.commands_without_model = 0
+        self.internal_errors = self.cycles = 0
         self.periods_by_state = {state.value: 0 for state in ServoState}
         self.last_step: ServoStep | None = None
         self._at_rest = 0
         self._started_ns = self.clock_ns()
-        self.descriptions = {}
-        for role in ROLES:
-            source = robot_or_description(
-                self, values, f"{role}_", f"{role}/robot_description",
-                functools.partial(self._use_robot, role),
-                functools.partial(self._names_in_flight, role))
-            if source is not None:
-                self.descriptions[role] = source
+        self.descriptions = role_descriptions(self, values, ROLES, self._use_robot,
+                                              self._names_in_flight)
         self.diagnostics = DiagnosticsPublisher(
             self, f"{self.get_fully_qualified_name()}: cooperative_servo",
-            self._hardware_id(), self._fill_status, values["diagnostics_period"])
+            self._hardware_id(), functools.partial(servo_status, self),
+            values["diagnostics_period"])
         self.timer = self.create_timer(config.period_s, self.step) if start_timer else None
         if self.servo is None:
             self.get_logger().info(
@@ -138,21 +150,16 @@ class CooperativeServoNode(Node):
             robot, values["max_abs_joint_value"], not self._by_sequence)
         servo = None
         if len(robots) == len(ROLES):
-            tool, part = robots["tool"], robots["part"]
-            cooperation = Cooperation(tool, part, base_pose_matrix(values["tool_base_pose"]),
-                                      base_pose_matrix(values["part_base_pose"]))
-            servo = CooperativeServo(
-                cooperation, JointLimitSet.concatenate(limits["tool"], limits["part"]),
-                servo_config(values))
-            servo.relative_state(np.zeros(tool.n_joints), np.zeros(part.n_joints))
+            servo = servo_for_pair(values, robots, limits)
             if self.servo is not None:
                 servo.command, servo.feedforward = self.servo.command, self.servo.feedforward
-                servo.previous[:] = self._previous_by_name(robots)
+                servo.previous[:] = velocities_by_name(self.servo.previous, self.robots, robots)
         # everything built: apply
         self._limits, self.robots, self.sources[role] = limits, robots, source
         if servo is None:
             return
         self.servo = servo
+        self._use_markers(servo.collision)
         self.part_frame = values["part_frame"] or robots["part"].tip_frame
         self.tool_frame = values["tool_frame"] or robots["tool"].tip_frame
         self.outputs.set_robots({r: robots[r] for r in ROLES})
@@ -164,18 +171,23 @@ class CooperativeServoNode(Node):
             f"robot '{part.name}' {list(part.joint_names)} -> {self.part_frame}; every "
             f"{servo.config.period_s:g} s to {values['command_out_type']}")
 
-    def _previous_by_name(self, robots: dict) -> np.ndarray:
-        """The servo's previous joint velocities, carried by joint name into ``robots``."""
-        old = self.servo
-        before = {}
-        start = 0
-        for role in ROLES:
-            names = self.robots[role].joint_names
-            for i, name in enumerate(names):
-                before[(role, name)] = old.previous[start + i]
-            start += len(names)
-        return np.array([before.get((role, name), 0.0) for role in ROLES
-                         for name in robots[role].joint_names])
+    def _use_markers(self, scene) -> None:
+        """~/collision_markers of ``scene`` (a rebuild replaces them), on their own timer."""
+        period = self._values["collision_markers_period"]
+        if scene is None or period <= 0.0:
+            return
+        if self.markers is not None:
+            self.destroy_publisher(self.markers.publisher)
+        else:
+            if self._timers_on:  # a harness that steps the node publishes them itself
+                self.create_timer(period, self.publish_markers)
+        self.markers = CollisionMarkers(self, scene, self.world_frame)
+
+    def publish_markers(self) -> None:
+        """~/collision_markers at the latest joint states (the markers' timer calls it)."""
+        tool, part = self.sources["tool"], self.sources["part"]
+        if tool.q is not None and part.q is not None:
+            self.markers.publish(tool.q, part.q)
 
     # -- inputs ------------------------------------------------------------------------
 
@@ -214,7 +226,16 @@ class CooperativeServoNode(Node):
             return
         self._take_command("relative_pose_cmd", pose_command_from_message(msg, self.part_frame))
 
+    def _on_pause(self, request: SetBool.Request, response: SetBool.Response
+                  ) -> SetBool.Response:
+        response.message = self.pause.set(request.data, self.servo)
+        response.success = True
+        self.get_logger().info(f"~/pause_servo: {response.message}")
+        return response
+
     def _take_command(self, topic: str, command) -> None:
+        if self.pause.holds():  # counted, not applied
+            return
         refusal = command if isinstance(command, Refusal) else self.servo.accept(
             command, self.clock_ns())
         if refusal is None:
@@ -237,10 +258,15 @@ class CooperativeServoNode(Node):
             return None  # no positions known yet: nothing to command
         live = all(s.live(now, self.stale_timeout) for s in self.sources.values())
         previous = self.last_step.state if self.last_step is not None else None
+        servo = self.servo
+        failures_before = servo.solver_failures + servo.non_finite_results
+        failed = False
         try:
-            out = self.servo.step(now, tool.q, part.q, live)
+            out = servo.step(now, tool.q, part.q, live)
+            failed = servo.solver_failures + servo.non_finite_results > failures_before
         except Exception as exc:  # an internal error stops both robots at once
             self.internal_errors += 1
+            failed = True
             self.get_logger().error(f"servo period failed: {type(exc).__name__}: {exc}",
                                     throttle_duration_sec=1.0)
             self.servo.previous[:] = 0.0
@@ -260,36 +286,14 @@ class CooperativeServoNode(Node):
         self._at_rest = self._at_rest + 1 if resting else 0
         if self.halt_message_count == 0 or self._at_rest <= self.halt_message_count:
             self.outputs.publish(out)
+        self.status.data = int(status_code(out.state, self.pause.paused, failed))
+        self.status_publisher.publish(self.status)
         return out
-
-    # -- diagnostics -------------------------------------------------------------------
-
-    def _fill_status(self, status: DiagnosticStatus) -> None:
-        described = [(level, problem) for level, problem in
-                     (d.status() for d in self.descriptions.values()) if problem is not None]
-        description_pairs = [pair for role, d in self.descriptions.items()
-                             for pair in d.key_values(f"{role}.robot_description")]
-        if self.servo is None:  # waiting for (or refused) a robot's first description
-            status.level = max(level for level, _ in described)
-            status.message = "; ".join(problem for _, problem in described)
-            status.values = key_values([("state", "waiting"),
-                                        ("commands_without_model", self.commands_without_model),
-                                        *description_pairs])
-            return
-        servo_status(self, status, described, description_pairs)
-
-
-_SUMMARY = (
-    "Drives the tool robot and the part robot so that the tool moves relative to the part as "
-    "commanded (relative_twist_cmd or relative_pose_cmd): damped least squares on the relative "
-    "Jacobian, joint limits, command timeout; publishes <role>/commands or "
-    "<role>/joint_trajectory and /diagnostics."
-)
 
 
 def main(args: list[str] | None = None) -> int:
     """Console script ``cooperative_servo``: returns 0 on shutdown, 2 on bad configuration."""
-    return run_node_main(CooperativeServoNode, args, "cooperative_servo", PARAMETERS, _SUMMARY)
+    return run_node_main(CooperativeServoNode, args, "cooperative_servo", PARAMETERS, SUMMARY)
 
 
 if __name__ == "__main__":

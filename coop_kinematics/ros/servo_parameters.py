@@ -18,14 +18,18 @@ from typing import Any
 
 import numpy as np
 
+from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.parameters import description_parameter_specs
 from coop_kinematics.ros import cooperation_node
+from coop_kinematics.ros.collision_parameters import COLLISION_PARAMETERS, collision_scene
+from coop_kinematics.ros.cooperation_node import base_pose_matrix
 from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
 from coop_kinematics.ros.servo_io import COMMAND_OUT_TYPES
-from coop_kinematics.servo import JointLimitSet, ServoConfig, limits_from_model
+from coop_kinematics.servo import CooperativeServo, JointLimitSet, ServoConfig, limits_from_model
 
-__all__ = ["LIMIT_KINDS", "PARAMETERS", "joint_limits", "servo_config"]
+__all__ = ["LIMIT_KINDS", "PARAMETERS", "SUMMARY", "joint_limits", "servo_config", "servo_for_pair",
+           "velocities_by_name"]
 
 LIMIT_KINDS = ("lower", "upper", "velocity", "acceleration")
 _COOPERATION = {spec.name: spec for spec in cooperation_node.PARAMETERS}
@@ -124,7 +128,17 @@ PARAMETERS = (
         "relative_twist_cmd / relative_pose_cmd subscription QoS (keep last 10): "
         "'sensor_data' (best effort, matches every publisher) or 'reliable'.",
         choices=_INPUT["joint_states_qos"].choices),
+    *COLLISION_PARAMETERS,
     *runtime_specs(),
+)
+
+
+SUMMARY = (
+    "Drives the tool robot and the part robot so that the tool moves relative to the part as "
+    "commanded (relative_twist_cmd or relative_pose_cmd): one constrained solve per period "
+    "holds the joint limits and the collision dampers; command timeout, ~/pause_servo; "
+    "publishes <role>/commands or <role>/joint_trajectory, ~/status, ~/collision_markers "
+    "and /diagnostics."
 )
 
 
@@ -170,3 +184,36 @@ def servo_config(values: Mapping[str, Any]) -> ServoConfig:
         )
     except ValueError as exc:
         raise ConfigurationError(f"parameters 'pose_gain'/'publish_period': {exc}") from exc
+
+
+def servo_for_pair(values: Mapping[str, Any], robots: Mapping[str, Any],
+                   limits: Mapping[str, JointLimitSet]) -> CooperativeServo:
+    """The servo of ``robots["tool"]`` and ``robots["part"]`` with their ``limits``, the
+    base poses and the collision scene of the parameters (its constructor runs every kernel
+    and branch once: warm)."""
+    cooperation = Cooperation(robots["tool"], robots["part"],
+                              base_pose_matrix(values["tool_base_pose"]),
+                              base_pose_matrix(values["part_base_pose"]))
+    scene = collision_scene(values, robots)
+    try:
+        return CooperativeServo(
+            cooperation, JointLimitSet.concatenate(limits["tool"], limits["part"]),
+            servo_config(values), collision=scene)
+    except ValueError as exc:  # the damper does not fit the period
+        raise ConfigurationError(f"parameters 'collision_gain' / 'publish_period': {exc}"
+                                 ) from exc
+
+
+def velocities_by_name(previous: np.ndarray, old: Mapping[str, Any],
+                       new: Mapping[str, Any]) -> np.ndarray:
+    """A servo's joint velocities ``previous`` (robots ``old``, tool first) carried by joint
+    name into the joint order of the robots ``new`` (0 for a joint ``old`` has not)."""
+    before = {}
+    start = 0
+    for role in ("tool", "part"):
+        names = old[role].joint_names
+        for i, name in enumerate(names):
+            before[(role, name)] = previous[start + i]
+        start += len(names)
+    return np.array([before.get((role, name), 0.0) for role in ("tool", "part")
+                     for name in new[role].joint_names])

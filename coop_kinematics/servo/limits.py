@@ -18,16 +18,15 @@ ROS-free. ``JointLimitSet`` holds per-joint arrays (``lower``, ``upper`` positio
    ``b(d) <= d / dt``: one period at ``b(d)`` never passes the limit. With ``a = inf``,
    ``b(d) = d / dt`` (full speed up to the limit, then a stop). A joint past a limit may
    only move back.
-2. **Uniform scaling** (:func:`uniform_scale`): the whole joint-velocity vector is multiplied
-   by the largest ``k`` in [0, 1] that puts every joint inside its bounds, so the direction of
-   the relative motion is kept (the limit scale factor in diagnostics).
-3. **Acceleration ramp** (:func:`acceleration_ramp`): the output moves from the previous
-   output toward that target by ``beta`` in [0, 1], the largest step with
-   ``|qd_i - qd_prev,i| <= a_i dt`` for every joint: all joints arrive together, and a ramp
-   from rest or to rest keeps the direction of the target.
-4. The ramped vector is scaled once more into the bounds of step 1 (position limits win over
-   the acceleration limit; by eq. L1's consistency this only happens when the target itself
-   jumps) and clipped against rounding.
+2. **Motion bounds** (:func:`motion_bounds`): those bounds intersected with the acceleration
+   limit, ``|qd_i - qd_prev,i| <= a_i dt``: eq. C1 of :mod:`coop_kinematics.servo.constrained`,
+   which holds them, with the collision dampers, as the constraints of one solve per period.
+3. **Uniform scaling** (:func:`uniform_scale`) and the **acceleration ramp**
+   (:func:`acceleration_ramp`: the output moves from the previous output toward a target by
+   the largest ``beta`` in [0, 1] with ``|qd_i - qd_prev,i| <= a_i dt``, all joints arriving
+   together) make the decelerating stop of a servo without a live command: the ramp toward
+   zero, scaled into the bounds of step 1 (position limits win over the acceleration limit;
+   by eq. L1's consistency that only happens when a measured position jumps).
 
 ``limits_from_model(robot)`` reads a robot description's limits (see its docstring).
 """
@@ -44,11 +43,16 @@ from coop_kinematics.jit import compiled
 
 __all__ = [
     "JointLimitSet",
+    "MotionBounds",
     "acceleration_ramp",
     "limits_from_model",
+    "motion_bounds",
+    "stop_within",
     "uniform_scale",
     "velocity_bounds",
 ]
+
+NO_BOUND = 1e30  # what the QP solver reads as no bound (an infinite limit becomes this)
 
 FloatArray = NDArray[np.float64]
 
@@ -151,6 +155,66 @@ def velocity_bounds(q: ArrayLike, limits: JointLimitSet, period: float
     return lo, hi
 
 
+@dataclass(frozen=True, slots=True)
+class MotionBounds:
+    """Eq. C1 of :mod:`coop_kinematics.servo.constrained` for one period.
+
+    ``lo <= qd <= hi``: the bounds of eq. L1 (position and velocity) intersected with the
+    acceleration bound ``|qd_i - qd_prev,i| <= a_i dt``; ``lo_pv``/``hi_pv``: eq. L1 alone;
+    ``position_low``/``position_high``: per joint, whether the position (braking) bound is the
+    binding one on that side. ``acceleration_yielded``: joints whose acceleration bound
+    excluded every velocity of eq. L1 (the joint is past a bound it was not commanded past:
+    a jump of the measured position, or new limits); there the position bound wins and
+    ``lo = hi`` is the eq. L1 bound nearest to ``qd_prev``. Infinite bounds are stored as
+    +-``NO_BOUND``.
+    """
+
+    lo: FloatArray
+    hi: FloatArray
+    lo_pv: FloatArray
+    hi_pv: FloatArray
+    position_low: NDArray[np.bool_]
+    position_high: NDArray[np.bool_]
+    acceleration_yielded: int = 0
+
+
+@compiled
+def motion_bounds_into(q, previous, lower, upper, velocity, acceleration, period, lo, hi,
+                       lo_pv, hi_pv, position_low, position_high
+                       ):  # pragma: no cover - numba or plain
+    """:class:`MotionBounds` arrays for every joint, in place; returns the joints whose
+    acceleration bound yielded."""
+    yielded = 0
+    for i in range(q.size):
+        up = braking_speed(upper[i] - q[i], acceleration[i], period)  # eq. L1
+        down = braking_speed(q[i] - lower[i], acceleration[i], period)  # eq. L1
+        h_pv = min(velocity[i], up, NO_BOUND)
+        l_pv = -min(velocity[i], down, NO_BOUND)
+        step = acceleration[i] * period
+        h = min(h_pv, previous[i] + step)  # eq. C1
+        low = max(l_pv, previous[i] - step)  # eq. C1
+        position_high[i] = up < velocity[i] and up <= previous[i] + step
+        position_low[i] = down < velocity[i] and -down >= previous[i] - step
+        if low > h:
+            yielded += 1
+            low = l_pv if previous[i] < l_pv else h_pv
+            h = low
+        lo[i], hi[i], lo_pv[i], hi_pv[i] = low, h, l_pv, h_pv
+    return yielded
+
+
+def motion_bounds(q: FloatArray, previous: FloatArray, limits: JointLimitSet,
+                  period: float) -> MotionBounds:
+    """:class:`MotionBounds` at positions ``q`` after the output ``previous``."""
+    n = q.size
+    lo, hi, lo_pv, hi_pv = (np.empty(n) for _ in range(4))
+    position_low, position_high = np.empty(n, dtype=np.bool_), np.empty(n, dtype=np.bool_)
+    yielded = motion_bounds_into(q, previous, limits.lower, limits.upper, limits.velocity,
+                                 limits.acceleration, period, lo, hi, lo_pv, hi_pv,
+                                 position_low, position_high)
+    return MotionBounds(lo, hi, lo_pv, hi_pv, position_low, position_high, int(yielded))
+
+
 @compiled
 def offset_scale(qd, lo, hi, base):  # pragma: no cover - numba or plain
     """The largest ``k`` in [0, 1] with ``lo <= base + k qd <= hi`` (``base`` in the bounds)."""
@@ -176,6 +240,18 @@ def uniform_scale(qd: FloatArray, lo: FloatArray, hi: FloatArray,
     so ``k = 0`` is always feasible.
     """
     return offset_scale(qd, lo, hi, np.zeros(qd.size) if base is None else base)
+
+
+def stop_within(stop: FloatArray, bounds: MotionBounds) -> FloatArray:
+    """The decelerating stop ``stop`` (a ramp toward zero) scaled, then clipped, into the
+    position bounds of eq. L1 (position limits win over the acceleration limit); a new
+    array."""
+    out = stop.copy()
+    k = uniform_scale(out, bounds.lo_pv, bounds.hi_pv)
+    if k < 1.0:
+        out *= k
+    np.clip(out, bounds.lo_pv, bounds.hi_pv, out=out)
+    return out
 
 
 @compiled
