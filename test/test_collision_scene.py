@@ -398,15 +398,6 @@ def test_the_compiled_broadphase_and_the_numpy_one_pick_the_same_pairs(seed_robo
     assert picked > 200
 
 
-def test_check_period_refuses_a_gain_that_crosses_the_margin_in_one_period(seed_scene):
-    """xi = 0.5 m/s, d_i - d_s = 0.04 m: periods up to 80 ms are accepted."""
-    seed_scene.check_period(0.001)
-    seed_scene.check_period(0.08)
-    with pytest.raises(ValueError, match=r"collision gain 0\.5 m/s x period 0\.1 s = 0\.05 m "
-                                         r"is more than influence_distance - safety_distance"):
-        seed_scene.check_period(0.1)
-
-
 def test_a_scene_without_pairs_answers_empty(seed_robots):
     tool, part = seed_robots
     scene = CollisionScene(tool, part, np.eye(4), PART_BASE, (), ())

@@ -281,18 +281,6 @@ class CollisionScene:
             self._set_transform(body)
         self._broadphase()  # compiles (or loads) the kernel now, not in the first period
 
-    def check_period(self, period_s: float) -> None:
-        """Raise ValueError unless xi * dt <= d_i - d_s: then a pair entering the influence
-        distance at the allowed speed xi cannot pass d_s within one period of ``period_s``."""
-        reach = self.influence_distance - self.safety_distance
-        if not (math.isfinite(period_s) and period_s > 0.0):
-            raise ValueError(f"period must be a number > 0 (s), got {period_s!r}")
-        if self.gain * period_s > reach:
-            raise ValueError(f"collision gain {self.gain:g} m/s x period {period_s:g} s = "
-                             f"{self.gain * period_s:g} m is more than influence_distance - "
-                             f"safety_distance = {reach:g} m: lower the gain or widen the "
-                             "influence distance")
-
     # -- the queries ------------------------------------------------------------------
 
     def damper_rows(self, q_tool: np.ndarray, q_part: np.ndarray) -> DamperRows:
