@@ -565,8 +565,10 @@ def test_the_constructor_takes_every_branch_and_nothing_compiles_afterwards(
         assert servo.non_finite_results == servo.solver_failures == 0
         assert not servo.previous.any() and servo.command is None
     before = _kernels()
-    if numba_enabled():  # the loop's own kernels (their callees compile with them)
-        assert all(before[f"coop_kinematics.servo.{name}"] == 1 for name in (
+    # the loop's own kernels (their callees compile with them); at least one signature each:
+    # earlier tests in this worker process may have compiled others of their own
+    if numba_enabled():
+        assert all(before[f"coop_kinematics.servo.{name}"] >= 1 for name in (
             "constrained.task_rows_into", "constrained.largest_violation",
             "constrained.scale_range", "constrained.clip_and_count",
             "law.damped_solution_into", "law.mid_range_velocity", "law.pose_error",
