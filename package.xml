@@ -21,8 +21,8 @@
   <exec_depend>python3-numpy</exec_depend>
   <exec_depend>python3-sympy</exec_depend>
   <exec_depend>python3-yaml</exec_depend>
-  <!-- analyze_bag: plots and progress bar; rosbags (bags) has no rosdep key and comes with
-       pip from requirements/base.txt -->
+  <!-- analyze_bag: plots and progress bar; rosbags (bags) and pyarrow (Parquet) have no
+       rosdep key and come with pip from requirements/base.txt -->
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-tqdm</exec_depend>
 

@@ -74,6 +74,9 @@ setup(
         "lz4>=4.4,<5",
         "matplotlib>=3.11,<4",
         "tqdm>=4.70,<5",
+        # pyarrow: relative.parquet and inputs.parquet (the format is stable across majors,
+        # the writer API used is documented since 14)
+        "pyarrow>=26.0.1,<27",
     ],
     extras_require={
         # compiled fast path for the generated evaluators (optional: plain numpy without it)

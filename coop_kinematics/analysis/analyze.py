@@ -33,12 +33,13 @@ from typing import Any
 
 import numpy as np
 
-from coop_kinematics.analysis import csv_out
+from coop_kinematics.analysis import csv_out, parquet_out
 from coop_kinematics.analysis.bag_writer import BAG_FILE, RelativeBagWriter
 from coop_kinematics.analysis.messages import OutputTemplates, quaternions
 from coop_kinematics.analysis.pipeline import (
     REJECT_REASONS,
     CooperationPipeline,
+    InputLog,
     PairChunk,
     pipeline_parameters,
 )
@@ -84,8 +85,10 @@ def csv_columns(pipeline: CooperationPipeline) -> tuple[list[str], list[str]]:
     return list(_INT_COLUMNS), floats
 
 
-def _csv_block(chunk: PairChunk, quaternion: np.ndarray, series: np.ndarray,
-               origin_ns: int) -> np.ndarray:
+def _table_block(chunk: PairChunk, quaternion: np.ndarray, series: np.ndarray,
+                 origin_ns: int) -> tuple[np.ndarray, np.ndarray]:
+    """A chunk's rows of ``relative.csv`` / ``relative.parquet``: (int64 columns, float64
+    columns), in ``csv_columns`` order."""
     count = len(chunk)
     ints = np.stack((chunk.stamp_ns, chunk.tool_stamp_ns, chunk.part_stamp_ns, chunk.skew_ns,
                      chunk.log_ns), axis=1)
@@ -93,7 +96,7 @@ def _csv_block(chunk: PairChunk, quaternion: np.ndarray, series: np.ndarray,
         ((chunk.log_ns - origin_ns) * 1e-9)[:, None],
         chunk.pose[:, :3, 3], quaternion, chunk.twist, chunk.twist_part, chunk.accel,
         series[:, 6:9], chunk.jacobian.reshape(count, -1)), axis=1)
-    return csv_out.format_block(ints, floats)
+    return ints, floats
 
 
 class _Progress:
@@ -177,6 +180,7 @@ class _Prepared:
     series: np.ndarray
     bag: list
     csv: np.ndarray | None
+    table: tuple[np.ndarray, np.ndarray] | None
 
 
 def analyze_recording(recording: Recording, pipeline: CooperationPipeline,
@@ -238,11 +242,20 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
     bag = RelativeBagWriter(staging, templates)
     csv_out.prepare()
     ints, floats = csv_columns(pipeline)
+    metadata = parquet_out.table_metadata(
+        parquet_out.package_version(),
+        {role: {"robot": r.name, "joints": list(r.joint_names)}
+         for role, r in pipeline.robots.items()},
+        {"part_frame": pipeline.part_frame, "tool_frame": pipeline.tool_frame,
+         "world_frame": pipeline.world_frame}, str(recording.path))
+    pipeline.input_log = InputLog()
     batches = recording.batches(pipeline.batch_size)
     first = next(batches, None)
     if first is None:
         bag.abort()
         raise _no_message(recording)
+    table = parquet_out.RelativeParquetWriter(staging / parquet_out.RELATIVE_FILE, ints, floats,
+                                              metadata)
     origin_ns = int(first.log_ns[0])
     stats = Statistics(pipeline.max_skew_ns * 1e-9, origin_ns, span)
     enabled = sys.stdout.isatty() if progress is None else progress
@@ -260,15 +273,19 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
             def prepare(chunk: PairChunk, rejections: tuple) -> _Prepared:
                 quaternion = quaternions(chunk.pose)
                 series = pair_series(chunk)
-                text = _csv_block(chunk, quaternion, series, origin_ns) if len(chunk) else None
+                block = _table_block(chunk, quaternion, series, origin_ns) if len(chunk) \
+                    else None
+                text = None if block is None else csv_out.format_block(*block)
                 return _Prepared(chunk, rejections, series, bag.prepare(chunk, quaternion),
-                                 text)
+                                 text, block)
 
             def commit(ready: _Prepared) -> None:
                 bag.commit(ready.bag)
                 stats.add_pairs(ready.chunk, ready.series)
                 if ready.csv is not None:
                     csv_file.write(ready.csv)
+                if ready.table is not None:
+                    table.write(*ready.table)
                 stats.add_rejections(*ready.rejections)
 
             with _Writer(prepare, commit) as writer:
@@ -282,6 +299,7 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
         bag.abort()
         raise
     bar.close()
+    table.close()
     stats.add_rejections(*pipeline.rejections.drain())
     read = recording.read_counts
     if min(read) == 0:
@@ -300,6 +318,9 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
     if plotter is not None:
         plotter.start(*plot_job)  # drawn while the bag is finished here
     bag.close()
+    parquet_out.write_inputs(staging / parquet_out.INPUTS_FILE, pipeline.input_log.columns(),
+                             [pipeline.tool_robot.name, pipeline.part_robot.name],
+                             REJECT_REASONS, metadata)
     plots = [] if not with_plots else (plotter.result() if plotter is not None
                                        else write_plots(*plot_job))
     summary = _summary(recording, pipeline, stats, stale, [p.name for p in plots],
@@ -358,7 +379,8 @@ def _summary(recording: Recording, pipeline: CooperationPipeline, stats: Statist
         },
         "smallest_singular_value": {**sigma,
                                     "of": "relative_jacobian (6 x n_tool+n_part, part frame)"},
-        "outputs": {"bag": BAG_FILE, "csv": CSV_FILE, "plots": [f"plots/{p}" for p in plots],
+        "outputs": {"bag": BAG_FILE, "csv": CSV_FILE, "parquet": parquet_out.RELATIVE_FILE,
+                    "inputs": parquet_out.INPUTS_FILE, "plots": [f"plots/{p}" for p in plots],
                     "messages_per_topic": counts["pairs_made"]},
         "analysis_seconds": round(seconds, 3),
         "reasons": list(REJECT_REASONS),
@@ -412,5 +434,6 @@ def summary_text(summary: dict, out_dir: Path | None = None) -> str:
     if out_dir is not None:
         plots = [p.removeprefix("plots/") for p in summary["outputs"]["plots"]]
         lines.append(f"  written: {out_dir}/ ({BAG_FILE}, metadata.yaml, {CSV_FILE}, "
-                     f"{SUMMARY_FILE}" + (f", plots/: {', '.join(plots)})" if plots else ")"))
+                     f"{parquet_out.RELATIVE_FILE}, {parquet_out.INPUTS_FILE}, {SUMMARY_FILE}"
+                     + (f", plots/: {', '.join(plots)})" if plots else ")"))
     return "\n".join(lines)

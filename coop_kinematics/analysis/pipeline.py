@@ -81,6 +81,7 @@ from coop_kinematics.streams.kernels import finite_rows
 __all__ = [
     "REJECT_REASONS",
     "CooperationPipeline",
+    "InputLog",
     "PairChunk",
     "RejectionLog",
     "pipeline_parameters",
@@ -182,6 +183,52 @@ class RejectionLog:
         return out
 
 
+class InputLog:
+    """One row per input JointState fed, in the order fed (``inputs.parquet``): log time,
+    robot (0 tool, 1 part), the stamp the node uses (0: never read), status (-1 accepted,
+    else an index into :data:`REJECT_REASONS`) and whether the pairing matched it. Kept
+    for the whole recording (about 26 bytes per message): a waiting state is known to be
+    paired only when its partner arrives."""
+
+    def __init__(self) -> None:
+        self.rows = 0
+        self._columns: list[tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]] = []
+        self._arrivals: list[np.ndarray] = []  # rows that completed a pair
+        self._waits: tuple[list[np.ndarray], ...] = ([], [])  # per robot, rows by wait id
+        self._partners: tuple[list[np.ndarray], ...] = ([], [])  # per robot, wait ids paired
+
+    def add(self, log_ns: np.ndarray, roles: np.ndarray, stamps: np.ndarray,
+            status: np.ndarray, arrivals: np.ndarray, partners: np.ndarray,
+            waits: np.ndarray) -> None:
+        """A batch: its per-message columns; the batch indices of the arrivals that made
+        pairs and their partners' wait ids (of the other robot); the waiting states'
+        batch indices, in the order they waited."""
+        base = self.rows
+        self._columns.append((log_ns.copy(), roles.astype(np.int8), stamps.copy(),
+                              status.copy()))
+        self._arrivals.append(base + arrivals)
+        for role in range(len(ROLES)):
+            self._waits[role].append(base + waits[roles[waits] == role])
+            self._partners[role].append(partners[roles[arrivals] != role])
+        self.rows += int(log_ns.shape[0])
+
+    def columns(self) -> dict[str, np.ndarray]:
+        """``log_ns``, ``role``, ``stamp_ns``, ``status`` and ``paired``, one per input."""
+        names = ("log_ns", "role", "stamp_ns", "status")
+        if not self._columns:
+            return {name: np.zeros(0, dtype=np.int64) for name in names} | {
+                "paired": np.zeros(0, dtype=bool)}
+        out = {name: np.concatenate([c[k] for c in self._columns])
+               for k, name in enumerate(names)}
+        paired = np.zeros(self.rows, dtype=bool)
+        paired[np.concatenate(self._arrivals)] = True
+        for role in range(len(ROLES)):
+            waited = np.concatenate(self._waits[role])
+            paired[waited[np.concatenate(self._partners[role]).astype(np.intp)]] = True
+        out["paired"] = paired
+        return out
+
+
 class _RobotInput:
     """One robot's stream and what the pipeline keeps beside it: the name list it reads
     in the compiled pass, its waiting states' rows (a ring: see ``_remember``)."""
@@ -269,6 +316,8 @@ class CooperationPipeline:
         self.stale_events_log_ns: list[tuple[str, int]] = []
         self.evaluation_seconds = 0.0
         self.last_log_ns = 0
+        self.input_log: InputLog | None = None  # set to an InputLog to keep one row per input
+        self._status = np.zeros(0, dtype=np.int8)
 
     @property
     def messages(self) -> list[int]:
@@ -315,6 +364,7 @@ class CooperationPipeline:
         resolved = np.zeros(count, dtype=np.int64)
         header = np.ones(count, dtype=bool)
         row_of = np.zeros(count, dtype=np.int64)  # row in the robot's rows of this batch
+        self._status = np.full(count, -1, dtype=np.int8)  # the rejection reasons (InputLog)
         rows = []
         for role, entry in enumerate(self.inputs):
             mine = np.flatnonzero(roles == role)
@@ -365,6 +415,7 @@ class CooperationPipeline:
                 for k, rejection in block.rejections:
                     rejected_log.append(int(log_ns[run[k]]))
                     rejected_reason.append(_REASON_INDEX[rejection.reason.value])
+                    self._status[run[k]] = rejected_reason[-1]
                     entry_key = (ROLES[role], rejection.reason.value)
                     self.rejections.first_detail.setdefault(entry_key, rejection.detail)
                 position = stop
@@ -387,6 +438,7 @@ class CooperationPipeline:
             else:
                 rejected_log.append(int(log_ns[i]))
                 rejected_reason.append(_REASON_INDEX[str(rejection.reason)])
+                self._status[i] = rejected_reason[-1]
                 self.rejections.first_detail.setdefault((ROLES[role], str(rejection.reason)),
                                                         rejection.detail)
             position += 1
@@ -455,6 +507,9 @@ class CooperationPipeline:
                              strict=True):
             self.stale_events_log_ns.append((ROLES[robot], at))
         self.last_log_ns = int(log_ns[-1])
+        if self.input_log is not None:
+            self.input_log.add(log_ns, roles, resolved, self._status, pair_index[:n_pairs],
+                               pair_payload[:n_pairs], wait_index[:n_waits])
         rings = [entry.ring for entry in self.inputs]
         ring_size = rings[0].shape[0]
         arrival = pair_index[:n_pairs]
