@@ -709,7 +709,7 @@ def test_several_recordings_go_to_their_own_subfolders(
                                  "--out", str(out), "--jobs", "1", "--no-plots", *OPTIONS],
                                 capsys)
     assert code == 0, stderr
-    assert sorted(p.name for p in out.iterdir()) == ["good", "mixed"]
+    assert sorted(p.name for p in out.iterdir()) == ["fleet", "good", "mixed"]
     made = {name: json.loads((out / name / "summary.json").read_text())["pairs"]["made"]
             for name in ("good", "mixed")}
     assert made == {"good": 1200, "mixed": len(mixed_expectation()[0])}
@@ -754,13 +754,19 @@ def test_no_plots_leaves_the_plots_out_and_says_so(good_analysis):
     assert "summary.json)" in stdout and "plots/" not in stdout
 
 
-def test_one_bad_recording_among_several_stops_all_before_writing(
+def test_one_bad_recording_among_several_is_its_row_and_the_rest_is_analysed(
         bad_recordings, tmp_path, capsys):
+    """A fleet goes on past a bad recording (issue 22): its row says exit 2 and why, the
+    command exits 3; a bad option still stops everything before anything is written."""
     out = tmp_path / "out"
     code, _, stderr = _run([str(bad_recordings["good"]), str(bad_recordings["wrong_type"]),
-                            "--out", str(out)], capsys)
-    assert code == 2 and not out.exists()
-    assert stderr.count("analyze_bag: error:") == 1
+                            "--out", str(out), "--no-plots"], capsys)
+    assert code == 3
+    assert stderr.count("analyze_bag: error:") == 1 and "std_msgs/msg/String" in stderr
+    assert sorted(p.name for p in out.iterdir()) == ["fleet", "good"]
+    code, _, _ = _run([str(bad_recordings["good"]), str(bad_recordings["wrong_type"]),
+                       "--out", str(tmp_path / "o2"), "--max-skew", "-1"], capsys)
+    assert code == 2 and not (tmp_path / "o2").exists()
 
 
 def test_options_are_the_cooperation_nodes_parameters_with_their_defaults():

@@ -58,7 +58,8 @@ def test_imports_point_only_toward_the_model(part: str) -> None:
 
 # parts that run without ROS (offline, in plain Python): nothing from coop_kinematics.ros and
 # no ROS package, even inside a function (ast.walk sees every import statement)
-ROS_FREE = ("analysis", "cli/analyze_bag.py", "output_messages.py", "parameters.py", "streams")
+ROS_FREE = ("analysis", "cli/analyze_bag.py", "fleet", "output_messages.py", "parameters.py",
+            "streams")
 
 
 @pytest.mark.parametrize("part", ROS_FREE)

@@ -7,35 +7,39 @@ Usage::
                 [--tool-topic /tool/joint_states] [--part-topic /part/joint_states]
                 [--force] [--jobs N] [cooperation node parameters as --options]
 
-``RECORDING``: a rosbag2 directory (``metadata.yaml``; sqlite3 or MCAP storage), a single
-``.mcap`` or ``.db3`` file, or a ROS 1 ``.bag``. The robot, pairing and estimator options
-are the ``cooperation`` node's parameters, with the same names (``--max-skew`` is
+``RECORDING``: a rosbag2 directory (``metadata.yaml``; sqlite3 or MCAP storage, one file
+or split over several), a single ``.mcap`` or ``.db3`` file, or a ROS 1 ``.bag``; or a
+directory of recordings, or a glob pattern of them. The robot, pairing and estimator
+options are the ``cooperation`` node's parameters, with the same names (``--max-skew`` is
 ``max_skew``), defaults, ranges and descriptions: they are made from the node's own
 parameter specs (``coop_kinematics.parameters``, via
 ``coop_kinematics.analysis.pipeline.pipeline_parameters``), not retyped.
 
-Outputs in ``DIR`` (one recording) or ``DIR/<recording name>/`` (several, analysed in
-parallel processes, one per core, ``--jobs``): ``relative.mcap`` and ``metadata.yaml``
-(a bag ``ros2 bag play`` plays), ``relative.csv``, ``summary.json``, ``plots/*.png``; the
-summary is printed on stdout. See docs/analysis.md.
+Outputs of one recording in ``DIR``: ``relative.mcap`` and ``metadata.yaml`` (a bag ``ros2
+bag play`` plays), ``relative.csv``, ``relative.parquet``, ``inputs.parquet``,
+``summary.json``, ``plots/*.png``; the summary is printed on stdout. Several recordings (a
+fleet, ``coop_kinematics.fleet``): ``DIR/<recording name>/`` each, analysed in parallel
+processes (one per core, ``--jobs``), and the dataset ``DIR/fleet/`` (``relative/``
+hive-partitioned by recording, ``summary.parquet``, ``summary.csv``, ``plots/``); a re-run
+skips the recordings whose outputs are complete and up to date, unless ``--force``. See
+docs/analysis.md.
 
 Exit status: 0 when every recording was analysed whole; 2 with one line per problem on
-stderr and nothing written for a missing file, something that is not a recording, a wrong
-message type or a missing topic, a recording of one robot or without a readable message,
-a bad option, an existing ``DIR`` without ``--force``, a run-time dependency missing or of
-a version outside setup.py's range, or any other failure of the analysis; 3 when a
-recording was analysed only as far as it could be read (damaged or truncated: stderr and
-the summary say what was skipped).
+stderr and nothing written for a bad option, an existing ``DIR`` without ``--force``, a
+run-time dependency missing or of a version outside setup.py's range, and, for one
+recording, a missing file, something that is not a recording, a wrong message type or a
+missing topic, a recording of one robot or without a readable message, or any other
+failure of the analysis; 3 when a recording was analysed only as far as it could be read
+(damaged or truncated: stderr and the summary say what was skipped), or, in a fleet, when
+any recording was not analysed whole (its row in ``fleet/summary.*`` says why).
 """
 
 from __future__ import annotations
 
 import argparse
-import multiprocessing
 import os
 import re
 import sys
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -101,16 +105,18 @@ def build_parser() -> argparse.ArgumentParser:
     )
     parser.add_argument("recordings", nargs="+", metavar="RECORDING",
                         help="rosbag2 directory (sqlite3 or MCAP), .mcap or .db3 file, or "
-                             "ROS 1 .bag")
+                             "ROS 1 .bag; or a directory or glob pattern of recordings")
     parser.add_argument("--out", required=True, type=Path, metavar="DIR",
                         help="output directory (refused if it exists, unless --force); with "
-                             "several recordings, one subfolder per recording")
+                             "several recordings, one subfolder per recording and the "
+                             "dataset in DIR/fleet/ (an earlier fleet analysis is updated)")
     parser.add_argument("--tool-topic", default=DEFAULT_TOOL_TOPIC,
                         help=f"the tool robot's JointState topic (default {DEFAULT_TOOL_TOPIC})")
     parser.add_argument("--part-topic", default=DEFAULT_PART_TOPIC,
                         help=f"the part robot's JointState topic (default {DEFAULT_PART_TOPIC})")
     parser.add_argument("--force", action="store_true",
-                        help="replace an existing DIR that holds an earlier analysis")
+                        help="replace an existing DIR that holds an earlier analysis; in a "
+                             "fleet, analyse again recordings that are up to date")
     parser.add_argument("--jobs", type=int, default=None, metavar="N",
                         help="recordings analysed at once (default: one per core)")
     parser.add_argument("--no-plots", action="store_true",
@@ -156,19 +162,6 @@ def _holds_analysis(directory: Path) -> bool:
     return all(entry.is_dir() and (entry / "summary.json").is_file() for entry in entries)
 
 
-def _output_dirs(recordings: Sequence[Path], out: Path) -> list[Path]:
-    if len(recordings) == 1:
-        return [out]
-    names: dict[str, int] = {}
-    dirs = []
-    for recording in recordings:
-        name = recording.name if recording.is_dir() else recording.stem
-        name = name or "recording"
-        names[name] = names.get(name, 0) + 1
-        dirs.append(out / (name if names[name] == 1 else f"{name}_{names[name]}"))
-    return dirs
-
-
 def _one_line(exc: BaseException) -> str:
     text = str(exc).strip().splitlines()
     return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
@@ -191,13 +184,6 @@ def _result(recording: Any, pipeline: Any, out_dir: Path, progress: bool | None,
     return result.exit_code, text, result.error, list(result.problems)
 
 
-_FORKED: list[tuple] = []  # the jobs the forked workers of several recordings take
-
-
-def _forked_result(index: int) -> tuple[int, str, str, list[str]]:
-    return _result(*_FORKED[index])
-
-
 def _plotter(options: argparse.Namespace) -> Any:
     """For one recording on a machine with a core to spare: the plotting processes,
     forked now so that they import matplotlib while this process loads its kernels and
@@ -206,6 +192,9 @@ def _plotter(options: argparse.Namespace) -> Any:
 
     if options.no_plots or len(options.recordings) != 1 or (os.cpu_count() or 1) < 2:
         return None
+    single = Path(options.recordings[0])
+    if not (single.is_file() or (single / "metadata.yaml").is_file()):
+        return None  # a directory or pattern of recordings: a fleet run
     if not available():
         return None
     from coop_kinematics.analysis.plots import PlotProcess
@@ -228,21 +217,25 @@ def _run(options: argparse.Namespace) -> int:
 
 
 def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
-    from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT, EXIT_OK, EXIT_PARTIAL
+    from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT
     from coop_kinematics.analysis.pipeline import CooperationPipeline
     from coop_kinematics.analysis.recording import RecordingError, open_recording
+    from coop_kinematics.fleet.inputs import InputError, expand
     from coop_kinematics.parameters import ConfigurationError
 
     values = _values(options)
     if options.jobs is not None and options.jobs < 1:
         raise UsageError(f"--jobs: must be at least 1, got {options.jobs}")
-    recordings = [Path(r) for r in options.recordings]
-    pipelines = []
-    try:  # robots, bases, estimator: checked (and compiled) once; one pipeline per recording
-        for _ in recordings:
-            pipelines.append(CooperationPipeline(values))
+    try:  # robots, bases, estimator: checked (and compiled) once, before anything is read
+        pipeline = CooperationPipeline(values)
     except ConfigurationError as exc:
         raise UsageError(_as_options(str(exc))) from exc
+    try:
+        recordings, expanded = expand(options.recordings)
+    except InputError as exc:
+        raise UsageError(str(exc)) from exc
+    if len(recordings) > 1 or expanded:
+        return _fleet_run(options, values, recordings)
     out = Path(options.out)
     if out.exists():
         if not options.force:
@@ -250,54 +243,67 @@ def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
         if not out.is_dir() or not _holds_analysis(out):
             raise UsageError(f"{out}: exists and does not hold an analyze_bag output; not "
                              "replacing it")
-    opened, problems = [], []
-    for recording in recordings:  # every input opened and checked before anything is written
-        try:
-            opened.append(open_recording(recording, options.tool_topic, options.part_topic))
-        except RecordingError as exc:
-            problems.append(str(exc))
-    if problems:
-        for recording in opened:
-            recording.close()
-        for problem in problems:
-            print(f"{PROG}: error: {problem}", file=sys.stderr)
+    try:
+        recording = open_recording(recordings[0], options.tool_topic, options.part_topic)
+    except RecordingError as exc:
+        print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    dirs = _output_dirs(recordings, out)
-    plots = not options.no_plots
-    if len(opened) == 1:
-        results = [_result(opened[0], pipelines[0], dirs[0], None, plots, plotter)]
-    else:
-        if out.exists():  # checked above: an earlier analysis
+    exit_code, text, error, skipped = _result(recording, pipeline, out, None,
+                                              not options.no_plots, plotter)
+    if text:
+        print(text, flush=True)
+    for line in skipped:
+        print(f"{PROG}: warning: {line}", file=sys.stderr)
+    if error:
+        print(f"{PROG}: error: {error}", file=sys.stderr)
+    return exit_code
+
+
+def _fleet_run(options: argparse.Namespace, values: dict[str, Any],
+               recordings: list[Path]) -> int:
+    """Several recordings (or a directory or pattern of them): one task each, the dataset
+    in ``OUT/fleet/`` (``coop_kinematics.fleet``); exit 3 when any recording was not
+    analysed whole."""
+    from coop_kinematics.analysis.analyze import EXIT_OK, EXIT_PARTIAL
+    from coop_kinematics.fleet.engine import run_fleet, run_local
+    from coop_kinematics.fleet.inputs import FLEET_DIR, output_names
+    from coop_kinematics.fleet.task import Task
+
+    out = Path(options.out)
+    if out.exists():
+        if not out.is_dir():
+            raise UsageError(f"{out}: exists and is not a directory")
+        if not (out / FLEET_DIR).is_dir():
+            if any(out.iterdir()) and not options.force:
+                raise UsageError(f"{out}: exists already and holds no fleet analysis (give "
+                                 "--force to replace it)")
+            if not _holds_analysis(out):
+                raise UsageError(f"{out}: exists and does not hold an analyze_bag output; "
+                                 "not replacing it")
             import shutil
 
             shutil.rmtree(out)
-        out.mkdir(parents=True)
-        _FORKED[:] = [(r, p, d, False, plots)
-                      for r, p, d in zip(opened, pipelines, dirs, strict=True)]
-        workers = min(options.jobs or os.cpu_count() or 1, len(opened))
-        try:
-            if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
-                # the workers inherit the opened recordings and built pipelines (fork)
-                with multiprocessing.get_context("fork").Pool(workers) as pool:
-                    results = pool.map(_forked_result, range(len(opened)), chunksize=1)
-            else:
-                results = [_forked_result(k) for k in range(len(opened))]
-        finally:
-            for recording, *_ in _FORKED:
-                recording.close()
-            _FORKED.clear()
+    out.mkdir(parents=True, exist_ok=True)
+    tasks = [Task(str(r), name, str(out), values, options.tool_topic, options.part_topic,
+                  not options.no_plots, options.force)
+             for r, name in zip(recordings, output_names(recordings), strict=True)]
+    workers = options.jobs or os.cpu_count() or 1
+    results = run_fleet(tasks, out, lambda t: run_local(t, workers, sys.stderr.isatty()),
+                        not options.no_plots)
     code = EXIT_OK
-    for exit_code, text, error, skipped in results:
-        if text:
-            print(text, flush=True)
-        for line in skipped:
+    for result in results:
+        if result["text"]:
+            print(result["text"], flush=True)
+        for line in result["problems"]:
             print(f"{PROG}: warning: {line}", file=sys.stderr)
-        if error:
-            print(f"{PROG}: error: {error}", file=sys.stderr)
-        if exit_code == EXIT_BAD_INPUT:
-            code = EXIT_BAD_INPUT
-        elif exit_code == EXIT_PARTIAL and code == EXIT_OK:
+        if result["error"]:
+            print(f"{PROG}: error: {result['error']}", file=sys.stderr)
+        if result["exit_status"] != EXIT_OK:
             code = EXIT_PARTIAL
+    skipped = sum(r["up_to_date"] for r in results)
+    failed = sum(r["exit_status"] != EXIT_OK for r in results)
+    print(f"fleet: {len(results)} recordings ({skipped} up to date, not redone; {failed} "
+          f"not analysed whole): {out / FLEET_DIR}/summary.csv", flush=True)
     return code
 
 
