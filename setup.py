@@ -81,6 +81,8 @@ setup(
     extras_require={
         # compiled fast path for the generated evaluators (optional: plain numpy without it)
         "fast": ["numba>=0.68.1,<0.69", "llvmlite>=0.50,<0.51"],
+        # analyze_bag --scheduler: the fleet's tasks on a Dask distributed cluster
+        "fleet": ["dask[distributed]>=2026.8.0,<2027"],
         "ros": [
             "ros-jazzy-rclpy[fastrtps]",
             "ros-jazzy-common-interfaces",

@@ -119,6 +119,12 @@ def build_parser() -> argparse.ArgumentParser:
                              "fleet, analyse again recordings that are up to date")
     parser.add_argument("--jobs", type=int, default=None, metavar="N",
                         help="recordings analysed at once (default: one per core)")
+    parser.add_argument("--scheduler", default=os.environ.get("DASK_SCHEDULER_ADDRESS"),
+                        metavar="ADDRESS",
+                        help="run the recordings' tasks on the Dask distributed cluster of "
+                             "this scheduler (tcp://HOST:8786; default: "
+                             "$DASK_SCHEDULER_ADDRESS, else this machine's process pool; "
+                             "needs the fleet extra: pip install '.[fleet]')")
     parser.add_argument("--no-plots", action="store_true",
                         help="leave plots/ out (drawing them takes about a second)")
     _parameter_options(parser)
@@ -234,7 +240,7 @@ def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
         recordings, expanded = expand(options.recordings)
     except InputError as exc:
         raise UsageError(str(exc)) from exc
-    if len(recordings) > 1 or expanded:
+    if len(recordings) > 1 or expanded or options.scheduler:
         return _fleet_run(options, values, recordings)
     out = Path(options.out)
     if out.exists():
@@ -265,10 +271,16 @@ def _fleet_run(options: argparse.Namespace, values: dict[str, Any],
     in ``OUT/fleet/`` (``coop_kinematics.fleet``); exit 3 when any recording was not
     analysed whole."""
     from coop_kinematics.analysis.analyze import EXIT_OK, EXIT_PARTIAL
-    from coop_kinematics.fleet.engine import run_fleet, run_local
+    from coop_kinematics.fleet.engine import run_dask, run_fleet, run_local
     from coop_kinematics.fleet.inputs import FLEET_DIR, output_names
     from coop_kinematics.fleet.task import Task
 
+    if options.scheduler:
+        import importlib.util
+
+        if importlib.util.find_spec("distributed") is None:
+            raise UsageError("--scheduler: Dask distributed is not installed (pip install "
+                             "'coop_kinematics[fleet]')")
     out = Path(options.out)
     if out.exists():
         if not out.is_dir():
@@ -288,8 +300,14 @@ def _fleet_run(options: argparse.Namespace, values: dict[str, Any],
                   not options.no_plots, options.force)
              for r, name in zip(recordings, output_names(recordings), strict=True)]
     workers = options.jobs or os.cpu_count() or 1
-    results = run_fleet(tasks, out, lambda t: run_local(t, workers, sys.stderr.isatty()),
-                        not options.no_plots)
+    progress = sys.stderr.isatty()
+    if options.scheduler:
+        def runner(t: list[Task]) -> list[dict[str, Any]]:
+            return run_dask(t, options.scheduler, progress)
+    else:
+        def runner(t: list[Task]) -> list[dict[str, Any]]:
+            return run_local(t, workers, progress)
+    results = run_fleet(tasks, out, runner, not options.no_plots)
     code = EXIT_OK
     for result in results:
         if result["text"]:

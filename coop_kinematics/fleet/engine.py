@@ -1,6 +1,7 @@
-"""The fleet's tasks run on this machine: ``run_local(tasks, workers, progress)``.
+"""The fleet's tasks run: on this machine, ``run_local(tasks, workers, progress)``, or on a
+Dask distributed cluster, ``run_dask(tasks, address, progress)`` (the ``fleet`` extra).
 
-A standard-library process pool (``multiprocessing``, forked where the platform has fork,
+Locally: a standard-library process pool (``multiprocessing``, forked where the platform has fork,
 else one process), one task per recording, results in the tasks' order; a progress bar
 over recordings (tqdm, on a terminal). ``run_fleet`` runs the tasks and writes the
 dataset's tables and plots; ``fleet/`` then describes the recordings of this run (the
@@ -20,7 +21,7 @@ from coop_kinematics.fleet.inputs import FLEET_DIR
 from coop_kinematics.fleet.summary import write_plots, write_tables
 from coop_kinematics.fleet.task import Task, run_task
 
-__all__ = ["run_fleet", "run_local"]
+__all__ = ["run_dask", "run_fleet", "run_local"]
 
 Runner = Callable[[Sequence[Task]], list[dict[str, Any]]]
 
@@ -73,6 +74,8 @@ def run_fleet(tasks: Sequence[Task], out: Path, runner: Runner, plots: bool
     """The tasks run by ``runner``; ``fleet/summary.*`` (every recording of this run) and,
     with ``plots``, ``fleet/plots/`` written. Returns the results in the tasks' order."""
     results = runner(tasks)
+    for staging in sorted(out.glob(".*.partial-*")):  # of a worker killed mid-task
+        shutil.rmtree(staging, ignore_errors=True)
     fleet = out / FLEET_DIR
     names = {task.name for task in tasks}
     for partition in sorted((fleet / "relative").glob("recording=*")):
@@ -85,3 +88,28 @@ def run_fleet(tasks: Sequence[Task], out: Path, runner: Runner, plots: bool
     if plots:
         write_plots(sorted(results, key=lambda r: r["recording"]), fleet / "plots")
     return results
+
+
+def run_dask(tasks: Sequence[Task], address: str, progress: bool) -> list[dict[str, Any]]:
+    """Each task's result, in the tasks' order, from the Dask distributed cluster whose
+    scheduler is at ``address`` (``tcp://HOST:8786``). One Dask task per recording, the same
+    ``run_task`` as the local pool; a task whose worker dies is run again by the scheduler
+    on another worker (``retries`` more times for a task that raises; an analysis never
+    raises: a failure is its row). The workers must import this package and read the
+    recordings and write ``OUT`` at the same paths (a shared file system)."""
+    from distributed import Client, as_completed
+
+    bar = _Bar(len(tasks), progress)
+    results: list[dict[str, Any] | None] = [None] * len(tasks)
+    client = Client(address, timeout="30s")
+    try:
+        futures = {client.submit(run_task, task, key=f"analyze_bag-{index}-{task.name}",
+                                 pure=False, retries=1): index
+                   for index, task in enumerate(tasks)}
+        for future in as_completed(futures):
+            results[futures[future]] = future.result()
+            bar.done()
+    finally:
+        client.close()
+        bar.close()
+    return [r for r in results if r is not None]
