@@ -10,8 +10,10 @@ of Pinocchio calls: later calls, the first call of a fresh process, without numb
 (two robots at 1 kHz through separate processes), servo (CPU per cooperative_servo period),
 servo-e2e (the servo loop at 1 kHz through separate processes) and analysis (analyze_bag on a
 generated recording of two robots at 1 kHz, 10 minutes, against rosbags reading and
-deserializing the same messages: bench/analysis.py). Every ratio is against a reference
-measured in the same run. CPU figures are process CPU time; medians over repeats.
+deserializing the same messages: bench/analysis.py) and fleet (analyze_bag over 200
+recordings of 10 s, 2 workers against 1 and against single runs: bench/fleet.py). Every ratio
+is against a reference measured in the same run. CPU figures are process CPU time; medians
+over repeats.
 """
 
 from __future__ import annotations
@@ -120,14 +122,14 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--quick", action="store_true", help="shorter run (e2e 10 s)")
     parser.add_argument("--only", nargs="*", default=None,
                         choices=("kernel", "startup", "cooperation", "batch", "nodes", "e2e",
-                                 "servo", "servo-e2e", "analysis"),
+                                 "servo", "servo-e2e", "analysis", "fleet"),
                         help="run only these sections")
     parser.add_argument("--write-doc", type=Path, default=None, metavar="PATH",
                         help="also put the machine, command and table into PATH "
                         "(the generated block of docs/benchmarks.md)")
     args = parser.parse_args(argv)
     sections = args.only or ["kernel", "startup", "cooperation", "batch", "nodes", "e2e",
-                             "servo", "servo-e2e", "analysis"]
+                             "servo", "servo-e2e", "analysis", "fleet"]
     quick = args.quick
     started = time.time()
     machine = machine_description()
@@ -166,6 +168,10 @@ def main(argv: list[str] | None = None) -> int:
         from analysis import bench_analysis  # analyze_bag on a generated recording
 
         rows += bench_analysis(60.0 if quick else 600.0)
+    if "fleet" in sections:
+        from fleet import bench_fleet  # analyze_bag over many generated recordings
+
+        rows += bench_fleet(20 if quick else 200, 10.0)
     print(flush=True)
     buffer = io.StringIO()
     print_table(rows, out=buffer)

@@ -257,3 +257,17 @@ def test_float_columns_of_the_dataset_are_float64(fleet):
                             "part-0.parquet")
     assert schema.field("sigma_min").type.bit_width == 64
     assert np.dtype(schema.field("stamp_ns").type.to_pandas_dtype()) == np.int64
+
+
+def test_a_fleet_folder_is_replaced_by_a_single_run_only_with_force(fleet, tmp_path):
+    out = tmp_path / "out"
+    shutil.copytree(fleet["out"], out)
+    recording = fleet["cells"] / "cell_a"
+    code, _, stderr = run(recording, "--out", out, "--no-plots")
+    assert code == 2 and "exists already (give --force to replace it)" in stderr
+    assert (out / "fleet" / "summary.csv").is_file()
+    code, _, stderr = run(recording, "--out", out, "--no-plots", "--force")
+    assert code == 0, stderr
+    assert (out / "relative.csv").read_bytes() == (
+        fleet["singles"]["cell_a"] / "relative.csv").read_bytes()
+    assert not (out / "fleet").exists()

@@ -165,7 +165,9 @@ def _holds_analysis(directory: Path) -> bool:
         return True
     if (directory / "summary.json").is_file():
         return True
-    return all(entry.is_dir() and (entry / "summary.json").is_file() for entry in entries)
+    return all(entry.is_dir() and ((entry / "summary.json").is_file()
+                                   or (entry.name == "fleet" and (entry / "tasks").is_dir()))
+               for entry in entries)
 
 
 def _one_line(exc: BaseException) -> str:

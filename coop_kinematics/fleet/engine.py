@@ -2,7 +2,8 @@
 Dask distributed cluster, ``run_dask(tasks, address, progress)`` (the ``fleet`` extra).
 
 Locally: a standard-library process pool (``multiprocessing``, forked where the platform has fork,
-else one process), one task per recording, results in the tasks' order; a progress bar
+else one process; the first task runs in this process first, so that the workers inherit
+what it compiled), one task per recording, results in the tasks' order; a progress bar
 over recordings (tqdm, on a terminal). ``run_fleet`` runs the tasks and writes the
 dataset's tables and plots; ``fleet/`` then describes the recordings of this run (the
 partitions and records of other names, from an earlier run, are removed; their own
@@ -52,8 +53,13 @@ def run_local(tasks: Sequence[Task], workers: int, progress: bool) -> list[dict[
     try:
         workers = min(workers, len(tasks))
         if workers > 1 and "fork" in multiprocessing.get_all_start_methods():
+            # the first task here: the kernels it compiles (or loads from numba's cache)
+            # on first use are then inherited by the forked workers, not loaded by each
+            results[0] = run_task(tasks[0])
+            bar.done()
             with multiprocessing.get_context("fork").Pool(workers) as pool:
-                for index, result in pool.imap_unordered(_indexed, enumerate(tasks)):
+                for index, result in pool.imap_unordered(_indexed,
+                                                         list(enumerate(tasks))[1:]):
                     results[index] = result
                     bar.done()
         else:
