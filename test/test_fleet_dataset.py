@@ -271,3 +271,48 @@ def test_a_fleet_folder_is_replaced_by_a_single_run_only_with_force(fleet, tmp_p
     assert (out / "relative.csv").read_bytes() == (
         fleet["singles"]["cell_a"] / "relative.csv").read_bytes()
     assert not (out / "fleet").exists()
+
+
+def test_a_local_worker_killed_mid_task_is_replaced_and_its_task_run_again(tmp_path):
+    """The test kills the pool process whose staging folder (``.<name>.partial-<pid>``:
+    it is in the middle of that recording's analysis) appears first."""
+    import re
+    import signal
+    import threading
+    import time
+
+    cells = tmp_path / "cells"
+    for k in range(4):  # 6 s at 250 Hz each; the plots drawn in the task (about a second)
+        write_recording(cells / f"run_{k}", two_robot_stream(
+            6.0, 250.0, TOOL, PART, start_ns=T0 + k * 3_600_000_000_000))
+    out = tmp_path / "out"
+    result: dict = {}
+    thread = threading.Thread(target=lambda: result.update(code=run(
+        cells, "--out", out, "--jobs", "2")))
+    thread.start()
+    staging = re.compile(r"^\.(.+)\.partial-(\d+)$")
+    killed = None
+    while thread.is_alive() and killed is None:
+        if out.is_dir():
+            for entry in out.iterdir():
+                match = staging.match(entry.name)
+                if match and int(match.group(2)) != os.getpid():  # a pool process's
+                    killed = int(match.group(2))
+                    os.kill(killed, signal.SIGKILL)
+                    break
+        time.sleep(0.002)  # polling the folder, not waiting for a time
+    thread.join()
+    assert killed is not None, "no pool task was seen in progress"
+    code, _, stderr = result["code"]
+    assert code == 0, stderr
+    assert sorted(p.name for p in out.iterdir()) == ["fleet", "run_0", "run_1", "run_2",
+                                                     "run_3"]
+    for k in range(4):
+        single = tmp_path / "single" / f"run_{k}"
+        assert run(cells / f"run_{k}", "--out", single, "--no-plots")[0] == 0
+        for file in ("relative.csv", "relative.mcap"):
+            assert (out / f"run_{k}" / file).read_bytes() == (single / file).read_bytes()
+        assert [p.name for p in (out / "fleet" / "relative" / f"recording=run_{k}").iterdir()
+                ] == ["part-0.parquet"]
+    rows = pq.read_table(out / "fleet" / "summary.parquet").to_pylist()
+    assert [r["exit_status"] for r in rows] == [0, 0, 0, 0]

@@ -3,7 +3,8 @@ Dask distributed cluster, ``run_dask(tasks, address, progress)`` (the ``fleet`` 
 
 Locally: a standard-library process pool (``multiprocessing``, forked where the platform has fork,
 else one process; the first task runs in this process first, so that the workers inherit
-what it compiled), one task per recording, results in the tasks' order; a progress bar
+what it compiled; a process that dies is replaced and its task run again), one task per
+recording, results in the tasks' order; a progress bar
 over recordings (tqdm, on a terminal). ``run_fleet`` runs the tasks and writes the
 dataset's tables and plots; ``fleet/`` then describes the recordings of this run (the
 partitions and records of other names, from an earlier run, are removed; their own
@@ -45,6 +46,12 @@ class _Bar:
             self.bar.close()
 
 
+LOCAL_RETRIES = 3
+"""Times the local pool is started again after one of its processes died (killed, out of
+memory): the recordings not finished are run again (their outputs are renamed into
+place, so a task cut short left nothing)."""
+
+
 def run_local(tasks: Sequence[Task], workers: int, progress: bool) -> list[dict[str, Any]]:
     """Each task's result (``task.run_task``), in the tasks' order, from ``workers``
     processes."""
@@ -57,11 +64,7 @@ def run_local(tasks: Sequence[Task], workers: int, progress: bool) -> list[dict[
             # on first use are then inherited by the forked workers, not loaded by each
             results[0] = run_task(tasks[0])
             bar.done()
-            with multiprocessing.get_context("fork").Pool(workers) as pool:
-                for index, result in pool.imap_unordered(_indexed,
-                                                         list(enumerate(tasks))[1:]):
-                    results[index] = result
-                    bar.done()
+            _run_pool(tasks, list(range(1, len(tasks))), workers, results, bar)
         else:
             for index, task in enumerate(tasks):
                 results[index] = run_task(task)
@@ -71,8 +74,29 @@ def run_local(tasks: Sequence[Task], workers: int, progress: bool) -> list[dict[
     return [r for r in results if r is not None]
 
 
-def _indexed(item: tuple[int, Task]) -> tuple[int, dict[str, Any]]:
-    return item[0], run_task(item[1])
+def _run_pool(tasks: Sequence[Task], pending: list[int], workers: int,
+              results: list[dict[str, Any] | None], bar: _Bar) -> None:
+    """Tasks ``pending`` in a forked process pool, started again (at most
+    :data:`LOCAL_RETRIES` times) for the ones a dead process left unfinished."""
+    from concurrent.futures import ProcessPoolExecutor, as_completed
+    from concurrent.futures.process import BrokenProcessPool
+
+    context = multiprocessing.get_context("fork")
+    for attempt in range(LOCAL_RETRIES + 1):
+        if not pending:
+            return
+        with ProcessPoolExecutor(min(workers, len(pending)), mp_context=context) as pool:
+            futures = {pool.submit(run_task, tasks[index]): index for index in pending}
+            for future in as_completed(futures):
+                try:
+                    results[futures[future]] = future.result()
+                except BrokenProcessPool:
+                    continue
+                bar.done()
+        pending = [index for index in pending if results[index] is None]
+        if pending and attempt == LOCAL_RETRIES:
+            raise RuntimeError(f"the local pool's processes died {LOCAL_RETRIES + 1} times; "
+                               f"{len(pending)} recordings not analysed")
 
 
 def run_fleet(tasks: Sequence[Task], out: Path, runner: Runner, plots: bool
