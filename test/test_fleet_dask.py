@@ -10,14 +10,11 @@ import contextlib
 import io
 import logging
 import os
-import re
-import signal
-import threading
-import time
 from pathlib import Path
 
 import pyarrow.parquet as pq
 import pytest
+from test_fleet_dataset import run_killing_a_task
 
 from coop_kinematics.cli.analyze_bag import main
 from coop_kinematics.testing.recordings import two_robot_stream, write_recording
@@ -110,23 +107,8 @@ def test_a_worker_killed_mid_task_is_survived_with_the_same_outputs(cluster, rec
         worker_pids = set(client.run(os.getpid).values())
     finally:
         client.close()
-    result: dict = {}
-    thread = threading.Thread(target=lambda: result.update(code=run(
-        recordings["cells"], "--out", out, "--scheduler", cluster.scheduler_address)))
-    thread.start()
-    killed = None
-    staging = re.compile(r"^\.(.+)\.partial-(\d+)$")
-    while thread.is_alive() and killed is None:
-        if out.is_dir():
-            for entry in out.iterdir():
-                match = staging.match(entry.name)
-                if match and int(match.group(2)) in worker_pids:
-                    killed = (match.group(1), int(match.group(2)))
-                    os.kill(killed[1], signal.SIGKILL)
-                    break
-        time.sleep(0.002)  # polling the folder, not waiting for a time
-    thread.join()
-    assert killed is not None, "no task was seen in progress"
-    code, _, stderr = result["code"]
+    _, (code, _, stderr) = run_killing_a_task(
+        [recordings["cells"], "--out", out, "--scheduler", cluster.scheduler_address], out,
+        lambda pid: pid in worker_pids)
     assert code == 0, stderr
     _assert_same_outputs(out, recordings["local"], recordings["single"])

@@ -32,6 +32,35 @@ PART = ("q5", "q6")  # 2r
 T0 = 1_700_000_000_000_000_000
 
 
+def run_killing_a_task(args: list, out: Path, is_task_process) -> tuple[int, tuple]:
+    """``analyze_bag args`` in a thread while this thread kills (SIGKILL) the first process
+    seen in the middle of a task: one whose staging folder ``OUT/.<name>.partial-<pid>``
+    exists and for which ``is_task_process(pid)``. Returns the pid and the command's
+    (exit code, stdout, stderr)."""
+    import re
+    import signal
+    import threading
+    import time
+
+    result: dict = {}
+    thread = threading.Thread(target=lambda: result.update(code=run(*args)))
+    thread.start()
+    staging = re.compile(r"^\.(.+)\.partial-(\d+)$")
+    killed = None
+    while thread.is_alive() and killed is None:
+        if out.is_dir():
+            for entry in out.iterdir():
+                match = staging.match(entry.name)
+                if match and is_task_process(int(match.group(2))):
+                    killed = int(match.group(2))
+                    os.kill(killed, signal.SIGKILL)
+                    break
+        time.sleep(0.002)  # polling the folder, not waiting for a time
+    thread.join()
+    assert killed is not None, "no task was seen in progress"
+    return killed, result["code"]
+
+
 def _mcap_messages(directory: Path) -> tuple[list, list]:
     """Every message (topic, log and publish time, bytes) of relative.mcap, read by the
     mcap library, and its metadata records."""
@@ -276,34 +305,13 @@ def test_a_fleet_folder_is_replaced_by_a_single_run_only_with_force(fleet, tmp_p
 def test_a_local_worker_killed_mid_task_is_replaced_and_its_task_run_again(tmp_path):
     """The test kills the pool process whose staging folder (``.<name>.partial-<pid>``:
     it is in the middle of that recording's analysis) appears first."""
-    import re
-    import signal
-    import threading
-    import time
-
     cells = tmp_path / "cells"
     for k in range(4):  # 6 s at 250 Hz each; the plots drawn in the task (about a second)
         write_recording(cells / f"run_{k}", two_robot_stream(
             6.0, 250.0, TOOL, PART, start_ns=T0 + k * 3_600_000_000_000))
     out = tmp_path / "out"
-    result: dict = {}
-    thread = threading.Thread(target=lambda: result.update(code=run(
-        cells, "--out", out, "--jobs", "2")))
-    thread.start()
-    staging = re.compile(r"^\.(.+)\.partial-(\d+)$")
-    killed = None
-    while thread.is_alive() and killed is None:
-        if out.is_dir():
-            for entry in out.iterdir():
-                match = staging.match(entry.name)
-                if match and int(match.group(2)) != os.getpid():  # a pool process's
-                    killed = int(match.group(2))
-                    os.kill(killed, signal.SIGKILL)
-                    break
-        time.sleep(0.002)  # polling the folder, not waiting for a time
-    thread.join()
-    assert killed is not None, "no pool task was seen in progress"
-    code, _, stderr = result["code"]
+    _, (code, _, stderr) = run_killing_a_task(  # a pool process: not this one
+        [cells, "--out", out, "--jobs", "2"], out, lambda pid: pid != os.getpid())
     assert code == 0, stderr
     assert sorted(p.name for p in out.iterdir()) == ["fleet", "run_0", "run_1", "run_2",
                                                      "run_3"]
