@@ -82,10 +82,15 @@ setup(
         "trimesh>=5.2,<6",
         "scipy>=1.17,<2",
         "pycollada>=0.9,<0.10",
+        # pyarrow: relative.parquet and inputs.parquet (the format is stable across majors,
+        # the writer API used is documented since 14)
+        "pyarrow>=26.0.1,<27",
     ],
     extras_require={
         # compiled fast path for the generated evaluators (optional: plain numpy without it)
         "fast": ["numba>=0.68.1,<0.69", "llvmlite>=0.50,<0.51"],
+        # analyze_bag --scheduler: the fleet's tasks on a Dask distributed cluster
+        "fleet": ["dask[distributed]>=2026.8.0,<2027"],
         "ros": [
             "ros-jazzy-rclpy[fastrtps]",
             "ros-jazzy-common-interfaces",
