@@ -53,16 +53,19 @@ def _out(probe, topic, stamp_ns, timeout):
 
 
 def _prime(probe, topic, publishers, robots, start_ns):
-    """Send one message at a time until the output of the one just sent appears: from then
-    on the node receives every input, and it has taken every earlier one it received.
-    Returns (first stamp of the counted stream, a pause in stamp time later; the wall time
-    after that output)."""
+    """Send one message at a time until an output appears; then send on until the output of
+    the one just sent appears (however late a loaded node answers): from then on the node
+    receives every input, and it has taken every earlier one it received. Returns (first
+    stamp of the counted stream, a pause in stamp time later; the wall time after that
+    output)."""
+    outputs = probe.received[topic]
     for k in range(500):
         stamp = start_ns + k * 200_000
         _publish_burst(publishers, robots, 1, stamp)
-        if _out(probe, topic, stamp, 0.05):
-            return stamp + PAUSE_NS, time.time_ns()
-    raise AssertionError(f"no output on {topic} for its latest input after 500 priming messages")
+        if probe.wait_for(lambda: bool(outputs), 0.05):  # the node receives
+            tries, primed = _send_final(probe, topic, publishers, robots, stamp + 200_000)
+            return stamp + tries * 200_000 + PAUSE_NS, primed
+    raise AssertionError(f"no output on {topic} after 500 priming messages")
 
 
 def _warm_up(probe, topic, publishers, robots, start_ns):
