@@ -59,13 +59,16 @@ def _prime(probe, topic, publishers, robots, start_ns):
     stamp of the counted stream, a pause in stamp time later; the wall time after that
     output)."""
     outputs = probe.received[topic]
-    for k in range(500):
+    deadline = time.monotonic() + 120.0  # a fresh clone's node may still be compiling
+    k = 0
+    while time.monotonic() < deadline:
         stamp = start_ns + k * 200_000
         _publish_burst(publishers, robots, 1, stamp)
         if probe.wait_for(lambda: bool(outputs), 0.05):  # the node receives
             tries, primed = _send_final(probe, topic, publishers, robots, stamp + 200_000)
             return stamp + tries * 200_000 + PAUSE_NS, primed
-    raise AssertionError(f"no output on {topic} after 500 priming messages")
+        k += 1
+    raise AssertionError(f"no output on {topic} after {k} priming messages in 120 s")
 
 
 def _warm_up(probe, topic, publishers, robots, start_ns):
