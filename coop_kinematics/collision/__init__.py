@@ -1,10 +1,10 @@
 """Distance queries of a cell of two robots and their velocity-damper rows (ROS-free).
 
 - :mod:`.scene`: :class:`CollisionScene` (built once: every coal object), ``damper_rows``
-  (eq. C2), ``distances``, ``body_poses``; :class:`DamperRows`;
+  (eq. D2), ``distances``, ``body_poses``; :class:`DamperRows`;
 - :mod:`.pairs`: which pairs are checked (tool vs part, robots vs obstacles, self pairs of
   links that are not adjacent, disabled pairs);
-- :mod:`.jacobian`: the point Jacobian of a witness point (eq. C1);
+- :mod:`.jacobian`: the point Jacobian of a witness point (eq. D1);
 - :mod:`.geometry`: the model's shapes as coal geometries, bounding spheres.
 
 The shapes themselves are data in :mod:`coop_kinematics.model.collision`; docs/collision.md

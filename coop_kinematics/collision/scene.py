@@ -11,8 +11,8 @@ functor and buffer is made in its constructor; a query builds nothing. One query
    it) is skipped, since its distance is at least that (numpy, all pairs at once);
 3. narrow phase: coal's distance between the two shapes (signed: negative when they
    overlap), its witness points p_a, p_b and normal;
-4. a row per pair closer than ``influence_distance`` (eq. C2), from the witness points' point
-   Jacobians (eq. C1).
+4. a row per pair closer than ``influence_distance`` (eq. D2), from the witness points' point
+   Jacobians (eq. D1).
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ class DamperRows:
 
     Attributes:
         A: (m, n_tool + n_part), b: (m,): one row per checked pair closer than the influence
-            distance (eq. C2).
+            distance (eq. D2).
         distance: (m,) those pairs' signed distances (m; negative = overlapping).
         pairs: (m,) their body names (a, b); the row's normal points from b to a.
         min_distance: the smallest distance of a checked pair when it is below the influence
@@ -285,7 +285,7 @@ class CollisionScene:
 
     def damper_rows(self, q_tool: np.ndarray, q_part: np.ndarray) -> DamperRows:
         """The velocity dampers at (q_tool, q_part): one row per checked pair closer than its
-        influence distance (eq. C2). Raises ValueError for a q of the wrong size or not
+        influence distance (eq. D2). Raises ValueError for a q of the wrong size or not
         finite, CollisionQueryError when coal fails on a pair (no rows are then known)."""
         self._update(q_tool, q_part)
         rows: list[np.ndarray] = []
@@ -300,7 +300,7 @@ class CollisionScene:
             p_a, p_b, normal = self._witness(k)
             a, b = self._pair_a[k], self._pair_b[k]
             d_s, d_i = self._safety[k], self._influence[k]
-            # eq. C2 (velocity damper, Faverjon & Tournassoud 1987):
+            # eq. D2 (velocity damper, Faverjon & Tournassoud 1987):
             #   n^T (J_pa - J_pb) qd >= -xi (d - d_s) / (d_i - d_s)
             row = np.zeros(self.n_columns)
             self._add_rate(row, a, p_a, normal, 1.0)
@@ -440,7 +440,7 @@ class CollisionScene:
     def _add_rate(self, row: np.ndarray, body: int, point: np.ndarray, normal: np.ndarray,
                   sign: float) -> None:
         """Add sign * n^T J_p to ``row``: J_p the world-frame Jacobian of ``point`` fixed to
-        ``body`` (eq. C1 in the robot's base frame, where the frame Jacobians are; n^T R_B J_p
+        ``body`` (eq. D1 in the robot's base frame, where the frame Jacobians are; n^T R_B J_p
         = (R_B^T n)^T J_p); nothing for a static body."""
         frame_row = self._body_frame_row[body]
         side = self._frame_robot[frame_row]
