@@ -28,6 +28,7 @@ faster).
 from __future__ import annotations
 
 import contextlib
+import gc
 import multiprocessing
 import threading
 import traceback
@@ -215,7 +216,15 @@ GROUPS = ((PLOTS[0], PLOTS[4]), (PLOTS[1], PLOTS[2], PLOTS[3]))
 
 
 def _plot_child(connection: Connection, names: tuple[str, ...]) -> None:
-    """A child of :class:`PlotProcess`: matplotlib imported at once, then one job."""
+    """A child of :class:`PlotProcess`: matplotlib imported at once, then one job.
+
+    The child starts with the collector off (:class:`PlotProcess` forks so) and freezes what
+    it inherited before turning it on: the collector never traverses the parent's objects,
+    some of which extension modules may have been changing at the fork (a child collecting
+    them crashed, once, in a test worker that had loaded coal, pinocchio, rclpy and pyarrow).
+    """
+    gc.freeze()
+    gc.enable()
     try:
         _pyplot()
         job = connection.recv()
@@ -247,13 +256,19 @@ class PlotProcess:
     def __init__(self, groups: Sequence[tuple[str, ...]] = GROUPS) -> None:
         context = multiprocessing.get_context("fork")
         self._children = []
-        for k, names in enumerate(groups):
-            connection, child_end = context.Pipe(duplex=True)
-            child = context.Process(target=_plot_child, args=(child_end, tuple(names)),
-                                    daemon=True, name=f"analysis-plots-{k}")
-            child.start()
-            child_end.close()
-            self._children.append((child, connection))
+        collecting = gc.isenabled()
+        gc.disable()  # the children start with the collector off (see _plot_child)
+        try:
+            for k, names in enumerate(groups):
+                connection, child_end = context.Pipe(duplex=True)
+                child = context.Process(target=_plot_child, args=(child_end, tuple(names)),
+                                        daemon=True, name=f"analysis-plots-{k}")
+                child.start()
+                child_end.close()
+                self._children.append((child, connection))
+        finally:
+            if collecting:
+                gc.enable()
 
     def start(self, directory: Path, stats: Statistics, part_frame: str, tool_frame: str,
               title: str, stale_events: list[tuple[str, float]], span_s: float) -> None:
