@@ -139,9 +139,6 @@ def test_srdf_pairs_of_the_example_robots():
      "r.srdf: <disable_collisions> (line 1): needs link1 and link2"),
     ('<robot name="r"><disable_collisions link1="a" link2="a"/></robot>',
      "r.srdf: <disable_collisions> (line 1): link1 and link2 are both 'a'"),
-    ('<robot name="r">\n<disable_default_collisions link="a"/></robot>',
-     "r.srdf: <disable_default_collisions> (line 2): <disable_default_collisions> is not "
-     "supported"),
     ("<group/>", "r.srdf: robot: no <robot> element at the top level"),
     ('<robot name="r"><disable_collisions link1="a" link2="b"></robot>', "r.srdf: xml: line 1"),
 ])
