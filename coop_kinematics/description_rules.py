@@ -1,12 +1,14 @@
 """What a node does with each ``robot_description`` it receives, ROS-free: the rules.
 
-``DescriptionRules(topic, base_link, tip_link, on_robot, names_in_flight, logger)`` applies
-them (``take(text)``); ``coop_kinematics/ros/robot_description.py`` subscribes the topic and
-documents the rules. Each description is read with
-``coop_kinematics.model.urdf.model_from_urdf_string`` (chain ``base_link`` -> ``tip_link``;
-empty: the URDF's root link and its single leaf) and handed to ``on_robot(robot)`` as a
-:class:`~coop_kinematics.Robot`; ``DescriptionState`` is where the latest one left the
-node, ``status()`` and ``key_values(prefix)`` its diagnostics.
+``DescriptionRules(topic, base_link, tip_link, on_robot, names_in_flight, logger,
+read_model)`` applies them (``take(text)``); ``coop_kinematics/ros/robot_description.py``
+subscribes the topic and documents the rules. Each description is read with
+``read_model(text, base_link, tip_link, source=topic)`` (default
+``coop_kinematics.model.urdf.model_from_urdf_string``: chain ``base_link`` -> ``tip_link``;
+empty: the URDF's root link and its single leaf; a node that needs more of the URDF, such as
+its ``<collision>`` shapes, passes its own reader) and handed to ``on_robot(robot)`` as a
+:class:`~coop_kinematics.Robot`; ``DescriptionState`` is where the latest one left the node,
+``status()`` and ``key_values(prefix)`` its diagnostics.
 """
 
 from __future__ import annotations
@@ -17,6 +19,7 @@ from collections.abc import Callable, Sequence
 from typing import Any
 
 from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.model.robot import RobotModel
 from coop_kinematics.model.urdf import model_from_urdf_string
 from coop_kinematics.parameters import ConfigurationError
 from coop_kinematics.robot import Robot
@@ -60,8 +63,10 @@ class DescriptionRules:
         on_robot: Callable[[Robot], None],
         names_in_flight: Callable[[], Sequence[str] | None],
         logger: Any,
+        read_model: Callable[..., RobotModel] | None = None,
     ) -> None:
         self.topic = topic
+        self.read_model = read_model or model_from_urdf_string
         self.logger = logger
         self.base_link = base_link or None
         self.tip_link = tip_link or None
@@ -100,8 +105,8 @@ class DescriptionRules:
         try:
             if not text.strip():
                 raise RobotFileError(self.topic, "", "empty description")
-            robot = Robot(model_from_urdf_string(text, self.base_link, self.tip_link,
-                                                 source=self.topic))
+            robot = Robot(self.read_model(text, self.base_link, self.tip_link,
+                                          source=self.topic))
         except RobotFileError as exc:
             return self._refuse(DescriptionState.MALFORMED, str(exc), digest)
         except Exception as exc:  # the reader must not take the node down either

@@ -14,8 +14,10 @@ each shape is, docs/ros-interface-servo.md how the servo uses them):
 - ``tool_workpiece_margin``: negative (default) leaves the tool / workpiece pair out (the
   task is to reach the surface); >= 0 checks it with that safety distance;
 - ``cell``: a cell file (YAML: the world obstacles, ``model/cell_file.py``);
-- ``srdf``: an SRDF file whose ``<disable_collisions>`` pairs are left out, within each robot
-  (the pairs of one robot's links; pairs across the robots go in ``disabled_collision_pairs``);
+- ``srdf``: an SRDF file whose ``<disable_collisions>``, ``<disable_default_collisions>`` and
+  ``<enable_collisions>`` turn pairs off as MoveIt reads them (``model/srdf.py``), within each
+  robot (the pairs of one robot's links; pairs across the robots go in
+  ``disabled_collision_pairs``);
 - ``tool_shapes`` / ``workpiece_shapes``: YAML rows of shapes on the tool robot's / part
   robot's tip frame (the tool, the workpiece; rows as in a cell file);
 - ``collision_markers_period`` (0.1 s): ``~/collision_markers`` (``ros/collision_markers.py``);
@@ -24,7 +26,10 @@ each shape is, docs/ros-interface-servo.md how the servo uses them):
 
 A robot from a robot file or a built-in brings its ``collision:`` block; a URDF robot given
 by ``<role>_robot`` (a .urdf file) or ``<role>_robot_description`` (text) brings its
-``<collision>`` shapes, read here with ``mesh_search_paths``.
+``<collision>`` shapes, read here with ``mesh_search_paths``; a robot read from its
+``<role>/robot_description`` topic brings them too, read with the description by
+``description_reader(values)`` (the same reader as for text: the ament index, then
+``mesh_search_paths``; no file directory).
 
 ``collision_scene(values, robots)`` builds the scene (None with ``collision_check`` false);
 a bad value raises :class:`~coop_kinematics.ros.params.ConfigurationError` naming the
@@ -33,19 +38,22 @@ parameter (the node then exits 2 with that one line).
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
 from typing import Any
 
 from coop_kinematics.collision import CollisionScene
 from coop_kinematics.model.cell_file import load_cell_file, tip_bodies
 from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.model.robot import RobotModel
 from coop_kinematics.model.srdf import srdf_disabled_pairs
-from coop_kinematics.model.urdf_collision import urdf_collision_bodies
+from coop_kinematics.model.urdf import model_from_urdf_string
+from coop_kinematics.model.urdf_collision import urdf_collision_bodies, with_urdf_collision
 from coop_kinematics.ros.cooperation_node import base_pose_matrix
 from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
 
-__all__ = ["COLLISION_PARAMETERS", "collision_scene", "disabled_pairs", "robot_bodies"]
+__all__ = ["COLLISION_PARAMETERS", "collision_scene", "description_reader", "disabled_pairs",
+           "robot_bodies"]
 
 COLLISION_PARAMETERS = (
     ParameterSpec(
@@ -76,8 +84,9 @@ COLLISION_PARAMETERS = (
         read_only=True),
     ParameterSpec(
         "srdf", "",
-        "SRDF file: its <disable_collisions> pairs are not checked (within each robot); "
-        "empty: none.", read_only=True),
+        "SRDF file: the pairs its <disable_collisions>, <disable_default_collisions> and "
+        "<enable_collisions> turn off, as MoveIt reads them, are not checked (within each "
+        "robot); empty: none.", read_only=True),
     ParameterSpec(
         "tool_shapes", "",
         "The tool: YAML list of shapes on the tool robot's tip frame, rows as in a cell file "
@@ -120,10 +129,32 @@ def disabled_pairs(entries: list[str]) -> set[frozenset[str]]:
     return pairs
 
 
+def _search_paths(values: Mapping[str, Any]) -> list[str]:
+    return [path for path in values["mesh_search_paths"] if path]
+
+
+def description_reader(values: Mapping[str, Any]) -> Callable[..., RobotModel] | None:
+    """How a robot_description from the topic is read (``RobotDescriptionSource``'s
+    ``read_model``): with ``collision_check``, the chain and its URDF's ``<collision>``
+    shapes, as for ``<role>_robot_description`` text (meshes from the ament index, then
+    ``mesh_search_paths``; no file directory, so plain relative mesh paths are looked for
+    under ``mesh_search_paths`` only); without it, None (the chain only)."""
+    if not values["collision_check"]:
+        return None
+    searched = _search_paths(values)
+
+    def read(text: str, base_link: str | None, tip_link: str | None,
+             source: str) -> RobotModel:
+        model = model_from_urdf_string(text, base_link, tip_link, source=source)
+        return with_urdf_collision(model, text, source, None, searched)
+
+    return read
+
+
 def robot_bodies(values: Mapping[str, Any], role: str, robot: Any) -> tuple:
     """The ``role`` robot's link shapes, its tool or workpiece shapes added."""
     bodies = tuple(robot.model.collision_bodies)
-    searched = [path for path in values["mesh_search_paths"] if path]
+    searched = _search_paths(values)
     given = values[f"{role}_robot"].strip()
     if not bodies and given.lower().endswith(".urdf"):
         bodies = urdf_collision_bodies(Path(given).read_bytes(), robot.model, given,

@@ -6,12 +6,14 @@ from there. A node of this package whose parameters name no robot does the same:
 
 - ``DESCRIPTION_QOS``: the subscription profile (reliable, transient local, keep last 1),
   so a node started after the publisher still gets the latched description.
-- ``RobotDescriptionSource(node, topic, base_link, tip_link, on_robot, names_in_flight)``:
-  subscribes ``topic`` (relative names follow the node's namespace and remappings). Each
-  description is read with ``coop_kinematics.model.urdf.model_from_urdf_string`` (chain
-  ``base_link`` -> ``tip_link``; empty: the URDF's root link and its single leaf), wrapped in
-  the :class:`~coop_kinematics.Robot` front door and handed to ``on_robot(robot)``, which
-  builds whatever the node needs from it. The rules:
+- ``RobotDescriptionSource(node, topic, base_link, tip_link, on_robot, names_in_flight,
+  read_model=None)``: subscribes ``topic`` (relative names follow the node's namespace and
+  remappings). Each description is read with ``read_model`` (default
+  ``coop_kinematics.model.urdf.model_from_urdf_string``: chain ``base_link`` -> ``tip_link``;
+  empty: the URDF's root link and its single leaf; ``cooperative_servo`` passes
+  ``ros.collision_parameters.description_reader``, which adds the URDF's ``<collision>``
+  shapes), wrapped in the :class:`~coop_kinematics.Robot` front door and handed to
+  ``on_robot(robot)``, which builds whatever the node needs from it. The rules:
 
   - until a first description is accepted ``robot`` is None and the node publishes nothing;
     its diagnostics say it is waiting (``status()``: WARN, ``waiting for robot_description
@@ -22,7 +24,8 @@ from there. A node of this package whose parameters name no robot does the same:
     node read, None before any; the last names seen are remembered across rebuilds), as the
     node's input check will want them; otherwise it is refused (``joint_mismatch``):
     diagnostics ERROR naming the missing joints, the old model kept;
-  - a description the URDF reader refuses (or an empty one) is ``malformed``: counted every
+  - a description the reader refuses (or an empty one; for the servo also one whose meshes
+    cannot be found or read) is ``malformed``: counted every
     time, logged once (an ERROR line, not repeated while the same text comes again),
     diagnostics ERROR; the node keeps what it had;
   - ``on_robot`` may refuse a description that does not fit the node's other parameters by
@@ -39,12 +42,14 @@ from there. A node of this package whose parameters name no robot does the same:
   ``.unusable``, ``.internal_error``, ``.inputs_while_waiting``, ``.last_problem``,
   ``.publishers``). ``input_while_waiting()`` counts a joint_states message dropped because
   no model exists yet.
-- ``robot_or_description(node, values, prefix, topic, on_robot, names_in_flight)``: the
+- ``robot_or_description(node, values, prefix, topic, on_robot, names_in_flight,
+  read_model=None)``: the
   choice the nodes make: when the parameters (``<prefix>robot``, ``<prefix>robot_description``,
   declared with ``coop_kinematics.parameters.robot_parameter_specs``) name a robot, it is loaded now
   (a bad one stops the node at start: ConfigurationError) and given to ``on_robot``, and the
   result is None; when both are empty, a ``RobotDescriptionSource`` on ``topic``.
-- ``role_descriptions(node, values, roles, on_robot, names_in_flight)``: the same for each
+- ``role_descriptions(node, values, roles, on_robot, names_in_flight, read_model=None)``: the
+  same for each
   role of a two-robot node (``<role>_`` parameters, ``<role>/robot_description``;
   ``on_robot(role, robot)``, ``names_in_flight(role)``): the sources of the roles whose
   robot comes from the topic.
@@ -70,6 +75,7 @@ from std_msgs.msg import String
 
 from coop_kinematics import Robot
 from coop_kinematics.description_rules import DescriptionRules
+from coop_kinematics.model.robot import RobotModel
 from coop_kinematics.parameters import robot_from_parameters
 from coop_kinematics.ros.diagnostics import key_values
 from coop_kinematics.streams.input_report import OK
@@ -104,13 +110,14 @@ class RobotDescriptionSource(DescriptionRules):
         tip_link: str,
         on_robot: Callable[[Robot], None],
         names_in_flight: Callable[[], Sequence[str] | None],
+        read_model: Callable[..., RobotModel] | None = None,
     ) -> None:
         self.node = node
         self.subscription = node.create_subscription(String, topic, self._on_message,
                                                      DESCRIPTION_QOS)
         # the resolved name: namespace and remappings
         super().__init__(self.subscription.topic_name, base_link, tip_link, on_robot,
-                         names_in_flight, node.get_logger())
+                         names_in_flight, node.get_logger(), read_model)
 
     def _on_message(self, msg: String) -> None:
         self.take(msg.data)
@@ -127,6 +134,7 @@ def robot_or_description(
     topic: str,
     on_robot: Callable[[Robot], None],
     names_in_flight: Callable[[], Sequence[str] | None],
+    read_model: Callable[..., RobotModel] | None = None,
 ) -> RobotDescriptionSource | None:
     """The robot the parameters name, given to ``on_robot`` now (None returned), or, when
     ``<prefix>robot`` and ``<prefix>robot_description`` are both empty, the
@@ -139,7 +147,8 @@ def robot_or_description(
         on_robot(robot_from_parameters(values, prefix))
         return None
     return RobotDescriptionSource(node, topic, values[f"{prefix}base_link"],
-                                  values[f"{prefix}tip_link"], on_robot, names_in_flight)
+                                  values[f"{prefix}tip_link"], on_robot, names_in_flight,
+                                  read_model)
 
 
 def role_descriptions(
@@ -148,6 +157,7 @@ def role_descriptions(
     roles: Sequence[str],
     on_robot: Callable[[str, Robot], None],
     names_in_flight: Callable[[str], Sequence[str] | None],
+    read_model: Callable[..., RobotModel] | None = None,
 ) -> dict[str, RobotDescriptionSource]:
     """``robot_or_description`` for each of ``roles`` (parameters ``<role>_robot``, ...; topic
     ``<role>/robot_description``); the sources of the roles whose robot is read from the
@@ -156,7 +166,7 @@ def role_descriptions(
     for role in roles:
         source = robot_or_description(node, values, f"{role}_", f"{role}/robot_description",
                                       functools.partial(on_robot, role),
-                                      functools.partial(names_in_flight, role))
+                                      functools.partial(names_in_flight, role), read_model)
         if source is not None:
             sources[role] = source
     return sources

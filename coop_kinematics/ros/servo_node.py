@@ -35,6 +35,7 @@ from std_msgs.msg import Int8
 from std_srvs.srv import SetBool
 
 from coop_kinematics.ros.collision_markers import CollisionMarkers
+from coop_kinematics.ros.collision_parameters import description_reader
 from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, servo_status
 from coop_kinematics.ros.executors import run_node_main
 from coop_kinematics.ros.params import declare_parameters
@@ -119,7 +120,7 @@ class CooperativeServoNode(Node):
         self._at_rest = 0
         self._started_ns = self.clock_ns()
         self.descriptions = role_descriptions(self, values, ROLES, self._use_robot,
-                                              self._names_in_flight)
+                                              self._names_in_flight, description_reader(values))
         self.diagnostics = DiagnosticsPublisher(
             self, f"{self.get_fully_qualified_name()}: cooperative_servo",
             self._hardware_id(), functools.partial(servo_status, self),
