@@ -93,16 +93,18 @@ class ServoCell:
     """See the module docstring."""
 
     def __init__(self, ros: RosHarness, servo_parameters: dict, offsets: dict[str, list[float]],
-                 robots: dict[str, str] | None = None, period_ns: int = 10_000_000) -> None:
+                 robots: dict[str, str] | None = None, period_ns: int = 10_000_000,
+                 sim_parameters: dict[str, dict] | None = None) -> None:
         self.ros = ros
         self.clock = SimulatedClock()
         self.period_ns = period_ns
         robots = robots or {"tool": "3tr", "part": "2r"}
+        extra = sim_parameters or {}  # per role, e.g. a URDF robot's base_link / tip_link
         self.sims = {
             role: ros.start_node(
                 functools.partial(JointStateSimNode, start_timer=False), namespace=f"/{role}",
                 parameters={"robot": robots[role], "command_topic": "commands",
-                            "offsets": offsets[role]})
+                            "offsets": offsets[role], **extra.get(role, {})})
             for role in ("tool", "part")
         }
         parameters = {"tool_robot": robots["tool"], "part_robot": robots["part"],
