@@ -3,8 +3,8 @@
 Every step of the rule with exact stamps and counters; then the arrival-order properties the
 module docstring states: the docstring's example pairs the same in every order, swapping far
 states never changes the pairs, and with unique candidates every order pairs the same
-couples; last, two stand-in clocks at 1 kHz with jitter and bursts (deterministic streams,
-no timing): at least 999 states in 1,000 paired.
+couples; last, two stand-in clocks at 1 kHz with jitter and bursts, also drifting apart
+over 60 s (deterministic streams, no timing): at least 999 states in 1,000 paired.
 """
 
 from __future__ import annotations
@@ -285,13 +285,17 @@ def test_a_state_stamped_by_the_receivers_clock_is_neither_judged_late_nor_a_ref
 MS = 1_000_000
 
 
-def _stand_in_stamps(rng, count: int, phase_ns: int, lost: float = 0.0) -> list[int]:
-    """What bench/joint_publisher.py stamps: paced against deadlines k ms + phase, stamped
-    with the clock when it publishes; now and then it is held up (0.5-3 periods) and then
-    publishes its missed states back to back; ``lost`` of the states never arrive."""
+def _stand_in_stamps(rng, count: int, phase_ns: int, lost: float = 0.0,
+                     drift_ppm: float = 0.0) -> list[int]:
+    """What bench/joint_publisher.py stamps: paced against deadlines k periods + phase,
+    stamped with the clock when it publishes; now and then it is held up (0.5-3 periods) and
+    then publishes its missed states back to back; ``lost`` of the states never arrive. The
+    period is 1 ms on the stamping clock, or ``drift_ppm`` off it: a robot whose control
+    loop runs on its own timer, stamped by the synchronised clock."""
     stamps, clock = [], phase_ns
+    period = MS * (1.0 + drift_ppm * 1e-6)
     for k in range(count):
-        deadline = phase_ns + k * MS
+        deadline = phase_ns + int(k * period)
         if rng.random() < 0.03:
             clock = max(clock, deadline) + int(rng.uniform(0.5, 3.0) * MS)
         clock = max(clock, deadline) + int(abs(rng.normal(0.0, 30_000)))
@@ -365,3 +369,25 @@ def test_after_lost_states_the_pairs_come_back_to_the_nearest(seed):
     lost = count - len(part)
     assert pairing.pairs_made >= 0.999 * count - lost
     assert sum(skews) / len(skews) < 0.75 * MS
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_two_drifting_1khz_clocks_over_60_s_pair_all_but_one_in_a_thousand(seed):
+    """Issue 21's end-to-end target at 1 kHz x 2 without the machine: 60 s of two robots
+    whose loops run on independent timers up to 100 ppm apart (their phase slides through
+    several periods over the run), stamp jitter, bursts after hold-ups, and delivery as a
+    node takes it (delays, and now and then one topic's queue before the other's).
+    At least 99.9 % of the states pair; a state is in at most one pair, every pair is within
+    the skew, and every state is counted: paired, dropped unpaired, or still waiting."""
+    rng = np.random.default_rng(200 + seed)
+    count = 60_000
+    drift_tool, drift_part = rng.uniform(20.0, 100.0) * np.array([1.0, -1.0]) * (-1) ** seed
+    tool = _stand_in_stamps(rng, count, 0, drift_ppm=drift_tool)
+    part = _stand_in_stamps(rng, count, int(rng.integers(0, MS)), drift_ppm=drift_part)
+    # the phase slides by the drift difference: 2.4-12 ms over the run, several periods
+    assert abs((tool[-1] - tool[0]) - (part[-1] - part[0])) > 2 * MS
+    pairing, skews = _pair_all(_arrivals(rng, tool, part))
+    assert pairing.pairs_made >= 0.999 * count
+    for robot in (TOOL, PART):
+        assert pairing.pairs_made + pairing.unpaired[robot] + pairing.waiting(robot) == count
+    assert max(skews) <= 5 * MS and sum(skews) / len(skews) < 0.75 * MS
