@@ -127,6 +127,9 @@ def main(argv: list[str] | None = None) -> int:
                         choices=("kernel", "startup", "cooperation", "batch", "nodes", "e2e",
                                  "servo", "servo-e2e", "analysis", "collision", "fleet"),
                         help="run only these sections")
+    parser.add_argument("--e2e-rates", nargs="+", type=float, default=[1000.0, 250.0],
+                        metavar="HZ", help="the e2e section's input rates (default 1000 250; "
+                        "`--only e2e --e2e-rates 1000`: the 60 s run at 1 kHz x 2 alone)")
     parser.add_argument("--write-doc", type=Path, default=None, metavar="PATH",
                         help="also put the machine, command and table into PATH "
                         "(the generated block of docs/benchmarks.md)")
@@ -157,8 +160,9 @@ def main(argv: list[str] | None = None) -> int:
         if "nodes" in sections:
             rows += bench_nodes(messages=1500 if quick else 5000, repeats=3 if quick else 5)
         if "e2e" in sections:
-            rows += bench_e2e(duration=10.0 if quick else 60.0, rate_hz=1000.0)
-            rows += bench_e2e(duration=10.0 if quick else 30.0, rate_hz=250.0)
+            for rate_hz in args.e2e_rates:  # 60 s at 1 kHz, 30 s at lower rates
+                rows += bench_e2e(duration=10.0 if quick else 60.0 if rate_hz >= 1000.0
+                                  else 30.0, rate_hz=rate_hz)
     if "servo" in sections:
         from servo_bench import bench_servo_cpu
 
