@@ -351,6 +351,18 @@ def test_state_fields_are_views_of_any_row_as_the_slices_say() -> None:
     np.testing.assert_array_equal(state.accel_local, np.full(6, 5.0))
 
 
+def test_state_fields_cannot_be_rebound() -> None:
+    """A state's eight fields are read-only attributes: rebinding one raises (a user's
+    ``st.pose = other`` must not detach it from the row silently), and the views stay."""
+    robot = load_robot("3r")
+    state = robot.kinematics(np.full(3, 0.3), np.ones(3), np.ones(3))
+    for name in FIELDS:
+        before = getattr(state, name)
+        with pytest.raises(AttributeError):
+            setattr(state, name, np.zeros_like(before))
+        assert getattr(state, name) is before and np.shares_memory(before, state.row)
+
+
 @pytest.mark.parametrize("name", ["3r", "ur5", "random5"])
 def test_plain_python_nesting_changes_no_bit(name: str) -> None:
     """The plain-Python evaluator writes single-use variables into their use (emit.nested_body);

@@ -59,7 +59,17 @@ class _Field:
         return view
 
 
-class KinematicState:
+class _StateSlots:
+    """A :class:`KinematicState`'s memory, written by its constructor (plain slots: reading a
+    field costs what reading any attribute does)."""
+
+    __slots__ = ("frame", "frame_name", "layout", "row", *KINEMATIC_FIELDS)
+
+
+_READ_ONLY = frozenset(KINEMATIC_FIELDS)
+
+
+class KinematicState(_StateSlots):
     """One frame at one joint state ``(q, qd, qdd)``.
 
     Attributes:
@@ -79,28 +89,30 @@ class KinematicState:
 
     The fields are views of ``row`` (the state does not copy it), made once when the state
     is built (:meth:`Layout.record <coop_kinematics.kinematics.layout.Layout.record>`) and
-    held as plain attributes: reading one costs an attribute lookup. Write into the arrays
-    if you must; rebinding an attribute detaches it from ``row``.
+    read-only: ``st.pose = other`` raises AttributeError (writing into the arrays writes
+    into ``row``). Reading one is a slot lookup: the state is built as a ``_StateSlots``
+    and then given this class, whose ``__setattr__`` refuses the eight fields.
     """
 
-    __slots__ = ("frame", "frame_name", "layout", "row", *KINEMATIC_FIELDS)
+    __slots__ = ()
 
-    pose: np.ndarray
-    jacobian: np.ndarray
-    jacobian_local: np.ndarray
-    jacobian_dot: np.ndarray
-    twist: np.ndarray
-    twist_local: np.ndarray
-    accel: np.ndarray
-    accel_local: np.ndarray
-
-    def __init__(self, frame: int, frame_name: str, row: np.ndarray, layout: Layout) -> None:
+    def __new__(cls, frame: int, frame_name: str, row: np.ndarray,
+                layout: Layout) -> KinematicState:
+        self = object.__new__(_StateSlots)
         self.frame = frame
         self.frame_name = frame_name
         self.row = row
         self.layout = layout
         (self.pose, self.jacobian, self.jacobian_local, self.jacobian_dot, self.twist,
          self.twist_local, self.accel, self.accel_local) = _KINEMATIC_VIEWS(layout.record(row))
+        self.__class__ = cls
+        return self  # type: ignore[return-value]
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _READ_ONLY:
+            raise AttributeError(f"KinematicState.{name} is read-only (a view of st.row: "
+                                 "write into it instead)")
+        object.__setattr__(self, name, value)
 
     @property
     def rotation(self) -> np.ndarray:
