@@ -63,7 +63,6 @@ from coop_kinematics.servo import (
     ServoState,
     ServoStep,
 )
-from coop_kinematics.streams.joint_state_intake import names_last_matched
 
 __all__ = ["PARAMETERS", "CooperativeServoNode", "main"]
 
@@ -134,7 +133,7 @@ class CooperativeServoNode(Node):
 
     def _names_in_flight(self, role: str):
         source = self.sources.get(role)
-        return names_last_matched(source.validator) if source is not None else None
+        return source.validator.last_names if source is not None else None
 
     def _use_robot(self, role: str, robot) -> None:
         """Take ``robot`` as the ``role`` robot (from the parameters at start, or a

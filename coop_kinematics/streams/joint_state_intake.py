@@ -24,8 +24,6 @@ here, ROS-free, and run by the nodes and by analyze_bag alike:
   intake); ``continued_role_inputs(robots, old, roles, stream_args, other_encoding)``: the
   inputs of a pair just (re)built, each robot's going on from ``old`` (``continued_input``,
   keeping its state) unless it is the same robot, then kept as it is.
-- ``names_last_matched(validator)``: the joint names in flight (a stream's validator's
-  ``last_names``), what a node's ``names_in_flight`` gives its robot_description source.
 """
 
 from __future__ import annotations
@@ -45,10 +43,10 @@ from coop_kinematics.streams.joint_state_cdr import (
     read_known_joint_state,
 )
 from coop_kinematics.streams.robot_stream import RobotStream
-from coop_kinematics.streams.validation import JointStateValidator, Rejection, RejectReason
+from coop_kinematics.streams.validation import Rejection, RejectReason
 
 __all__ = ["JointStateIntake", "RoleInput", "continued_input", "continued_role_inputs",
-           "names_last_matched", "read_and_take"]
+           "read_and_take"]
 
 _NS_PER_S = 1_000_000_000
 
@@ -203,8 +201,3 @@ def continued_role_inputs(robots: Mapping[str, Any], old: Mapping[str, RoleInput
                                           True, other_encoding)
             inputs[role] = RoleInput(role, index, robots[role], stream, joint_input)
     return inputs
-
-
-def names_last_matched(validator: JointStateValidator) -> list[str] | tuple[str, ...] | None:
-    """The joint names of the latest JointState ``validator`` checked (None before any)."""
-    return validator.last_names
