@@ -175,12 +175,16 @@ FLOATS = NumericAlgebra(math.sin, math.cos)
 ARRAYS = NumericAlgebra(np.sin, np.cos)
 
 
-class SympyAlgebra(Algebra):
-    """sympy expressions: closed forms (see :mod:`coop_kinematics.kinematics.symbolic`)."""
+class SympyAlgebra(NumericAlgebra):
+    """sympy expressions: closed forms (see :mod:`coop_kinematics.kinematics.symbolic`).
+
+    Python's operators and sympy's sin/cos (as :class:`NumericAlgebra` with those), with
+    constants exact where they are integers."""
 
     def __init__(self) -> None:
         import sympy
 
+        super().__init__(sympy.sin, sympy.cos)
         self._sympy = sympy
         self.zero = sympy.Integer(0)
         self.one = sympy.Integer(1)
@@ -189,24 +193,6 @@ class SympyAlgebra(Algebra):
         number = float(value)
         return self._sympy.Integer(int(number)) if number.is_integer() else \
             self._sympy.Float(number)
-
-    def add(self, a: Scalar, b: Scalar) -> Scalar:
-        return a + b
-
-    def sub(self, a: Scalar, b: Scalar) -> Scalar:
-        return a - b
-
-    def mul(self, a: Scalar, b: Scalar) -> Scalar:
-        return a * b
-
-    def neg(self, a: Scalar) -> Scalar:
-        return -a
-
-    def sin(self, angle: Scalar) -> Scalar:
-        return self._sympy.sin(angle)
-
-    def cos(self, angle: Scalar) -> Scalar:
-        return self._sympy.cos(angle)
 
 
 # ----------------------------------------------------------------------------- tracer
