@@ -51,10 +51,6 @@ _NAME_PATTERN = rf"[{_NAME_START}][{_NAME_START}0-9.\-]*+"
 _NAME = re.compile(_NAME_PATTERN)
 _ATTRIBUTE = re.compile(rf"({_NAME_PATTERN})[ \t\n\v\f\r]*=[ \t\n\v\f\r]*"
                         r"(?:\"([^\"]*)\"|'([^']*)')")
-# a whole well-formed tag: '<', '/'?, name, attributes, '/'?, '>'
-_TAG = re.compile(rf"<[ \t\n\v\f\r]*(/?)({_NAME_PATTERN})"
-                  rf"((?:[ \t\n\v\f\r]*{_NAME_PATTERN}[ \t\n\v\f\r]*=[ \t\n\v\f\r]*"
-                  r"(?:\"[^\"]*\"|'[^']*'))*+)[ \t\n\v\f\r]*(/?)>")
 _NEWLINES = re.compile(r"\r\n|\n\r|\r")
 _ENTITY = re.compile(r"&(?:(quot|amp|apos|lt|gt)|#x([0-9a-fA-F]+)|#([0-9]+));")
 _NAMED_ENTITIES = {"quot": '"', "amp": "&", "apos": "'", "lt": "<", "gt": ">"}
@@ -283,25 +279,7 @@ def _read_tag(text: str, start: int, lines: _Lines, top: list[XmlElement],
 def _tag(text: str, start: int, line: int, lines: _Lines
          ) -> tuple[str, dict[str, str], bool, bool, int]:
     """(name, attributes, is an end tag, ends with '/>', position after it) of the tag at
-    ``start``: one regular expression for a well-formed tag, the step-by-step reading of
-    XMLElement::ParseDeep / ParseAttributes for the rest (which also names the error)."""
-    match = _TAG.match(text, start)
-    if match is not None:
-        end_tag, name, attribute_text, self_closed = match.groups()
-        attributes: dict[str, str] = {}
-        for attribute in _ATTRIBUTE.finditer(attribute_text):
-            key, double_quoted, single_quoted = attribute.groups()
-            if key in attributes:
-                break  # the slow path names the repeated attribute
-            attributes[key] = _attribute_value(
-                double_quoted if double_quoted is not None else single_quoted)
-        else:
-            return name, attributes, bool(end_tag), bool(self_closed), match.end()
-    return _tag_step_by_step(text, start, line, lines)
-
-
-def _tag_step_by_step(text: str, start: int, line: int, lines: _Lines
-                      ) -> tuple[str, dict[str, str], bool, bool, int]:
+    ``start``: XMLElement::ParseDeep / ParseAttributes step by step (naming any error)."""
     pos = _SKIP_WHITESPACE.match(text, start + 1).end()
     is_end_tag = text.startswith("/", pos)
     if is_end_tag:
