@@ -9,7 +9,9 @@ No timing here: bench/run.py measures speed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -361,6 +363,12 @@ def test_state_fields_cannot_be_rebound() -> None:
         with pytest.raises(AttributeError):
             setattr(state, name, np.zeros_like(before))
         assert getattr(state, name) is before and np.shares_memory(before, state.row)
+    for copied in (copy.copy(state), copy.deepcopy(state), pickle.loads(pickle.dumps(state))):
+        assert (copied.frame, copied.frame_name) == (state.frame, state.frame_name)
+        for name in FIELDS:  # the copy's fields are views of the copy's row, same values
+            field = getattr(copied, name)
+            assert np.shares_memory(field, copied.row)
+            np.testing.assert_array_equal(field, getattr(state, name))
 
 
 @pytest.mark.parametrize("name", ["3r", "ur5", "random5"])

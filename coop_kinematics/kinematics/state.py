@@ -108,6 +108,10 @@ class KinematicState(_StateSlots):
         self.__class__ = cls
         return self  # type: ignore[return-value]
 
+    def __reduce__(self) -> tuple[type, tuple[int, str, np.ndarray, Layout]]:
+        """Copied and pickled as its row and layout (the fields are views of the copy's row)."""
+        return KinematicState, (self.frame, self.frame_name, self.row, self.layout)
+
     def __setattr__(self, name: str, value: Any) -> None:
         if name in _READ_ONLY:
             raise AttributeError(f"KinematicState.{name} is read-only (a view of st.row: "
