@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any, Generic, TypeVar, overload
 
 import numpy as np
 
@@ -28,13 +28,29 @@ from coop_kinematics.kinematics.evaluator import Evaluator, evaluator_for, load_
 from coop_kinematics.kinematics.method import KinematicsMethod, check_method
 from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
 from coop_kinematics.model.collision import CollisionBody
-from coop_kinematics.model.robot import Joint, JointLimits, JointType, RobotModel, Vec3Expr
+from coop_kinematics.model.robot import Joint, JointType, RobotModel, Vec3Expr
 from coop_kinematics.model.robot_file import load_robot_model
 
 if TYPE_CHECKING:
     from coop_kinematics.kinematics.symbolic import SymbolicKinematics
 
 ArrayLike = Sequence[float] | np.ndarray
+T = TypeVar("T")
+
+
+class _FromModel(Generic[T]):
+    """A read-only attribute of :class:`Robot` that is its model's attribute of that name."""
+
+    def __set_name__(self, owner: type, name: str) -> None:
+        self.name = name
+        self.__doc__ = f"The model's ``{name}`` (:class:`RobotModel`)."
+
+    @overload
+    def __get__(self, robot: None, owner: type) -> _FromModel[T]: ...
+    @overload
+    def __get__(self, robot: Robot, owner: type) -> T: ...
+    def __get__(self, robot: Robot | None, owner: type) -> T | _FromModel[T]:
+        return self if robot is None else getattr(robot._model, self.name)
 
 
 class Robot:
@@ -174,104 +190,32 @@ class Robot:
 
         return symbolic_kinematics(self._model, frame, simplify=simplify)
 
-    # -- the model's description ----------------------------------------------------------
+    # -- the model's description (read from the model) -----------------------------------
 
-    @property
-    def name(self) -> str:
-        return self._model.name
-
-    @property
-    def joints(self) -> tuple[Joint, ...]:
-        return self._model.joints
-
-    @property
-    def n_joints(self) -> int:
-        return self._model.n_joints
-
-    @property
-    def joint_names(self) -> tuple[str, ...]:
-        return self._model.joint_names
-
-    @property
-    def joint_types(self) -> tuple[JointType, ...]:
-        return self._model.joint_types
-
-    @property
-    def joint_symbol_indices(self) -> tuple[int, ...]:
-        return self._model.joint_symbol_indices
-
-    @property
-    def base_frame(self) -> str:
-        return self._model.base_frame
-
-    @property
-    def tip_frame(self) -> str:
-        return self._model.tip_frame
-
-    @property
-    def lengths(self) -> Mapping[str, float]:
-        return self._model.lengths
-
-    @property
-    def source(self) -> str:
-        return self._model.source
-
-    @property
-    def description(self) -> str:
-        return self._model.description
-
-    @property
-    def tip_position(self) -> Vec3Expr:
-        return self._model.tip_position
-
-    @property
-    def tip_rpy(self) -> Vec3Expr:
-        return self._model.tip_rpy
-
-    @property
-    def tip_rotation(self) -> np.ndarray | None:
-        return self._model.tip_rotation
-
-    @property
-    def axes(self) -> np.ndarray:
-        return self._model.axes
-
-    @property
-    def points(self) -> np.ndarray:
-        return self._model.points
-
-    @property
-    def revolute(self) -> np.ndarray:
-        return self._model.revolute
-
-    @property
-    def frame_poses_zero(self) -> np.ndarray:
-        return self._model.frame_poses_zero
-
-    @property
-    def tip_pose_zero(self) -> np.ndarray:
-        return self._model.tip_pose_zero
-
-    @property
-    def lower_limits(self) -> np.ndarray:
-        return self._model.lower_limits
-
-    @property
-    def collision_bodies(self) -> tuple[CollisionBody, ...]:
-        """The shapes fixed to the robot's frames (docs/collision.md)."""
-        return self._model.collision_bodies
-
-    @property
-    def upper_limits(self) -> np.ndarray:
-        return self._model.upper_limits
-
-    @property
-    def velocity_limits(self) -> np.ndarray:
-        return self._model.velocity_limits
-
-    @property
-    def acceleration_limits(self) -> np.ndarray:
-        return self._model.acceleration_limits
+    name: _FromModel[str] = _FromModel()
+    joints: _FromModel[tuple[Joint, ...]] = _FromModel()
+    n_joints: _FromModel[int] = _FromModel()
+    joint_names: _FromModel[tuple[str, ...]] = _FromModel()
+    joint_types: _FromModel[tuple[JointType, ...]] = _FromModel()
+    joint_symbol_indices: _FromModel[tuple[int, ...]] = _FromModel()
+    base_frame: _FromModel[str] = _FromModel()
+    tip_frame: _FromModel[str] = _FromModel()
+    lengths: _FromModel[Mapping[str, float]] = _FromModel()
+    source: _FromModel[str] = _FromModel()
+    description: _FromModel[str] = _FromModel()
+    tip_position: _FromModel[Vec3Expr] = _FromModel()
+    tip_rpy: _FromModel[Vec3Expr] = _FromModel()
+    tip_rotation: _FromModel[np.ndarray | None] = _FromModel()
+    axes: _FromModel[np.ndarray] = _FromModel()
+    points: _FromModel[np.ndarray] = _FromModel()
+    revolute: _FromModel[np.ndarray] = _FromModel()
+    frame_poses_zero: _FromModel[np.ndarray] = _FromModel()
+    tip_pose_zero: _FromModel[np.ndarray] = _FromModel()
+    lower_limits: _FromModel[np.ndarray] = _FromModel()
+    collision_bodies: _FromModel[tuple[CollisionBody, ...]] = _FromModel()
+    upper_limits: _FromModel[np.ndarray] = _FromModel()
+    velocity_limits: _FromModel[np.ndarray] = _FromModel()
+    acceleration_limits: _FromModel[np.ndarray] = _FromModel()
 
     def frame_index(self, frame: int | str | None) -> int:
         """See :meth:`RobotModel.frame_index`."""
@@ -286,25 +230,10 @@ class Robot:
         return f"Robot({m.name!r}, {''.join(m.joint_types)}, {m.base_frame} -> {m.tip_frame})"
 
     @staticmethod
-    def from_arrays(
-        name: str,
-        joint_names: Sequence[str],
-        joint_types: Sequence[str],
-        axes: np.ndarray | Sequence[Sequence[float]],
-        points: np.ndarray | Sequence[Sequence[float]],
-        tip_position: Sequence[float],
-        tip_rotation: np.ndarray | Sequence[Sequence[float]] | None = None,
-        base_frame: str = "base_link",
-        tip_frame: str = "tool",
-        frame_rotations: np.ndarray | None = None,
-        source: str = "<arrays>",
-        description: str = "",
-        limits: Sequence[JointLimits | None] | None = None,
-    ) -> Robot:
-        """A robot from numeric screw axes: :meth:`RobotModel.from_arrays`, wrapped."""
-        return Robot(RobotModel.from_arrays(
-            name, joint_names, joint_types, axes, points, tip_position, tip_rotation,
-            base_frame, tip_frame, frame_rotations, source, description, limits))
+    def from_arrays(*args: Any, **kwargs: Any) -> Robot:
+        """A robot from numeric screw axes: :meth:`RobotModel.from_arrays` (the same
+        arguments, the same checks), wrapped in a Robot."""
+        return Robot(RobotModel.from_arrays(*args, **kwargs))
 
 
 def load_robot(name_or_path: str | Path | RobotModel, base_link: str | None = None,
