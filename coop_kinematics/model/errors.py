@@ -1,6 +1,8 @@
-"""The one exception a bad robot description raises."""
+"""The one exception a bad robot description raises, and reading a description's file."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 
 class RobotFileError(ValueError):
@@ -16,3 +18,12 @@ class RobotFileError(ValueError):
         self.problem = problem
         where = f"{source}: {key}" if key else source
         super().__init__(f"{where}: {problem}")
+
+
+def read_file_bytes(path: str | Path) -> bytes:
+    """The bytes of the file at ``path``; RobotFileError naming it when it cannot be read."""
+    try:
+        return Path(path).read_bytes()
+    except OSError as exc:
+        raise RobotFileError(str(path), "", f"cannot read the file: {exc.strerror or exc}"
+                             ) from None

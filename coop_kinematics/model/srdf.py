@@ -14,7 +14,7 @@ from __future__ import annotations
 from collections.abc import Iterable
 from pathlib import Path
 
-from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.model.errors import RobotFileError, read_file_bytes
 from coop_kinematics.model.xml_reader import XmlSyntaxError, decode_xml_bytes, read_xml, shown
 
 _NOT_READ = ("disable_default_collisions", "enable_collisions")
@@ -26,10 +26,7 @@ def srdf_disabled_pairs(path: str | Path, links: Iterable[str] | None = None,
     in front (``"tool/"``, ``"part/"``, as the scene names them); only pairs of ``links``
     (default: every pair)."""
     source = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise RobotFileError(source, "", f"cannot read the file: {exc.strerror or exc}") from None
+    data = read_file_bytes(path)
     try:
         top = read_xml(decode_xml_bytes(data))
     except XmlSyntaxError as exc:

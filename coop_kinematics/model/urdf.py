@@ -31,7 +31,7 @@ from typing import Any
 
 import numpy as np
 
-from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.model.errors import RobotFileError, read_file_bytes
 from coop_kinematics.model.robot import JointLimits, RobotModel
 from coop_kinematics.model.urdf_document import (
     UrdfDocument,
@@ -100,10 +100,7 @@ def model_from_urdf_file(
     ``xml_reader.decode_xml_bytes`` says (UTF-8, or the encoding the XML declaration names).
     """
     source = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise RobotFileError(source, "", f"cannot read the file: {exc.strerror or exc}") from None
+    data = read_file_bytes(path)
     return model_from_urdf_string(data, base_link, tip_link, source=source)
 
 

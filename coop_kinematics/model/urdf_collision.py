@@ -49,7 +49,7 @@ from coop_kinematics.model.collision import (
     pose_from_xyz_rpy,
     rigid_inverse,
 )
-from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.model.errors import RobotFileError, read_file_bytes
 from coop_kinematics.model.robot import RobotModel
 from coop_kinematics.model.urdf import model_from_urdf_string
 from coop_kinematics.model.urdf_document import parse_number, read_urdf_document
@@ -63,10 +63,7 @@ def model_with_collision_from_urdf_file(
 ) -> RobotModel:
     """``model_from_urdf_file`` with the URDF's collision shapes in ``collision_bodies``."""
     source = str(path)
-    try:
-        data = Path(path).read_bytes()
-    except OSError as exc:
-        raise RobotFileError(source, "", f"cannot read the file: {exc.strerror or exc}") from None
+    data = read_file_bytes(path)
     model = model_from_urdf_string(data, base_link, tip_link, source=source)
     return with_urdf_collision(model, data, source, Path(path).resolve().parent,
                                mesh_search_paths)
