@@ -29,7 +29,7 @@ from coop_kinematics.jit import default_use_numba
 from coop_kinematics.kinematics.cache import compile_program, compiled_before
 from coop_kinematics.kinematics.layout import RowPool
 from coop_kinematics.kinematics.reference import joint_state_matrix
-from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch
+from coop_kinematics.kinematics.state import KinematicState, KinematicStateBatch, new_state
 from coop_kinematics.kinematics.trace import trace_frame_kinematics
 from coop_kinematics.model.robot import RobotModel
 
@@ -87,7 +87,7 @@ class Evaluator:
 
     def view(self, row: np.ndarray) -> KinematicState:
         """A :class:`KinematicState` over an existing row (no copy: it changes with the row)."""
-        return KinematicState(self.frame, self.frame_name, row, self.layout)
+        return new_state(self.frame, self.frame_name, row, self.layout)
 
     def state(self, q: Any, qd: Any = None, qdd: Any = None) -> KinematicState:
         """A new :class:`KinematicState` at one joint state (inputs validated; None = zeros).
@@ -109,7 +109,7 @@ class Evaluator:
         else:
             self.evaluate_into(self._vector(q, "q"), self._vector(qd, "qd"),
                                self._vector(qdd, "qdd"), row)
-        return KinematicState(self.frame, self.frame_name, row, self.layout)
+        return new_state(self.frame, self.frame_name, row, self.layout)
 
     def batch(self, q: Any, qd: Any = None, qdd: Any = None,
               out: KinematicStateBatch | np.ndarray | None = None) -> KinematicStateBatch:

@@ -20,6 +20,7 @@ batch is N such rows (``batch.rows``, (N, size)); its fields are made when first
 from __future__ import annotations
 
 import operator
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -60,10 +61,19 @@ class _Field:
 
 
 class _StateSlots:
-    """A :class:`KinematicState`'s memory, written by its constructor (plain slots: reading a
-    field costs what reading any attribute does)."""
+    """A :class:`KinematicState` being built: plain slots, written by ``__init__``, which
+    then gives the object its class (the fast constructor: the evaluators call it)."""
 
     __slots__ = ("frame", "frame_name", "layout", "row", *KINEMATIC_FIELDS)
+
+    def __init__(self, frame: int, frame_name: str, row: np.ndarray, layout: Layout) -> None:
+        self.frame = frame
+        self.frame_name = frame_name
+        self.row = row
+        self.layout = layout
+        (self.pose, self.jacobian, self.jacobian_local, self.jacobian_dot, self.twist,
+         self.twist_local, self.accel, self.accel_local) = _KINEMATIC_VIEWS(layout.record(row))
+        self.__class__ = KinematicState  # from here on the fields are read-only
 
 
 _READ_ONLY = frozenset(KINEMATIC_FIELDS)
@@ -90,23 +100,18 @@ class KinematicState(_StateSlots):
     The fields are views of ``row`` (the state does not copy it), made once when the state
     is built (:meth:`Layout.record <coop_kinematics.kinematics.layout.Layout.record>`) and
     read-only: ``st.pose = other`` raises AttributeError (writing into the arrays writes
-    into ``row``). Reading one is a slot lookup: the state is built as a ``_StateSlots``
-    and then given this class, whose ``__setattr__`` refuses the eight fields.
+    into ``row``). Reading one is a slot lookup: the state is built as a ``_StateSlots``,
+    which then takes this class, whose ``__setattr__`` refuses the eight fields.
+    ``KinematicState(frame, frame_name, row, layout)`` builds one the same way.
     """
 
     __slots__ = ()
 
     def __new__(cls, frame: int, frame_name: str, row: np.ndarray,
                 layout: Layout) -> KinematicState:
-        self = object.__new__(_StateSlots)
-        self.frame = frame
-        self.frame_name = frame_name
-        self.row = row
-        self.layout = layout
-        (self.pose, self.jacobian, self.jacobian_local, self.jacobian_dot, self.twist,
-         self.twist_local, self.accel, self.accel_local) = _KINEMATIC_VIEWS(layout.record(row))
-        self.__class__ = cls
-        return self  # type: ignore[return-value]
+        return _StateSlots(frame, frame_name, row, layout)  # type: ignore[return-value]
+
+    __init__ = object.__init__  # type: ignore[assignment]  # built by _StateSlots already
 
     def __reduce__(self) -> tuple[type, tuple[int, str, np.ndarray, Layout]]:
         """Copied and pickled as its row and layout (the fields are views of the copy's row)."""
@@ -130,6 +135,11 @@ class KinematicState(_StateSlots):
 
     def __repr__(self) -> str:
         return f"KinematicState(frame {self.frame} {self.frame_name!r}, position {self.position})"
+
+
+#: ``new_state(frame, frame_name, row, layout)``: a :class:`KinematicState` (the evaluators'
+#: constructor: ``_StateSlots`` directly, without ``KinematicState.__new__``'s extra call).
+new_state: Callable[[int, str, np.ndarray, Layout], KinematicState] = _StateSlots  # type: ignore[assignment]
 
 
 class KinematicStateBatch:
@@ -165,7 +175,7 @@ class KinematicStateBatch:
 
     def __getitem__(self, i: int) -> KinematicState:
         """The i-th state as a :class:`KinematicState` (a view of row i)."""
-        return KinematicState(self.frame, self.frame_name, self.rows[i], self.layout)
+        return new_state(self.frame, self.frame_name, self.rows[i], self.layout)
 
     def __repr__(self) -> str:
         return f"KinematicStateBatch(frame {self.frame} {self.frame_name!r}, {len(self)} states)"
