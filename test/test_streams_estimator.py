@@ -337,27 +337,7 @@ def test_compiled_kernels_give_the_bits_of_their_python_source(params):
 
 
 @pytest.mark.skipif(not numba_enabled(), reason="numba not in use: one mode only")
-def test_gather_and_finite_kernels_compiled_equal_python():
-    rng = np.random.default_rng(1)
-    source = rng.normal(size=9) * 10.0
-    index = np.array([4, 0, 8, 2], dtype=np.intp)
-    for values, limit in ((source, 1e6), (source, 1.0), (np.full(9, np.nan), 1e6),
-                          (np.full(9, 1e200), math.inf)):
-        out_a, out_b = np.zeros(4), np.zeros(4)
-        with np.errstate(all="ignore"):
-            expected = kernels.take_in_range.py_func(values, index, limit, out_b)
-        assert kernels.take_in_range(values, index, limit, out_a) == expected
-        np.testing.assert_array_equal(out_a, values[index])
-        np.testing.assert_array_equal(out_a, out_b)
-        both_a, both_b = (np.zeros(4), np.zeros(4)), (np.zeros(4), np.zeros(4))
-        other = source[::-1].copy()
-        with np.errstate(all="ignore"):
-            expected = kernels.take_both_in_range.py_func(values, other, index, limit, *both_b)
-        assert kernels.take_both_in_range(values, other, index, limit, *both_a) == expected
-        assert expected == (kernels.take_in_range(values, index, limit, np.zeros(4))
-                            and kernels.take_in_range(other, index, limit, np.zeros(4)))
-        np.testing.assert_array_equal(both_a[1], other[index])
-        np.testing.assert_array_equal(both_a[0], both_b[0])
+def test_finite_kernels_compiled_equal_python():
     for values in (np.ones(5), np.array([1.0, np.nan]), np.array([np.inf]),
                    np.array([1e308, 1e308]), np.array([1e308, -np.inf])):
         with np.errstate(all="ignore"):

@@ -6,10 +6,6 @@ is one call instead, compiled by numba when it is enabled
 (:func:`coop_kinematics.jit.compiled`, the package's one switch); without
 numba the same Python runs as it is and gives the same numbers, more slowly.
 
-- ``take_in_range(source, index, max_sq, out)``: gather a message's values into model order
-  and bound them in one pass (:class:`~coop_kinematics.streams.validation.JointStateValidator`);
-  ``take_both_in_range`` the same for positions and velocities in one call. Sources may be
-  numpy arrays or ``array.array('d')`` (numba reads the buffer: no ``np.frombuffer``).
 - ``estimate_step(stamp_ns, q, qd_in, has_velocity, params, state, work)``: one step of the
   qd/qdd estimator (:class:`~coop_kinematics.streams.estimator.DerivativeEstimator`, whose
   docstring says what is estimated and when it restarts).
@@ -30,7 +26,6 @@ the longest step (ns) that does not restart.
 
 from __future__ import annotations
 
-import array
 import functools
 import math
 
@@ -58,8 +53,6 @@ __all__ = [
     "finite_rows",
     "first_non_finite_row",
     "prepare",
-    "take_both_in_range",
-    "take_in_range",
 ]
 
 # estimate_step's result: the restart code in the low bits, NON_FINITE added when the
@@ -70,42 +63,6 @@ NON_FINITE = 8
 STATE_SAMPLES, STATE_HAD_VELOCITY, STATE_T0, _T1, _T2, STATE_GAP_NS = range(6)
 WORK_QD, WORK_QDD, _WORK_QD_PREV = 3, 4, 5
 _ZERO_ACCELERATION, _CUTOFF_HZ, _MAX_GAP_NS = range(3)
-
-
-@compiled
-def take_in_range(source, index, max_sq, out):  # pragma: no cover - numba or plain
-    """``out[i] = source[index[i]]``; True if ``sum(out**2) <= max_sq`` (False for NaN/inf).
-
-    The sum of squares bounds every ``|value|`` by ``sqrt(max_sq)``; it is inf or NaN when a
-    value is, so one comparison checks finiteness and range together. False does not mean a
-    value is bad (the squares of large finite values may sum past the bound): the caller then
-    looks at the values one by one.
-
-    Example: ``take_in_range(np.array([3.0, 4.0]), np.array([1, 0]), 25.0, out)`` returns
-    True and leaves ``out == [4.0, 3.0]``.
-    """
-    total = 0.0
-    for i in range(index.shape[0]):
-        value = source[index[i]]
-        out[i] = value
-        total += value * value
-    return total <= max_sq
-
-
-@compiled
-def take_both_in_range(positions, velocities, index, max_sq, q_out,
-                       qd_out):  # pragma: no cover - numba or plain
-    """:func:`take_in_range` of positions and velocities in one call: True if both are."""
-    total = 0.0
-    total_qd = 0.0
-    for i in range(index.shape[0]):
-        value = positions[index[i]]
-        q_out[i] = value
-        total += value * value
-        value = velocities[index[i]]
-        qd_out[i] = value
-        total_qd += value * value
-    return total <= max_sq and total_qd <= max_sq
 
 
 def _all_finite_loop(values):  # pragma: no cover - numba or plain
@@ -277,15 +234,11 @@ def prepare() -> None:
     """Compile (or load from numba's cache) every kernel now, not at the first message.
 
     The signatures are those the streams use: writable and read-only float64 sources
-    (``np.frombuffer`` of a message's bytes is read-only), and ``array.array('d')``.
+    (``np.frombuffer`` of a message's bytes is read-only).
     """
     writable = np.zeros(1)
     read_only = np.frombuffer(bytes(8), dtype=np.float64)
-    index = np.zeros(1, dtype=np.intp)
     params = np.array([0.0, 1.0, 1.0])
-    for source in (writable, read_only, array.array("d", [0.0])):
-        take_in_range(source, index, 1.0, np.zeros(1))
-        take_both_in_range(source, source, index, 1.0, np.zeros(1), np.zeros(1))
     for source in (writable, read_only):
         estimate_step(1, source, source, True, params, np.zeros(6, dtype=np.int64),
                       np.zeros((6, 1)))

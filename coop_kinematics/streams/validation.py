@@ -40,9 +40,11 @@ not have are ignored), checked in this order, the first that applies is the answ
 computation from a valid state that overflows; bytes that are not a JointState).
 
 Cost: the name-to-index match is cached, so an input repeating the previous input's name
-list costs one list comparison; the gather and the bound are one compiled pass per array
-(a sum of squares against ``max_abs_value**2``); rules 5 and 6 look at values one by one only
-when that pass fails.
+list costs one list comparison; the gather and the bound are a few numpy calls per array
+(``np.take``, ``abs(v) <= max_abs_value``); rules 5 and 6 look at values one by one only
+when that fails. The nodes' serialized input with a known name list does not come here: the
+compiled reader (``joint_state_cdr.read_known_joint_state``) gathers and bounds it with
+``index`` and ``range_limit_sq``.
 """
 
 from __future__ import annotations
@@ -56,8 +58,6 @@ from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
-
-from coop_kinematics.streams import kernels
 
 __all__ = ["BlockCheck", "JointStateValidator", "RejectReason", "Rejection", "float_values"]
 
@@ -126,19 +126,6 @@ def _numbers(values: Any, ndim: int = 1) -> np.ndarray | str:
     return array_values
 
 
-def _kernel_values(values: Any) -> Any:
-    """``values`` as the compiled gather takes them, or the text saying why they are not
-    numbers: ``array.array('d')`` and 1-D float64 arrays as they are (no view to build),
-    anything else through :func:`float_values`."""
-    cls = values.__class__
-    if cls is array.array:
-        if values.typecode == "d":
-            return values
-    elif cls is np.ndarray and values.dtype == np.float64 and values.ndim == 1:
-        return values
-    return _numbers(values)
-
-
 def _length_mismatch(n_names: int, n_pos: int, n_vel: int) -> Rejection:
     vel = f", {n_vel} velocities" if n_vel else ""
     return Rejection(RejectReason.LENGTH_MISMATCH, f"{n_names} names, {n_pos} positions{vel}")
@@ -190,7 +177,6 @@ class JointStateValidator:
         if len(set(self.joint_names)) != len(self.joint_names):
             raise ValueError(f"duplicate joint names in model: {self.joint_names}")
         self.n = len(self.joint_names)
-        kernels.prepare()
         self.q = np.zeros(self.n)
         self.qd = np.zeros(self.n)
         self.has_velocity = False
@@ -264,25 +250,23 @@ class JointStateValidator:
         if rejection is not None:
             return rejection
         has_velocity = n_vel != 0
-        position_values = _kernel_values(positions)
+        position_values = _numbers(positions)
         if position_values.__class__ is str:
             return Rejection(RejectReason.MALFORMED, f"position values {position_values}")
+        q = self.q
+        np.take(position_values, self.index, out=q)
+        qd = None
         if has_velocity:
-            velocity_values = _kernel_values(velocities)
+            velocity_values = _numbers(velocities)
             if velocity_values.__class__ is str:
                 return Rejection(RejectReason.MALFORMED, f"velocity values {velocity_values}")
-        index = self.index
-        q = self.q
-        # one pass: sum of squares <= max^2 implies every |value| <= max, and it fails for
-        # NaN/inf; only then are the values looked at one by one
-        if has_velocity:
-            in_range = kernels.take_both_in_range(position_values, velocity_values, index,
-                                                  self.range_limit_sq, q, self.qd)
-        else:
-            in_range = kernels.take_in_range(position_values, index, self.range_limit_sq, q)
+            qd = self.qd
+            np.take(velocity_values, self.index, out=qd)
         self.has_velocity = has_velocity
-        if not in_range:
-            return self.range_rejection(q, self.qd if has_velocity else None)
+        limit = self._max_abs
+        with np.errstate(invalid="ignore"):  # NaN fails <=: rules 5-6 then name it
+            if not ((np.abs(q) <= limit).all() and (qd is None or (np.abs(qd) <= limit).all())):
+                return self.range_rejection(q, qd)
         return None
 
     def validate_block(self, names: Sequence[str], positions: Any, velocities: Any = None,
