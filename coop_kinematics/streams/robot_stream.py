@@ -36,7 +36,7 @@ attribute is rebound to another array at each acceptance, so read it after each 
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
@@ -70,36 +70,16 @@ NON_FINITE_RESULT = Rejection(
 class RowEvaluator(Protocol):
     """What the stream needs of a robot's evaluator (the core's ``Evaluator``)."""
 
-    layout: dict[str, tuple[int, tuple[int, ...]]]
+    layout: Mapping[str, tuple[int, tuple[int, ...]]]
     size: int
 
     def evaluate_into(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
                       out: np.ndarray) -> None:
         """Fill the flat row ``out`` (float64 (size,)) at one state; no checks."""
 
-    def batch(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray,
+    def batch(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, *,
               out: np.ndarray) -> Any:
         """Fill ``out`` (N, size), row k at state k."""
-
-
-class _GeneratedRows:
-    """The robot's generated :class:`~coop_kinematics.kinematics.evaluator.Evaluator` seen
-    as a :class:`RowEvaluator`."""
-
-    def __init__(self, robot: Robot, frame: int | str | None) -> None:
-        evaluator = robot.evaluator(frame)
-        self.layout = evaluator.layout
-        self.size = evaluator.size
-        self.evaluate_into = evaluator.evaluate_into
-        self._evaluator = evaluator
-
-    def batch(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, out: np.ndarray) -> Any:
-        return self._evaluator.batch(q, qd, qdd, out=out)
-
-
-def fast_rows(robot: Robot, frame: int | str | None) -> RowEvaluator:
-    """The one place the stream gets a robot's compiled evaluator of ``frame``."""
-    return _GeneratedRows(robot, frame)
 
 
 class _ReferenceRows:
@@ -108,7 +88,7 @@ class _ReferenceRows:
     def __init__(self, robot: Robot, frame: int | str | None) -> None:
         self._robot = robot
         self._frame = frame
-        fast = fast_rows(robot, frame)
+        fast = robot.evaluator(frame)
         self.layout = fast.layout
         self.size = fast.size
 
@@ -118,7 +98,8 @@ class _ReferenceRows:
         for name, (offset, shape) in self.layout.items():
             out[offset : offset + math.prod(shape)] = getattr(state, name).ravel()
 
-    def batch(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, out: np.ndarray) -> Any:
+    def batch(self, q: np.ndarray, qd: np.ndarray, qdd: np.ndarray, *,
+              out: np.ndarray) -> Any:
         for k in range(q.shape[0]):
             self.evaluate_into(q[k], qd[k], qdd[k], out[k])
         return out
@@ -178,7 +159,7 @@ class RobotStream:
                                   self.estimator.config.max_gap_s)
         self.need_qd = need_qd
         self.need_qdd = need_qdd
-        evaluator = (fast_rows(robot, frame) if method == "fast"
+        evaluator = (robot.evaluator(frame) if method == "fast"
                      else _ReferenceRows(robot, frame))
         self.evaluator: RowEvaluator = evaluator
         self.layout = evaluator.layout
@@ -343,7 +324,7 @@ class RobotStream:
         with np.errstate(all="ignore"):  # overflow is looked for right below
             self.evaluator.batch(check.q[evaluated],
                                  block.qd[evaluated] if self.need_qd else zeros,
-                                 block.qdd[evaluated] if self.need_qdd else zeros, out)
+                                 block.qdd[evaluated] if self.need_qdd else zeros, out=out)
         first_bad = kernels.first_non_finite_row(out)
         bad_row = -1 if first_bad < 0 else int(good[first_bad])
         end = rows.size if bad_row < 0 else int(np.searchsorted(rows, bad_row)) + 1
