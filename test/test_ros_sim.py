@@ -196,3 +196,50 @@ def test_a_late_tick_publishes_the_samples_it_missed_on_the_grid():
         sim.destroy_node()
     finally:
         context.try_shutdown()
+
+
+def test_command_timeout_holds_a_command_that_long_then_zero_even_across_a_stall():
+    """command_timeout 0.05 s: a command taken at a tick moves the robot for 0.05 s at most,
+    however late the next ticks come (one tick after a stall longer than MAX_CATCH_UP
+    periods included); a new command restarts it. Without it (0) the held command moves the
+    robot for the whole stall."""
+    import os
+
+    from rclpy.context import Context
+    from rclpy.parameter import Parameter
+    from std_msgs.msg import Float64MultiArray
+
+    context = Context()
+    context.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
+    try:
+        sims = {timeout: JointStateSimNode(
+            f"sim_{k}", start_timer=False, context=context, parameter_overrides=[
+                Parameter("robot", value="2r"), Parameter("command_topic", value="commands"),
+                Parameter("offsets", value=[0.1, -0.2]),
+                Parameter("command_timeout", value=timeout)])
+            for k, timeout in enumerate((0.05, 0.0))}
+        command = np.array([0.4, -1.0])
+        t0 = 3_000_000_000
+        for sim in sims.values():
+            sim.tick(t0)
+            sim._on_command(Float64MultiArray(data=command.tolist()))
+            sim.tick(t0 + 10_000_000)  # taken here
+            sim.tick(t0 + 40_000_000)  # 30 ms held
+            sim.tick(t0 + 2_040_000_000)  # one tick after a 2 s stall
+        offsets = np.array([0.1, -0.2])
+        watched, held = sims[0.05], sims[0.0]
+        np.testing.assert_allclose(watched.position, offsets + 0.05 * command, rtol=0,
+                                   atol=1e-15)
+        np.testing.assert_array_equal(watched.held_velocity, np.zeros(2))
+        np.testing.assert_array_equal(np.asarray(watched._msg.velocity), np.zeros(2))
+        np.testing.assert_allclose(held.position, offsets + 2.03 * command, rtol=0, atol=1e-15)
+        np.testing.assert_array_equal(held.held_velocity, command)
+        watched._on_command(Float64MultiArray(data=command.tolist()))  # renewed: moves again
+        watched.tick(t0 + 2_050_000_000)
+        watched.tick(t0 + 2_070_000_000)
+        np.testing.assert_allclose(watched.position, offsets + 0.07 * command, rtol=0,
+                                   atol=1e-15)
+        for sim in sims.values():
+            sim.destroy_node()
+    finally:
+        context.try_shutdown()

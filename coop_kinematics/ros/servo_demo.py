@@ -20,16 +20,25 @@ Starts, on one executor of one private ROS context (``make demo-servo`` runs it)
 The servo runs on its own timer, the sims on theirs: unlike the lockstep tests
 (test/test_ros_servo.py) the command reaches the robots up to a period late, so the error seen
 here includes that delay. Joint limits are this demo's (the built-in robot files do not give
-them yet). Exit code 0 after the run, 1 if no relative pose arrived or the servo never tracked,
-2 on bad arguments.
+them yet). All nodes share one process: a pause of the process (the cyclic garbage
+collector's full pass over the start-up heap took 0.4 to 1.6 s with empty caches on a loaded
+machine) pauses the servo but not the simulated robots' motion, which catch up with the
+command they hold. So the heap is frozen before the clock starts (as ``run_node_main`` does
+for each node program), and the sims hold a command at most ``SIM_COMMAND_TIMEOUT`` (their
+watchdog, below the dampers' horizon ``(d_i - d_s) / xi`` = 80 ms): held longer, a command
+computed one period ahead drove the spindle 40 to 60 mm into the table, where no
+velocity within the limits gets out. Exit code 0 after the run, 1 if no relative pose arrived
+or the servo never tracked, 2 on bad arguments.
 """
 
 from __future__ import annotations
 
 import argparse
+import gc
 import math
 import sys
 import time
+from collections.abc import Callable
 
 import numpy as np
 import rclpy
@@ -52,8 +61,8 @@ from coop_kinematics.ros.sim_node import JointStateSimNode
 from coop_kinematics.rotation import rotation_from_rpy
 from coop_kinematics.servo.law import pose_error
 
-__all__ = ["DEMO_LIMITS", "OBSTACLE_OFFSET", "OBSTACLE_START", "PART_BASE", "START",
-           "circle_target", "main"]
+__all__ = ["DEMO_LIMITS", "OBSTACLE_OFFSET", "OBSTACLE_START", "PART_BASE",
+           "SIM_COMMAND_TIMEOUT", "START", "circle_target", "demo_nodes", "main"]
 
 PART_BASE = [1.2, 0.0, 0.0, 0.0, 0.0, math.pi]
 START = {"tool": [0.0, 0.0, 0.0, 0.1], "part": [0.6, 0.2]}  # away from the q5 = 0 singularity
@@ -71,6 +80,9 @@ DEMO_LIMITS = {
     "part_velocity_limits": [1.0],
     "part_acceleration_limits": [5.0],
 }
+# the sims' watchdog (s): a stalled servo moves the robots by at most its last command held
+# this long; the dampers keep d_s for a command held up to (d_i - d_s) / xi = 0.08 s
+SIM_COMMAND_TIMEOUT = 0.05
 
 
 def circle_target(start: np.ndarray, t: float, radius: float = 0.05, lap_s: float = 10.0,
@@ -159,25 +171,33 @@ def _start(options: argparse.Namespace) -> dict[str, list[float]]:
     return OBSTACLE_START if options.scenario == "obstacle" else START
 
 
-def _nodes(context: Context, options: argparse.Namespace) -> list[Node]:
+def demo_nodes(context: Context, options: argparse.Namespace,
+               clock_ns: Callable[[], int] | None = None) -> list[Node]:
+    """The demo's nodes: tool sim, tool kinematics, part sim, part kinematics, cooperation,
+    servo. With ``clock_ns`` none has a timer and the servo reads that clock (a harness steps
+    the sims' ``tick`` and the servo itself)."""
     executor = Parameter("executor", value=options.executor)
+    timers = clock_ns is None
     nodes: list[Node] = []
     for role, robot in (("tool", "3tr"), ("part", "2r")):
-        nodes.append(JointStateSimNode(namespace=role, context=context, parameter_overrides=[
-            Parameter("robot", value=robot), Parameter("rate_hz", value=options.rate),
-            Parameter("command_topic", value="commands"),
-            Parameter("offsets", value=_start(options)[role]),
-            executor]))
+        nodes.append(JointStateSimNode(
+            namespace=role, context=context, start_timer=timers, parameter_overrides=[
+                Parameter("robot", value=robot), Parameter("rate_hz", value=options.rate),
+                Parameter("command_topic", value="commands"),
+                Parameter("command_timeout", value=SIM_COMMAND_TIMEOUT),
+                Parameter("offsets", value=_start(options)[role]),
+                executor]))
         nodes.append(RobotKinematicsNode(namespace=role, context=context, parameter_overrides=[
             Parameter("robot", value=robot), executor]))
     nodes.append(CooperationNode(context=context, parameter_overrides=[
         Parameter("part_base_pose", value=PART_BASE), Parameter("outputs", value=[
             "relative_pose", "relative_twist"]), executor]))
-    nodes.append(CooperativeServoNode(context=context, parameter_overrides=[
-        Parameter("part_base_pose", value=PART_BASE),
-        Parameter("publish_period", value=1.0 / options.rate),
-        Parameter("pose_gain", value=options.pose_gain), executor,
-        *(Parameter(name, value=value) for name, value in DEMO_LIMITS.items())]))
+    nodes.append(CooperativeServoNode(
+        context=context, start_timer=timers, clock_ns=clock_ns, parameter_overrides=[
+            Parameter("part_base_pose", value=PART_BASE),
+            Parameter("publish_period", value=1.0 / options.rate),
+            Parameter("pose_gain", value=options.pose_gain), executor,
+            *(Parameter(name, value=value) for name, value in DEMO_LIMITS.items())]))
     return nodes
 
 
@@ -187,7 +207,7 @@ def _run(options: argparse.Namespace) -> int:
     nodes: list[Node] = []
     executor = None
     try:
-        nodes = _nodes(context, options)
+        nodes = demo_nodes(context, options)
         servo = nodes[-1]
         # same timer phase for both simulated robots (one controller clock): their stamps
         # then pair within cooperation's max_skew
@@ -203,6 +223,10 @@ def _run(options: argparse.Namespace) -> int:
         executor = make_executor(options.executor, context=context)
         for node in nodes:
             executor.add_node(node)
+        # what exists now lives for the whole run: frozen, the collector's full passes no
+        # longer walk it (one took 0.4 to 1.6 s with empty caches) while the robots move
+        gc.collect()
+        gc.freeze()
         task = (f"circle of {options.radius * 100:g} cm radius, {options.lap:g} s per lap, "
                 f"tilt +-{options.tilt:g} deg" if options.scenario == "circle" else
                 "a pose target 20 cm away, behind the part robot's table")
@@ -253,13 +277,13 @@ def _summary(elapsed: float, planner: _Planner, servo: CooperativeServoNode,
     if planner.options.scenario == "obstacle" and planner.errors and scene is not None:
         d_s = scene.safety_distance
         pair = " and ".join(closest[1]) if closest[1] else "none"
+        kept = closest[0] >= d_s - 1e-3  # the guarantee, for commands held one period
         print(f"  obstacle: closest distance {closest[0] * 1e3:.3f} mm ({pair}; safety "
               f"distance {d_s * 1e3:g} mm); the target still {planner.errors[-1][1] * 1e3:.1f}"
-              f" mm away; final state {servo.last_step.state.value}: the servo stopped at d_s")
-        if closest[0] < d_s - 1e-3:  # the guarantee holds for commands held one period
-            print(f"  closer than d_s by {(d_s - closest[0]) * 1e3:.1f} mm: commands reached "
-                  "the sims late (real time on a loaded machine; the servo assumes each command "
-                  "is applied for one period)")
+              f" mm away; final state {servo.last_step.state.value}: "
+              + ("the servo stopped at d_s" if kept else
+                 f"closer than d_s by {(d_s - closest[0]) * 1e3:.1f} mm (commands reached the "
+                 "sims late: the servo assumes each is applied for one period)"))
     elif after:
         position = np.array([p for p, _ in after])
         rotation = np.degrees([r for _, r in after])

@@ -17,10 +17,15 @@ Velocity-command mode (parameter ``command_topic`` non-empty; the loop of
 (std_msgs/Float64MultiArray, one velocity per joint in the model's joint order: what
 ros2_control's JointGroupVelocityController takes on ``~/commands``) and, like such a
 controller, holds the last valid command. Positions start at ``offsets`` and are integrated
-exactly under that zero-order hold: at each tick ``q += qd_held (t - t_previous)``, then the
-newest command received becomes ``qd_held``; the message carries ``q`` and ``qd_held``. A
-command of the wrong length or with a non-finite number is refused (``commands_refused``,
-a warning at most once a second) and the held command stays.
+exactly under that zero-order hold: at each tick ``q += qd_held (t - t_previous)``, then a
+command received since the previous tick becomes ``qd_held``; the message carries ``q`` and
+``qd_held``. With ``command_timeout`` > 0 the hold has a watchdog, as robot drivers have
+(UR's ``speedj`` time, Franka's communication check): a command not renewed within that
+many seconds of the tick that took it is held only until then, and zero after it, so a
+stalled commander (a process paused for a full garbage collection, a compile) moves the
+robot by at most ``qd_held x command_timeout``. A command of the wrong length or with a
+non-finite number is refused (``commands_refused``, a warning at most once a second) and the
+held command stays.
 
 The robot: parameter ``robot`` (a built-in name or a .yaml/.urdf file) or
 ``robot_description`` (URDF text, with ``base_link``/``tip_link``). With both empty (the
@@ -116,6 +121,15 @@ PARAMETERS = (
         "empty: the sum-of-sines trajectory.",
     ),
     ParameterSpec(
+        "command_timeout",
+        0.0,
+        "Velocity-command mode: seconds a command is held after the tick that took it, zero "
+        "after that unless a new one came (a driver's watchdog); 0: held until the next "
+        "command, as ros2_control's JointGroupVelocityController does.",
+        minimum=0.0,
+        maximum=3600.0,
+    ),
+    ParameterSpec(
         "diagnostics_period",
         1.0,
         "Period (s) of the /diagnostics status (published only while the description comes "
@@ -149,6 +163,9 @@ class JointStateSimNode(Node):
         self.commands_received = 0
         self.commands_refused = 0
         self._last_tick_ns: int | None = None
+        self.command_timeout_ns = round(values["command_timeout"] * 1e9)
+        self._held_until_ns: float = math.inf  # the watchdog's end of the held command
+        self._command_new = False  # a command arrived since the last tick
         self.robot_description = robot_or_description(
             self, values, "", "robot_description", self._use_robot,
             lambda: self._msg.name if self.published else None)
@@ -220,6 +237,7 @@ class JointStateSimNode(Node):
             return
         self.commands_received += 1
         self._newest_command = values
+        self._command_new = True
 
     def _on_timer(self) -> None:
         """The samples due on the grid ``k * period_ns`` since the last tick (catching up)."""
@@ -238,9 +256,15 @@ class JointStateSimNode(Node):
             now_ns = self.get_clock().now().nanoseconds
         if self.command_topic:
             if self._last_tick_ns is not None:
-                self.position += self.held_velocity * ((now_ns - self._last_tick_ns) * 1e-9)
+                held_ns = min(now_ns, self._held_until_ns) - self._last_tick_ns
+                self.position += self.held_velocity * (max(0.0, held_ns) * 1e-9)
             self._last_tick_ns = now_ns
-            self.held_velocity = self._newest_command
+            if self._command_new:
+                self.held_velocity, self._command_new = self._newest_command, False
+                if self.command_timeout_ns > 0:
+                    self._held_until_ns = now_ns + self.command_timeout_ns
+            if now_ns >= self._held_until_ns and self.held_velocity.any():  # not renewed
+                self.held_velocity = np.zeros_like(self.held_velocity)
             q, qd = self.position, self.held_velocity
         else:
             q, qd, _ = self.trajectory.evaluate((now_ns - self.origin_ns) * 1e-9)
