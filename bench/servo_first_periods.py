@@ -4,19 +4,22 @@ Run by ``bench_servo_first_periods`` (bench/servo_bench.py) as a child process w
 numba and generated-code caches (``NUMBA_CACHE_DIR``, ``COOP_KINEMATICS_CACHE_DIR``: a
 machine that never ran the package). It builds the servo exactly as ``cooperative_servo``
 does from its parameters (``servo_for_pair``: the 3TR + 2R pair, their collision shapes, the
-demo's limits with the tool's slides widened to +-1 m), which warms every kernel, and only
-then starts its clock: it steps the servo on the simulated robots (``q += qd dt``) through
-idle, a part-frame and a tool-frame twist, pose targets (feedforward), a twist into the
-tool's position limits (``joint_bound``), a twist that drives the spindle into the part
-robot's table (``collision_slowing`` / ``collision_halt``), the command's expiry
-(``halting``) and stale states, timing each period; then the same again on a second servo
-(every branch now taken before: the reference under the same load). Prints one JSON line:
-the longest period of the first pass (s), its phase, the second pass's longest and its
-value in that phase, the states seen, the publish period.
+demo's limits with the tool's slides widened to +-1 m), which warms every kernel, collects
+and freezes the heap as ``run_node_main`` does, and only then starts its clock: it steps the
+servo on the simulated robots (``q += qd dt``) through idle, a part-frame and a tool-frame
+twist, pose targets (feedforward), a twist that drives the spindle into the part robot's
+table (``collision_slowing`` / ``collision_halt``), a twist into the tool's position limits
+(``joint_bound``), the spindle put deep inside the table (dampers that no velocity within the
+limits meets: the solve's stop branches), the command's expiry (``halting``) and stale
+states, timing each period; then the same again on a second servo (every branch now taken
+before: the reference under the same load). Prints one JSON line: the longest period of the
+first pass (s), its phase, the second pass's longest and its value in that phase, the states
+seen, the publish period.
 """
 
 from __future__ import annotations
 
+import gc
 import json
 import time
 
@@ -28,6 +31,9 @@ from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo
 from coop_kinematics.servo import CommandFrame, PoseCommand, TwistCommand
 
 PERIOD = 0.01
+# the spindle 37.9 mm deep in the table (the demo's stall of issue 20): the dampers ask for
+# more than the velocity limits give, so the solve ends in its stop branches
+INSIDE_THE_TABLE = np.array([-0.107, 0.528, 0.379, 0.1, 0.6, 0.2])
 
 
 def scenario(servo) -> tuple[dict[str, float], set[str]]:
@@ -68,6 +74,8 @@ def scenario(servo) -> tuple[dict[str, float], set[str]]:
     run("toward the table (collision)", 300, twist([0.0, 0.07, -0.07, 0.0, 0.0, 0.0]))
     run("away", 100, twist([0.0, -0.1, 0.1, 0.0, 0.0, 0.0]))
     run("into the slides' limits", 500, twist([0.25, 0.0, 0.0, 0.0, 0.0, 0.0]))
+    q = INSIDE_THE_TABLE.copy()  # where a stalled servo once left it: no damper can be met
+    run("inside the table (the stop)", 30, twist([0.0, 0.07, -0.07, 0.0, 0.0, 0.0]))
     now += round(0.5 * 1e9)  # the command expires
     run("halting", 30)
     run("stale", 10, live=False)
@@ -82,7 +90,9 @@ def main() -> None:
                   tool_upper_limits=[1.0, 1.0, 1.0, 3.0])
     robots = {"tool": load_robot("3tr"), "part": load_robot("2r")}
     limits = {role: joint_limits(values, role, robot) for role, robot in robots.items()}
-    servo = servo_for_pair(values, robots, limits)  # built and warmed: the clock starts now
+    servo = servo_for_pair(values, robots, limits)  # built and warmed
+    gc.collect()  # as run_node_main does before the node spins: the clock starts now
+    gc.freeze()
     first, states = scenario(servo)
     again, _ = scenario(servo_for_pair(values, robots, limits))  # every branch taken before
     phase = max(first, key=first.get)

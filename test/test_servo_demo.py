@@ -51,10 +51,11 @@ def test_servo_demo_runs_prints_finite_errors_and_tracks():
     assert "by state: " in summary and "tracking" in summary
 
 
-# Real time (the sims' clocks and the servo's run freely): in make stress, not make test. In
-# one quiet fresh-clone run of make test (2026-12-25) every collision line read d_min
-# -47.124 mm, in three others and by hand 10.000 mm; docs/ros-interface-servo.md "Not done".
-@pytest.mark.stress
+# Real time (the sims' clocks and the servo's run freely), yet what it asserts holds whatever
+# the load: the demo freezes its heap before its clock starts and its sims hold a command at
+# most SIM_COMMAND_TIMEOUT, so a paused process (once a full collection: every collision line
+# read -47.124 mm) moves the robots by at most a damper-safe command held that long
+# (test_servo_demo_stall.py, in lockstep); late periods only bring them closer to d_s.
 @pytest.mark.slow
 def test_servo_demo_obstacle_stops_at_the_safety_distance():
     result = subprocess.run([*_demo_command(), "--scenario", "obstacle", "--duration", "4"],
@@ -62,12 +63,16 @@ def test_servo_demo_obstacle_stops_at_the_safety_distance():
     assert result.returncode == 0, result.stdout + result.stderr
     d_min = [float(line.split()[6]) for line in result.stdout.splitlines()
              if len(line.split()) == 13 and line.split()[3].startswith("collision_")]
-    # printed live; the bound d_s - 1 mm is tested in lockstep (test_ros_servo.py), here
-    # the sims run in real time on a shared machine, where a late command can add a little
-    assert d_min and min(d_min) > 0.0
+    # printed live; the bound d_s - 1 mm is tested in lockstep (test_ros_servo.py,
+    # test_servo_demo_stall.py); here a late period on a shared machine can add a little
+    assert d_min and min(d_min) > 0.0, result.stdout
     summary = result.stdout[result.stdout.index("summary after"):]
     assert "obstacle: closest distance" in summary and "tool/spindle and part/table" in summary
-    assert "the servo stopped at d_s" in summary
+    closest = float(summary.split("closest distance ")[1].split()[0])
+    assert closest > 0.0
+    # the summary says it stopped at d_s only when it did (to the printed mm)
+    assert "the servo stopped at d_s" in summary or closest < 9.001
+    assert "closer than d_s by" in summary or closest > 8.999
 
 
 def test_circle_target_starts_at_the_start_pose_and_keeps_its_radius():

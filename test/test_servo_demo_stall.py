@@ -87,11 +87,12 @@ def test_a_stalled_servo_does_not_drive_the_demo_robots_into_the_part_robot():
     options = parse_args(["--scenario", "obstacle"])
     distances, servo = _run_cell(options, STALL_PERIODS)
     d_s = servo.collision.safety_distance
-    # held at most SIM_COMMAND_TIMEOUT (< (d_i - d_s) / xi), a damper-safe command keeps d_s
+    # held at most SIM_COMMAND_TIMEOUT (< (d_i - d_s) / (2 xi): two commands in a row from
+    # the same positions keep d_s), a damper-safe command keeps d_s
     assert min(distances) >= d_s - 1e-3, f"closest {min(distances) * 1e3:.3f} mm"
     assert distances[-1] == pytest.approx(d_s, abs=1e-4)  # and the servo stops at d_s
     scene = servo.collision
-    assert (scene.influence_distance - d_s) / scene.gain > SIM_COMMAND_TIMEOUT
+    assert (scene.influence_distance - d_s) / scene.gain > 2 * SIM_COMMAND_TIMEOUT
 
 
 @pytest.mark.slow

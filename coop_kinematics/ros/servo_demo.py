@@ -25,7 +25,7 @@ collector's full pass over the start-up heap took 0.4 to 1.6 s with empty caches
 machine) pauses the servo but not the simulated robots' motion, which catch up with the
 command they hold. So the heap is frozen before the clock starts (as ``run_node_main`` does
 for each node program), and the sims hold a command at most ``SIM_COMMAND_TIMEOUT`` (their
-watchdog, below the dampers' horizon ``(d_i - d_s) / xi`` = 80 ms): held longer, a command
+watchdog, well below the dampers' horizon ``(d_i - d_s) / xi`` = 80 ms): held longer, a command
 computed one period ahead drove the spindle 40 to 60 mm into the table, where no
 velocity within the limits gets out. Exit code 0 after the run, 1 if no relative pose arrived
 or the servo never tracked, 2 on bad arguments.
@@ -81,8 +81,11 @@ DEMO_LIMITS = {
     "part_acceleration_limits": [5.0],
 }
 # the sims' watchdog (s): a stalled servo moves the robots by at most its last command held
-# this long; the dampers keep d_s for a command held up to (d_i - d_s) / xi = 0.08 s
-SIM_COMMAND_TIMEOUT = 0.05
+# this long. A damper-safe command held T moves a pair by at most xi T / (d_i - d_s) of its
+# gap to d_s: 0.375 for 0.03 s, so even two commands in a row computed from the same (stale)
+# positions keep d_s. Three periods at the default 100 Hz; below 33 Hz the sims stop
+# between periods.
+SIM_COMMAND_TIMEOUT = 0.03
 
 
 def circle_target(start: np.ndarray, t: float, radius: float = 0.05, lap_s: float = 10.0,
