@@ -218,11 +218,13 @@ def test_command_timeout_holds_a_command_that_long_then_zero_even_across_a_stall
                 Parameter("offsets", value=[0.1, -0.2]),
                 Parameter("command_timeout", value=timeout)])
             for k, timeout in enumerate((0.05, 0.0))}
+        sent = []  # the watched sim's published velocities
+        sims[0.05].publisher.publish = lambda msg: sent.append(np.array(msg.velocity))
         command = np.array([0.4, -1.0])
         t0 = 3_000_000_000
         for sim in sims.values():
             sim.tick(t0)
-            sim._on_command(Float64MultiArray(data=command.tolist()))
+            sim.command_subscription.callback(Float64MultiArray(data=command.tolist()))
             sim.tick(t0 + 10_000_000)  # taken here
             sim.tick(t0 + 40_000_000)  # 30 ms held
             sim.tick(t0 + 2_040_000_000)  # one tick after a 2 s stall
@@ -231,10 +233,12 @@ def test_command_timeout_holds_a_command_that_long_then_zero_even_across_a_stall
         np.testing.assert_allclose(watched.position, offsets + 0.05 * command, rtol=0,
                                    atol=1e-15)
         np.testing.assert_array_equal(watched.held_velocity, np.zeros(2))
-        np.testing.assert_array_equal(np.asarray(watched._msg.velocity), np.zeros(2))
+        np.testing.assert_array_equal(sent[3], np.zeros(2))  # published: zero after the stall
+        np.testing.assert_array_equal(sent[2], command)  # and the command within it
         np.testing.assert_allclose(held.position, offsets + 2.03 * command, rtol=0, atol=1e-15)
         np.testing.assert_array_equal(held.held_velocity, command)
-        watched._on_command(Float64MultiArray(data=command.tolist()))  # renewed: moves again
+        watched.command_subscription.callback(  # renewed: moves again
+            Float64MultiArray(data=command.tolist()))
         watched.tick(t0 + 2_050_000_000)
         watched.tick(t0 + 2_070_000_000)
         np.testing.assert_allclose(watched.position, offsets + 0.07 * command, rtol=0,

@@ -24,6 +24,7 @@ import os
 import numpy as np
 import pytest
 from rclpy.context import Context
+from sensor_msgs.msg import JointState
 from servo_cell import MeasuredDistance, MeasuredPair, SimulatedClock, base_pose
 from std_msgs.msg import Float64MultiArray
 
@@ -38,6 +39,11 @@ from coop_kinematics.servo import PoseCommand
 
 STALL_PERIODS = 60  # 0.6 s at the demo's 100 Hz: what the collector's full pass can take
 PERIODS = 250
+
+
+def _state(sim) -> JointState:
+    """The sim's simulated joint positions, by name."""
+    return JointState(name=list(sim.robot.joint_names), position=sim.position.tolist())
 
 
 def _run_cell(options: argparse.Namespace, stall_periods: int) -> tuple[list[float], object]:
@@ -61,7 +67,7 @@ def _run_cell(options: argparse.Namespace, stall_periods: int) -> tuple[list[flo
         stalled = None
         for k in range(PERIODS):
             now = clock()
-            d, _ = meter.between_robots(tool_sim._msg, part_sim._msg)
+            d, _ = meter.between_robots(_state(tool_sim), _state(part_sim))
             distances.append(d)
             if stalled is None and d < servo.collision.influence_distance:
                 stalled = k  # the spindle is within d_i: the servo now misses its periods
@@ -69,8 +75,8 @@ def _run_cell(options: argparse.Namespace, stall_periods: int) -> tuple[list[flo
                 servo.accept(PoseCommand(now, target.copy()), now)
                 out = servo.step(now, tool_sim.position.copy(), part_sim.position.copy(),
                                  True)
-                tool_sim._on_command(Float64MultiArray(data=out.qd_tool.tolist()))
-                part_sim._on_command(Float64MultiArray(data=out.qd_part.tolist()))
+                for sim, qd in ((tool_sim, out.qd_tool), (part_sim, out.qd_part)):
+                    sim.command_subscription.callback(Float64MultiArray(data=qd.tolist()))
             clock.now_ns += period_ns
             for sim in (tool_sim, part_sim):
                 sim.tick(clock())
