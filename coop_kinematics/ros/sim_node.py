@@ -19,13 +19,9 @@ ros2_control's JointGroupVelocityController takes on ``~/commands``) and, like s
 controller, holds the last valid command. Positions start at ``offsets`` and are integrated
 exactly under that zero-order hold: at each tick ``q += qd_held (t - t_previous)``, then a
 command received since the previous tick becomes ``qd_held``; the message carries ``q`` and
-``qd_held``. With ``command_timeout`` > 0 the hold has a watchdog, as robot drivers have
-(UR's ``speedj`` time, Franka's communication check): a command not renewed within that
-many seconds of the tick that took it is held only until then, and zero after it, so a
-stalled commander (a process paused for a full garbage collection, a compile) moves the
-robot by at most ``qd_held x command_timeout``. A command of the wrong length or with a
-non-finite number is refused (``commands_refused``, a warning at most once a second) and the
-held command stays.
+``qd_held``; ``command_timeout`` > 0 is a driver's watchdog (held that long after the tick
+that took it, then zero). A command of the wrong length or with a non-finite number is
+refused (``commands_refused``, a warning at most once a second) and the held command stays.
 
 The robot: parameter ``robot`` (a built-in name or a .yaml/.urdf file) or
 ``robot_description`` (URDF text, with ``base_link``/``tip_link``). With both empty (the
@@ -121,14 +117,11 @@ PARAMETERS = (
         "empty: the sum-of-sines trajectory.",
     ),
     ParameterSpec(
-        "command_timeout",
-        0.0,
+        "command_timeout", 0.0,
         "Velocity-command mode: seconds a command is held after the tick that took it, zero "
         "after that unless a new one came (a driver's watchdog); 0: held until the next "
         "command, as ros2_control's JointGroupVelocityController does.",
-        minimum=0.0,
-        maximum=3600.0,
-    ),
+        minimum=0.0, maximum=3600.0),
     ParameterSpec(
         "diagnostics_period",
         1.0,
@@ -160,8 +153,7 @@ class JointStateSimNode(Node):
         self.origin_ns = self.get_clock().now().nanoseconds
         self.published = 0
         self.command_topic = values["command_topic"]
-        self.commands_received = 0
-        self.commands_refused = 0
+        self.commands_received = self.commands_refused = 0
         self._last_tick_ns: int | None = None
         self.command_timeout_ns = round(values["command_timeout"] * 1e9)
         self._held_until_ns: float = math.inf  # the watchdog's end of the held command
@@ -261,9 +253,8 @@ class JointStateSimNode(Node):
             self._last_tick_ns = now_ns
             if self._command_new:
                 self.held_velocity, self._command_new = self._newest_command, False
-                if self.command_timeout_ns > 0:
-                    self._held_until_ns = now_ns + self.command_timeout_ns
-            if now_ns >= self._held_until_ns and self.held_velocity.any():  # not renewed
+                self._held_until_ns = now_ns + (self.command_timeout_ns or math.inf)
+            elif now_ns >= self._held_until_ns and self.held_velocity.any():  # not renewed
                 self.held_velocity = np.zeros_like(self.held_velocity)
             q, qd = self.position, self.held_velocity
         else:
@@ -275,7 +266,6 @@ class JointStateSimNode(Node):
         stamp.sec, stamp.nanosec = divmod(now_ns, 1_000_000_000)
         self.publisher.publish(self._msg)
         self.published += 1
-
 
     def _fill_status(self, status: DiagnosticStatus) -> None:
         """The description's state (waiting / refused) and what is published."""
