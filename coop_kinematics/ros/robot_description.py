@@ -61,6 +61,7 @@ from there. A node of this package whose parameters name no robot does the same:
 from __future__ import annotations
 
 import functools
+import gc
 from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
@@ -114,6 +115,11 @@ class RobotDescriptionSource(DescriptionRules):
 
     def _on_message(self, msg: String) -> None:
         self.take(msg.data)
+        # a (re)built model lives as long as the node: collected and frozen now, as
+        # run_node_main does at start, not walked by a full collection later while the robots
+        # move on a held command (0.3 s for a servo rebuilt from warm caches, loaded machine)
+        gc.collect()
+        gc.freeze()
 
     def publishers(self) -> int:
         """The topic's publisher count."""
