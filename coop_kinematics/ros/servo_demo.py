@@ -21,14 +21,14 @@ The servo runs on its own timer, the sims on theirs: unlike the lockstep tests
 (test/test_ros_servo.py) the command reaches the robots up to a period late, so the error seen
 here includes that delay. Joint limits are this demo's (the built-in robot files do not give
 them yet). All nodes share one process: a pause of the process (the cyclic garbage
-collector's full pass over the start-up heap took 0.4 to 1.6 s with empty caches on a loaded
+collector's full pass over the start-up heap: 0.4 to 2.0 s with empty caches on a loaded
 machine) pauses the servo but not the simulated robots' motion, which catch up with the
 command they hold. So the heap is frozen before the clock starts (as ``run_node_main`` does
 for each node program), and the sims hold a command at most ``SIM_COMMAND_TIMEOUT`` (their
-watchdog, well below the dampers' horizon ``(d_i - d_s) / xi`` = 80 ms): held longer, a command
-computed one period ahead drove the spindle 40 to 60 mm into the table, where no
-velocity within the limits gets out. Exit code 0 after the run, 1 if no relative pose arrived
-or the servo never tracked, 2 on bad arguments.
+watchdog, well below the dampers' horizon ``(d_i - d_s) / xi`` = 80 ms): held through a
+pause of 0.3 to 0.6 s, a command computed for one period drove the spindle 38 to 64 mm into
+the table, where no velocity within the limits gets out. Exit code 0 after the run, 1 if no
+relative pose arrived or the servo never tracked, 2 on bad arguments.
 """
 
 from __future__ import annotations
