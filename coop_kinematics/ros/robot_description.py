@@ -117,7 +117,7 @@ class RobotDescriptionSource(DescriptionRules):
         self.take(msg.data)
         # a (re)built model lives as long as the node: collected and frozen now, as
         # run_node_main does at start, not walked by a full collection later while the robots
-        # move on a held command (0.3 s for a servo rebuilt from warm caches, loaded machine)
+        # move on a held command (a servo rebuilt: 1.4 s from empty caches, 0.3 s from warm)
         gc.collect()
         gc.freeze()
 
