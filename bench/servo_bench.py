@@ -490,6 +490,10 @@ def bench_servo_first_periods() -> list[Row]:
             report["first_s"] * 1e3, report["again_same_phase_s"] * 1e3, "ms", "",
             "reference: the second pass in the same process (same load): a lazy compile "
             "would show as seconds here"),
+        Row("servo e2e", f"{label} largest CPU time of a period (this thread), every branch "
+            "first taken", report["first_cpu_s"] * 1e3, report["again_cpu_s"] * 1e3, "ms", "",
+            "reference: the second pass; CPU time does not grow with other processes' load, "
+            "a compile's would be seconds"),
     ]
 
 

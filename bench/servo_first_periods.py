@@ -13,8 +13,9 @@ table (``collision_slowing`` / ``collision_halt``), a twist into the tool's posi
 limits meets: the solve's stop branches), the command's expiry (``halting``) and stale
 states, timing each period; then the same again on a second servo (every branch now taken
 before: the reference under the same load). Prints one JSON line: the longest period of the
-first pass (s), its phase, the second pass's longest and its value in that phase, the states
-seen, the publish period.
+first pass (s), its phase, the second pass's longest and its value in that phase, each pass's
+largest CPU time of a period (this thread's: what a compile would cost, whatever the
+machine's load), the states seen, the publish period.
 """
 
 from __future__ import annotations
@@ -49,10 +50,11 @@ def scenario(servo) -> tuple[dict[str, float], set[str]]:
         for _ in range(periods):
             if command is not None:
                 servo.accept(command(now), now)
-            started = time.perf_counter()
+            started, cpu = time.perf_counter(), time.thread_time()
             step = servo.step(now, q[:4], q[4:], live)
             elapsed = time.perf_counter() - started
             worst[phase] = max(worst.get(phase, 0.0), elapsed)
+            worst["cpu"] = max(worst.get("cpu", 0.0), time.thread_time() - cpu)
             states.add(step.state.value)
             q = q + step.qd * PERIOD
             now += round(PERIOD * 1e9)
@@ -95,9 +97,11 @@ def main() -> None:
     gc.freeze()
     first, states = scenario(servo)
     again, _ = scenario(servo_for_pair(values, robots, limits))  # every branch taken before
+    cpu, again_cpu = first.pop("cpu"), again.pop("cpu")
     phase = max(first, key=first.get)
     print(json.dumps({"first_s": first[phase], "phase": phase,
                       "again_s": max(again.values()), "again_same_phase_s": again[phase],
+                      "first_cpu_s": cpu, "again_cpu_s": again_cpu,
                       "states": sorted(states), "period_s": PERIOD}))
 
 
