@@ -9,7 +9,9 @@ No timing here: bench/run.py measures speed.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
+import pickle
 
 import numpy as np
 import pytest
@@ -349,6 +351,24 @@ def test_state_fields_are_views_of_any_row_as_the_slices_say() -> None:
     state = evaluator.view(plain)
     plain[142:148] = 5.0
     np.testing.assert_array_equal(state.accel_local, np.full(6, 5.0))
+
+
+def test_state_fields_cannot_be_rebound() -> None:
+    """A state's eight fields are read-only attributes: rebinding one raises (a user's
+    ``st.pose = other`` must not detach it from the row silently), and the views stay."""
+    robot = load_robot("3r")
+    state = robot.kinematics(np.full(3, 0.3), np.ones(3), np.ones(3))
+    for name in FIELDS:
+        before = getattr(state, name)
+        with pytest.raises(AttributeError):
+            setattr(state, name, np.zeros_like(before))
+        assert getattr(state, name) is before and np.shares_memory(before, state.row)
+    for copied in (copy.copy(state), copy.deepcopy(state), pickle.loads(pickle.dumps(state))):
+        assert (copied.frame, copied.frame_name) == (state.frame, state.frame_name)
+        for name in FIELDS:  # the copy's fields are views of the copy's row, same values
+            field = getattr(copied, name)
+            assert np.shares_memory(field, copied.row)
+            np.testing.assert_array_equal(field, getattr(state, name))
 
 
 @pytest.mark.parametrize("name", ["3r", "ur5", "random5"])

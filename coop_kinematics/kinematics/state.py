@@ -20,6 +20,7 @@ batch is N such rows (``batch.rows``, (N, size)); its fields are made when first
 from __future__ import annotations
 
 import operator
+from collections.abc import Callable
 from typing import Any
 
 import numpy as np
@@ -59,7 +60,26 @@ class _Field:
         return view
 
 
-class KinematicState:
+class _StateSlots:
+    """A :class:`KinematicState` being built: plain slots, written by ``__init__``, which
+    then gives the object its class (the fast constructor: the evaluators call it)."""
+
+    __slots__ = ("frame", "frame_name", "layout", "row", *KINEMATIC_FIELDS)
+
+    def __init__(self, frame: int, frame_name: str, row: np.ndarray, layout: Layout) -> None:
+        self.frame = frame
+        self.frame_name = frame_name
+        self.row = row
+        self.layout = layout
+        (self.pose, self.jacobian, self.jacobian_local, self.jacobian_dot, self.twist,
+         self.twist_local, self.accel, self.accel_local) = _KINEMATIC_VIEWS(layout.record(row))
+        self.__class__ = KinematicState  # from here on the fields are read-only
+
+
+_READ_ONLY = frozenset(KINEMATIC_FIELDS)
+
+
+class KinematicState(_StateSlots):
     """One frame at one joint state ``(q, qd, qdd)``.
 
     Attributes:
@@ -79,28 +99,29 @@ class KinematicState:
 
     The fields are views of ``row`` (the state does not copy it), made once when the state
     is built (:meth:`Layout.record <coop_kinematics.kinematics.layout.Layout.record>`) and
-    held as plain attributes: reading one costs an attribute lookup. Write into the arrays
-    if you must; rebinding an attribute detaches it from ``row``.
+    read-only: ``st.pose = other`` raises AttributeError (writing into the arrays writes
+    into ``row``). Reading one is a slot lookup: the state is built as a ``_StateSlots``,
+    which then takes this class, whose ``__setattr__`` refuses the eight fields.
+    ``KinematicState(frame, frame_name, row, layout)`` builds one the same way.
     """
 
-    __slots__ = ("frame", "frame_name", "layout", "row", *KINEMATIC_FIELDS)
+    __slots__ = ()
 
-    pose: np.ndarray
-    jacobian: np.ndarray
-    jacobian_local: np.ndarray
-    jacobian_dot: np.ndarray
-    twist: np.ndarray
-    twist_local: np.ndarray
-    accel: np.ndarray
-    accel_local: np.ndarray
+    def __new__(cls, frame: int, frame_name: str, row: np.ndarray,
+                layout: Layout) -> KinematicState:
+        return _StateSlots(frame, frame_name, row, layout)  # type: ignore[return-value]
 
-    def __init__(self, frame: int, frame_name: str, row: np.ndarray, layout: Layout) -> None:
-        self.frame = frame
-        self.frame_name = frame_name
-        self.row = row
-        self.layout = layout
-        (self.pose, self.jacobian, self.jacobian_local, self.jacobian_dot, self.twist,
-         self.twist_local, self.accel, self.accel_local) = _KINEMATIC_VIEWS(layout.record(row))
+    __init__ = object.__init__  # type: ignore[assignment]  # built by _StateSlots already
+
+    def __reduce__(self) -> tuple[type, tuple[int, str, np.ndarray, Layout]]:
+        """Copied and pickled as its row and layout (the fields are views of the copy's row)."""
+        return KinematicState, (self.frame, self.frame_name, self.row, self.layout)
+
+    def __setattr__(self, name: str, value: Any) -> None:
+        if name in _READ_ONLY:
+            raise AttributeError(f"KinematicState.{name} is read-only (a view of st.row: "
+                                 "write into it instead)")
+        object.__setattr__(self, name, value)
 
     @property
     def rotation(self) -> np.ndarray:
@@ -114,6 +135,11 @@ class KinematicState:
 
     def __repr__(self) -> str:
         return f"KinematicState(frame {self.frame} {self.frame_name!r}, position {self.position})"
+
+
+#: ``new_state(frame, frame_name, row, layout)``: a :class:`KinematicState` (the evaluators'
+#: constructor: ``_StateSlots`` directly, without ``KinematicState.__new__``'s extra call).
+new_state: Callable[[int, str, np.ndarray, Layout], KinematicState] = _StateSlots  # type: ignore[assignment]
 
 
 class KinematicStateBatch:
@@ -149,7 +175,7 @@ class KinematicStateBatch:
 
     def __getitem__(self, i: int) -> KinematicState:
         """The i-th state as a :class:`KinematicState` (a view of row i)."""
-        return KinematicState(self.frame, self.frame_name, self.rows[i], self.layout)
+        return new_state(self.frame, self.frame_name, self.rows[i], self.layout)
 
     def __repr__(self) -> str:
         return f"KinematicStateBatch(frame {self.frame} {self.frame_name!r}, {len(self)} states)"
