@@ -79,7 +79,7 @@ SCENARIOS = {
     "around": Scenario((-0.51, -1.43, 2.33, -1.71, 1.67, 1.75),
                        (-1.66, 0.87, 1.26, -2.22, 1.39, 2.04, -1.55),
                        (0.041, 0.036, -0.095, -0.114, 0.148, 0.157), 250),
-    # the twist takes the UR5's wrist 3 onto the Panda's hand (47 mm deep without the
+    # the twist takes the UR5's wrist 3 onto the Panda's hand (48 mm deep without the
     # dampers): both are fixed to their tips, so their distance is a function of the relative
     # pose alone, which the task prescribes: no spare joint can change it
     "halt": Scenario((-2.46, -2.58, 0.45, -0.69, 1.21, 0.91),
