@@ -3,12 +3,12 @@
 ``description_reader``; docs/collision.md, "URDF").
 
 The UR5 of example-robot-data, its text latched on ``/tool/robot_description`` (its meshes are
-``package://example-robot-data/robots/...``; example-robot-data is not in the ament index here,
-so they are found through ``mesh_search_paths``; a text has no file directory). Every shape is
+``package://example-robot-data/robots/...``, found through ``mesh_search_paths``, or the ament
+index where example-robot-data is a ROS package; a text has no file directory). Every shape is
 placed by the scene and compared with Pinocchio's own reading of the same URDF and meshes
 (``buildGeomFromUrdf`` + ``updateGeometryPlacements``) at random configurations. Without
-``mesh_search_paths`` the description is refused with one line naming the mesh, and the node
-waits on; with ``collision_check`` false no mesh is read at all.
+``mesh_search_paths`` a mesh of a package nothing knows refuses the description with one line
+naming it, and the node waits on; with ``collision_check`` false no mesh is read at all.
 """
 
 from __future__ import annotations
@@ -88,7 +88,9 @@ def test_a_robot_from_its_topic_gets_its_urdf_collision_shapes_placed_as_pinocch
 
 def test_a_mesh_not_found_refuses_the_description_in_one_line_and_collision_off_reads_none():
     suffix = "/cooperative_servo: cooperative_servo"
-    text = example_robot_urdf("ur5").read_text()
+    # a package that no ament index knows (example-robot-data may be a ROS package elsewhere)
+    text = example_robot_urdf("ur5").read_text().replace("package://example-robot-data/",
+                                                          "package://no_such_package/")
     with RosHarness() as ros:
         diagnostics = ros.collect("/diagnostics", DiagnosticArray)
         publisher = ros.publisher("/tool/robot_description", String, LATCHED)
@@ -103,7 +105,7 @@ def test_a_mesh_not_found_refuses_the_description_in_one_line_and_collision_off_
         assert node.servo is None and source.counts["malformed"] == 1
         problem = values_of(status)["tool.robot_description.last_problem"]
         assert problem.startswith(
-            "/tool/robot_description: link 'base_link': mesh 'package://example-robot-data/"
+            "/tool/robot_description: link 'base_link': mesh 'package://no_such_package/"
             "robots/ur_description/meshes/ur5/collision/base.stl' not found (looked in ")
         assert "set mesh_search_paths" in problem and "\n" not in problem
         without = ros.start_node(functools.partial(CooperativeServoNode, start_timer=False),
