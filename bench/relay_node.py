@@ -30,9 +30,9 @@ from rclpy.serialization import serialize_message
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64MultiArray
 
+from coop_kinematics.parameters import joint_state_input_specs
 from coop_kinematics.ros.executors import make_executor, spin_until_shutdown
-from coop_kinematics.ros.input_parameters import joint_state_input_specs
-from coop_kinematics.ros.message_conversions import MatrixMessage
+from coop_kinematics.ros.message_conversions import matrix_message
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.serialized_outputs import SerializedOutputs
 
@@ -51,7 +51,7 @@ class RelayNode(Node):
         self._pose.pose.orientation.w = 1.0
         self._twist, self._twist_local = TwistStamped(), TwistStamped()
         self._accel, self._accel_local = AccelStamped(), AccelStamped()
-        self._jacobian = MatrixMessage(6, n_joints).write(np.zeros((6, n_joints)))
+        self._jacobian = matrix_message(np.zeros((6, n_joints)))
         self._outputs = [
             (self.create_publisher(PoseStamped, "pose", qos), self._pose),
             (self.create_publisher(TwistStamped, "twist", qos), self._twist),
@@ -63,7 +63,7 @@ class RelayNode(Node):
         counts = (7, 6, 6, 6, 6)
         self._wire = SerializedOutputs(
             [(p, type(m)(), count) for (p, m), count in zip(self._outputs, counts, strict=True)]
-            + [(self._pub_jacobian, MatrixMessage(6, n_joints).msg, 6 * n_joints)],
+            + [(self._pub_jacobian, matrix_message(np.zeros((6, n_joints))), 6 * n_joints)],
             serialize_message,
         )
         self.create_subscription(

@@ -24,8 +24,9 @@ import numpy as np
 
 from coop_kinematics import load_robot
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, PART_BASE
-from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo_for_pair
+from coop_kinematics.ros.servo_parameters import PARAMETERS, servo_for_pair
 from coop_kinematics.servo import CommandFrame, PoseCommand, TwistCommand
+from coop_kinematics.servo.parameters import joint_limits
 
 PERIOD = 0.01
 

@@ -19,7 +19,9 @@ What this module offers:
 - ``validate_parameter_value(spec, value)``: error text for a value of the spec's type
   that is invalid (range, choices, ``check``), else None.
 - The spec groups the nodes share: ``robot_parameter_specs(prefix)`` (which robot model),
-  ``estimator_parameter_specs()`` (how qd/qdd are estimated, which inputs are plausible),
+  ``estimator_parameter_specs()`` (how qd/qdd are estimated, which inputs are plausible;
+  with the subscription QoS: ``joint_state_input_specs()``), ``runtime_specs()`` (output
+  depth, ``executor`` among ``EXECUTOR_CHOICES``, diagnostics period),
   ``cooperation_parameter_specs()`` (the ``cooperation`` node's robots, base poses, frames,
   pairing and outputs); the ``robot_kinematics`` node's own: ``robot_output_specs()``
   (frames, ``outputs`` among ``ROBOT_OUTPUTS``), ``robot_kinematics_method_specs()``,
@@ -54,6 +56,9 @@ if TYPE_CHECKING:
 
 __all__ = [
     "BASE_POSE_KEYS",
+    "DEFAULT_EXECUTOR",
+    "EXECUTOR_CHOICES",
+    "INPUT_QOS_CHOICES",
     "OUTPUTS",
     "ROBOT_OUTPUTS",
     "ConfigurationError",
@@ -64,6 +69,7 @@ __all__ = [
     "description_parameter_specs",
     "estimator_config",
     "input_config_changed",
+    "joint_state_input_specs",
     "pairing_from_parameters",
     "estimator_parameter_specs",
     "robot_from_parameters",
@@ -71,6 +77,7 @@ __all__ = [
     "robot_output_specs",
     "robot_parameter_specs",
     "robot_singularity_specs",
+    "runtime_specs",
     "set_stale_timeout",
     "stale_check_period_s",
     "validate_parameter_value",
@@ -312,6 +319,70 @@ def input_config_changed(current: Mapping[str, Any], changes: Mapping[str, Any]
         max_gap_s=changes.get("estimator_max_gap", config.max_gap_s),
     )
     return new, changes.get("max_abs_joint_value", current["max_abs_value"])
+
+
+INPUT_QOS_CHOICES = ("sensor_data", "reliable")
+"""The joint_states subscription profiles (``coop_kinematics/ros/qos.py``)."""
+EXECUTOR_CHOICES = ("events", "single_threaded")
+# single_threaded is the default because only it can count lost input exactly (publisher
+# sequence numbers need message info, which rclpy 7.1.6's EventsExecutor cannot deliver):
+# under overload a node must say how much it dropped. events costs about 0.6x the CPU per
+# message (docs/benchmarks.md "Executors") and is one parameter away.
+DEFAULT_EXECUTOR = "single_threaded"
+
+
+def joint_state_input_specs() -> tuple[ParameterSpec, ...]:
+    """Every joint_states node's input parameters: the estimator's
+    (``estimator_parameter_specs``) and the subscription QoS (``joint_states_qos``,
+    ``joint_states_depth``); the robot node, the cooperation node and the servo share them,
+    so they cannot drift apart in names, defaults or ranges."""
+    return (
+        *estimator_parameter_specs(),
+        ParameterSpec(
+            "joint_states_qos",
+            "sensor_data",
+            "joint_states subscription QoS: 'sensor_data' (best effort, matches every "
+            "publisher) or 'reliable'.",
+            choices=INPUT_QOS_CHOICES,
+        ),
+        ParameterSpec(
+            "joint_states_depth",
+            50,
+            "joint_states queue depth (keep last) per subscription: 50 rides out a 50 ms "
+            "stall at 1 kHz; under overload the oldest input is dropped.",
+            minimum=1,
+            maximum=10000,
+        ),
+    )
+
+
+def runtime_specs() -> tuple[ParameterSpec, ...]:
+    """The nodes' ``output_depth``, ``executor`` and ``diagnostics_period``."""
+    return (
+        ParameterSpec(
+            "output_depth",
+            10,
+            "Queue depth (keep last) of the output publishers.",
+            minimum=1,
+            maximum=10000,
+        ),
+        ParameterSpec(
+            "executor",
+            DEFAULT_EXECUTOR,
+            "Executor: 'events' (rclpy EventsExecutor, cheaper; input lost under overload is "
+            "estimated from header-stamp gaps) or 'single_threaded' (lost input counted "
+            "exactly from publisher sequence numbers: needs message info, which the "
+            "EventsExecutor cannot give).",
+            choices=EXECUTOR_CHOICES,
+        ),
+        ParameterSpec(
+            "diagnostics_period",
+            1.0,
+            "Period (s) of the /diagnostics status.",
+            minimum=0.01,
+            maximum=3600.0,
+        ),
+    )
 
 
 # -- the robot_kinematics node ---------------------------------------------------------------

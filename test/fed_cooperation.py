@@ -40,8 +40,8 @@ class FedNode:
                     deserialize_message(data, TYPES[name])))
 
     def feed(self, role: str, names, q, qd, stamp_ns: int) -> None:
-        self.node._on_joint_state(role, serialize_message(joint_state(names, q, qd,
-                                                                      stamp_ns=stamp_ns)))
+        self.node.joint_states[role].on_message(
+            serialize_message(joint_state(names, q, qd, stamp_ns=stamp_ns)))
 
     def check_at(self, t: float) -> None:
         """The staleness check, run at node time ``t``."""

@@ -1,10 +1,10 @@
 """The cooperation node fed in-process, message by message, in chosen orders and at chosen times.
 
 No executor and no DDS delivery decide anything here: each serialized JointState is handed to
-the node's subscription callback (``_on_joint_state``) in the order the test picks, published
-outputs are captured from the node's publishers, and the staleness check is called with the
-times the test picks. So these tests pin, deterministically, what the DDS tests can only
-sample (docs/reliability.md, "The three failures of issue 12"):
+the node's subscription callback (``joint_states[role].on_message``) in the order the test
+picks, published outputs are captured from the node's publishers, and the staleness check is
+called with the times the test picks. So these tests pin, deterministically, what the DDS
+tests can only sample (docs/reliability.md, "The three failures of issue 12"):
 
 - each robot's qd/qdd, hence every published number, depend on that robot's own stream only,
   never on how the two streams interleave (failure 1: a refused pair used to restart both
@@ -267,7 +267,8 @@ def test_robot_kinematics_reports_the_stamp_its_counts_start_from(rclpy_context)
         for seq, stamp in zip(itertools.count(7), (T0 + 5, T0 + 6, T0 + 9), strict=False):
             data = serialize_message(joint_state(names, [0.0, 0.1, 0.2], stamp_ns=stamp))
             # publisher sequence numbers 7, 8, then 10: one message lost before the third
-            node._on_joint_state(data, {"publication_sequence_number": seq + (stamp == T0 + 9)})
+            node.joint_states.on_message_with_info(
+                data, {"publication_sequence_number": seq + (stamp == T0 + 9)})
         got = values()
         assert got["first_input_stamp"] == "40.000000005"
         assert (got["accepted"], got["dropped"]) == ("3", "1")

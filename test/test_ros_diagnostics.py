@@ -8,10 +8,10 @@ from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped
 
 from coop_kinematics.ros.diagnostics import manipulability
 from coop_kinematics.ros.message_conversions import (
-    MatrixMessage,
     accel_to_array,
     fill_pose,
     matrix_from_multiarray,
+    matrix_message,
     pose_to_matrix,
     twist_to_array,
 )
@@ -83,7 +83,7 @@ def test_quaternion_round_trip_including_half_turns(axis, angle):
     np.testing.assert_allclose(pose_to_matrix(msg), pose, atol=1e-14)
 
 
-def test_readers_and_matrix_message_shares_memory():
+def test_readers_and_matrix_message_round_trip():
     twist, accel = TwistStamped(), AccelStamped()
     lin, ang = twist.twist.linear, twist.twist.angular
     lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = np.arange(6.0).tolist()
@@ -91,13 +91,13 @@ def test_readers_and_matrix_message_shares_memory():
     lin.x, lin.y, lin.z, ang.x, ang.y, ang.z = (-np.arange(6.0)).tolist()
     np.testing.assert_array_equal(twist_to_array(twist), np.arange(6.0))
     np.testing.assert_array_equal(accel_to_array(accel), -np.arange(6.0))
-    holder = MatrixMessage(6, 2)
-    first = holder.msg
     m = np.arange(12.0).reshape(6, 2)
-    assert holder.write(m) is first
-    np.testing.assert_array_equal(matrix_from_multiarray(first), m)
-    holder.write(2 * m)
-    np.testing.assert_array_equal(np.asarray(first.data), 2 * m.ravel())
+    msg = matrix_message(m)
+    assert [(d.label, d.size, d.stride) for d in msg.layout.dim] == [("rows", 6, 12),
+                                                                      ("cols", 2, 2)]
+    assert msg.layout.data_offset == 0
+    np.testing.assert_array_equal(np.asarray(msg.data), m.ravel())
+    np.testing.assert_array_equal(matrix_from_multiarray(msg), m)
 
 
 S_NS = 1_000_000_000

@@ -352,7 +352,7 @@ def test_cooperation_node_and_analyze_bag_serialize_the_same_relative_messages(n
     same pair they send the same messages, in as many bytes."""
     from coop_kinematics.analysis.messages import OutputTemplates, message_values, quaternions
     from coop_kinematics.analysis.pipeline import PairChunk
-    from coop_kinematics.ros.outputs import relative_outputs
+    from coop_kinematics.ros.outputs import output_specs
 
     rng = np.random.default_rng(n_joints)
     rotation, _ = np.linalg.qr(rng.normal(size=(3, 3)))
@@ -364,7 +364,7 @@ def test_cooperation_node_and_analyze_bag_serialize_the_same_relative_messages(n
                       rng.normal(size=(1, 6, n_joints)))
     topics = ["relative_pose", "relative_twist", "relative_velocity", "relative_twist_part",
               "relative_accel", "relative_jacobian"]
-    specs = relative_outputs(topics, "workpiece_tip", "tool0", n_joints)
+    specs = output_specs(topics, {"part": "workpiece_tip", "tool": "tool0"}, n_joints)
     sinks = [_Sink() for _ in topics]
     counts = [7, 6, 6, 6, 6, 6 * n_joints]  # pose: position + quaternion; the 6 x n Jacobian
     node_writer = SerializedOutputs([(sink, prototype, count) for sink, (_, _, prototype, _), count

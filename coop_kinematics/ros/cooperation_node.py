@@ -23,7 +23,6 @@ from collections.abc import Callable
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 
 from coop_kinematics.parameters import (
     BASE_POSE_KEYS,
@@ -33,15 +32,16 @@ from coop_kinematics.parameters import (
     cooperation_parameter_specs,
     estimator_config,
     input_config_changed,
+    joint_state_input_specs,
     pairing_from_parameters,
+    runtime_specs,
     set_stale_timeout,
     stale_check_period_s,
 )
 from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, cooperation_status
 from coop_kinematics.ros.executors import run_node_main
-from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.joint_state_input import deserialize_joint_state
-from coop_kinematics.ros.outputs import RowOutputs, output_publishers, relative_outputs
+from coop_kinematics.ros.joint_state_input import JointStateSubscription, deserialize_joint_state
+from coop_kinematics.ros.outputs import RowOutputs, output_publishers, output_specs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (
@@ -52,12 +52,16 @@ from coop_kinematics.ros.robot_description import (
 )
 from coop_kinematics.streams import ROLES, RejectReason, pair_stamp
 from coop_kinematics.streams.input_report import (
-    INTERNAL_ERROR,
     LOSS_COUNTING_SEQUENCE,
     LOSS_COUNTING_STAMPS,
     PeriodRate,
 )
-from coop_kinematics.streams.joint_state_intake import RoleInput, continued_role_inputs
+from coop_kinematics.streams.joint_state_intake import (
+    JointStateIntake,
+    RoleInput,
+    continued_role_inputs,
+)
+from coop_kinematics.streams.validation import Rejection
 
 __all__ = ["OUTPUTS", "PARAMETERS", "CooperationNode", "base_pose_matrix", "main"]
 
@@ -93,7 +97,6 @@ class CooperationNode(Node):
         self.inputs_without_model = {role: 0 for role in ROLES}
         self.pairing, self.staleness = pairing_from_parameters(values)
         self.non_finite_results = 0
-        self.internal_errors = 0
         self._zero_stamp_warned = False
         # arrivals and staleness checks read this clock (tests give the node their own)
         self._monotonic: Callable[[], float] = time.monotonic
@@ -102,10 +105,10 @@ class CooperationNode(Node):
         self.output_publishers = output_publishers(self, self._qos, self.outputs)
 
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
-        method = self._on_joint_state_info if by_sequence else self._on_joint_state
-        self.subscriptions_by_role = {role: self.create_subscription(
-            JointState, f"{role}/joint_states", functools.partial(method, role), in_qos, raw=True)
-            for role in ROLES}
+        self.joint_states = {role: JointStateSubscription(
+            self, f"{role}/joint_states", in_qos, by_sequence,
+            functools.partial(self._joint_input, role), functools.partial(self._process, role),
+            functools.partial(self._input_without_model, role)) for role in ROLES}
         self.diagnostics = DiagnosticsPublisher(
             self, f"{self.get_fully_qualified_name()}: cooperation", "", self._fill_status,
             period_s=values["diagnostics_period"])
@@ -142,7 +145,8 @@ class CooperationNode(Node):
                                        deserialize_joint_state)
         part_frame = self._frames["part"] or robots["part"].tip_frame
         tool_frame = self._frames["tool"] or robots["tool"].tip_frame
-        specs = relative_outputs(self.outputs, part_frame, tool_frame, cooperation.n_joints)
+        specs = output_specs(self.outputs, {"part": part_frame, "tool": tool_frame},
+                             cooperation.n_joints)
         output = RowOutputs(self, self._qos, specs, cooperation.relative_layout,
                             self.output_publishers)
         # everything built: apply
@@ -194,27 +198,15 @@ class CooperationNode(Node):
 
     # -- hot path ----------------------------------------------------------------------
 
-    def _on_joint_state_info(self, role: str, data: bytes, info: dict) -> None:
-        if role in self.inputs:
-            self.inputs[role].joint_input.count_lost_before(info)
-        self._on_joint_state(role, data)
+    def _joint_input(self, role: str) -> JointStateIntake | None:
+        entry = self.inputs.get(role)
+        return None if entry is None else entry.joint_input
 
-    def _on_joint_state(self, role: str, data: bytes) -> None:
-        """One serialized JointState of ``role``."""
-        if role not in self.inputs:  # a robot's model not known yet: nothing to pair
-            self.inputs_without_model[role] += 1
-            return
-        try:
-            self._process(role, data)
-        except Exception as exc:  # the node never dies on input: count and report it
-            self.internal_errors += 1
-            self.inputs[role].stream.counter.reject(INTERNAL_ERROR,
-                                                    f"{type(exc).__name__}: {exc}")
-            self.get_logger().error(
-                f"{role}/joint_states processing failed: {type(exc).__name__}: {exc}",
-                throttle_duration_sec=1.0)
+    def _input_without_model(self, role: str) -> None:
+        self.inputs_without_model[role] += 1  # a robot's model not known yet: nothing to pair
 
-    def _process(self, role: str, data: bytes) -> None:
+    def _process(self, role: str, data: bytes) -> Rejection | None:
+        """One serialized JointState of ``role``: taken, paired, the pair published."""
         entry = self.inputs[role]
         joint_input = entry.joint_input
         zero_stamps = joint_input.zero_stamps
@@ -225,17 +217,14 @@ class CooperationNode(Node):
             self.get_logger().warning(f"{role}/joint_states with a zero stamp: paired by the "
                                       "node clock at arrival instead")
         if rejection is not None:
-            self.get_logger().warning(
-                f"{role}/joint_states rejected ({rejection.reason.value}): {rejection.detail}",
-                throttle_duration_sec=1.0)
-            return
+            return rejection
         if self.staleness.arrived(entry.index, self._monotonic()):
             self.get_logger().info(f"{role} robot {entry.robot.name!r} is back")
             self.diagnostics.publish_now()
         row = entry.stream.row
         partner = self.pairing.offer(entry.index, stamp_ns, row.copy(), header_stamp=stamped)
         if partner is None:
-            return
+            return None
         partner_stamp, partner_row = partner
         tool_row, part_row = (row, partner_row) if role == "tool" else (partner_row, row)
         self.cooperation.combine_into(tool_row, part_row, self._row)
@@ -248,8 +237,9 @@ class CooperationNode(Node):
             self.get_logger().warning(
                 f"{RejectReason.NON_FINITE_RESULT.value}: relative kinematics of a pair is not "
                 "finite (values too large); nothing published", throttle_duration_sec=1.0)
-            return
+            return None
         self.pair_rate.count += 1
+        return None
 
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
@@ -277,7 +267,7 @@ class CooperationNode(Node):
             return
         pair_rate = self.pair_rate.take_hz(time.monotonic())
         for role, entry in self.inputs.items():
-            publishers = self.subscriptions_by_role[role].get_publisher_count()
+            publishers = self.joint_states[role].subscription.get_publisher_count()
             entry.joint_input.set_single_publisher(publishers <= 1)
         cooperation_status(self, status, pair_rate, self.get_clock().now().nanoseconds,
                            self._monotonic(), description_report(sources))

@@ -34,30 +34,25 @@ import sys
 import time
 from pathlib import Path
 
-import rclpy
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
-from coop_kinematics import RobotFileError
 from coop_kinematics.ros.cooperation_node import CooperationNode
 from coop_kinematics.ros.demo_monitor import Monitor, print_summary, twist_row
-from coop_kinematics.ros.executors import DEFAULT_EXECUTOR, EXECUTOR_CHOICES, make_executor
-from coop_kinematics.ros.params import ConfigurationError
+from coop_kinematics.ros.executors import (
+    DEFAULT_EXECUTOR,
+    EXECUTOR_CHOICES,
+    positive_number,
+    run_demo,
+    spin_and_print,
+)
 from coop_kinematics.ros.robot_node import RobotKinematicsNode
 from coop_kinematics.ros.sim_node import JointStateSimNode
 
 __all__ = ["main", "parse_args"]
 
 FIRST_TWIST_TIMEOUT_S = 60.0  # no relative twist by then: something is broken
-
-
-def _positive(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
 
 
 def _pose6(text: str) -> list[float]:
@@ -82,18 +77,19 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     )
     parser.add_argument(
         "--duration",
-        type=_positive,
+        type=positive_number,
         default=5.0,
         help="seconds to run, from the first relative twist (default 5)",
     )
     parser.add_argument(
         "--rate",
-        type=_positive,
+        type=positive_number,
         default=100.0,
         help="joint state rate of each simulated robot, Hz (default 100)",
     )
     parser.add_argument(
-        "--print-rate", type=_positive, default=4.0, help="table lines per second (default 4)"
+        "--print-rate", type=positive_number, default=4.0,
+        help="table lines per second (default 4)"
     )
     parser.add_argument("--tool-robot", default="3tr", help="tool robot (default 3tr)")
     parser.add_argument("--part-robot", default="2r", help="part robot (default 2r)")
@@ -110,7 +106,8 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
         help="part robot base pose (default '1.2,0,0,0,0,pi')",
     )
     parser.add_argument(
-        "--max-skew", type=_positive, default=0.005, help="cooperation max_skew, s (default 0.005)"
+        "--max-skew", type=positive_number, default=0.005,
+        help="cooperation max_skew, s (default 0.005)"
     )
     parser.add_argument(
         "--executor",
@@ -129,138 +126,74 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     return parser.parse_args(argv)
 
 
-def _run(options: argparse.Namespace) -> int:
-    context = Context()
-    rclpy.init(context=context)
-    nodes: list[Node] = []
-    executor = None
-    try:
-        for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
-            nodes.append(
-                JointStateSimNode(
-                    namespace=role,
-                    context=context,
-                    parameter_overrides=[
-                        Parameter("robot", value=robot),
-                        Parameter("rate_hz", value=options.rate),
-                        Parameter("executor", value=options.executor),
-                    ],
-                )
-            )
-        # same timer phase for both simulated robots; their stamps are on the same grid of
-        # the node clock (k / rate), as for two robots on one synchronised controller clock
-        for sim in nodes:
-            sim.timer.reset()
-        for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
-            nodes.append(
-                RobotKinematicsNode(
-                    namespace=role,
-                    context=context,
-                    parameter_overrides=[
-                        Parameter("robot", value=robot),
-                        Parameter("executor", value=options.executor),
-                    ],
-                )
-            )
-        coop = CooperationNode(
-            context=context,
-            parameter_overrides=[
-                Parameter("tool_robot", value=options.tool_robot),
-                Parameter("part_robot", value=options.part_robot),
-                Parameter("tool_base_pose", value=options.tool_base),
-                Parameter("part_base_pose", value=options.part_base),
-                Parameter("max_skew", value=options.max_skew),
-                Parameter("executor", value=options.executor),
-            ],
-        )
-        nodes.append(coop)
-        if options.record is not None:
-            from coop_kinematics.ros.bag_recorder import BagRecorder
+def _run(options: argparse.Namespace, context: Context, executor, nodes: list[Node]) -> int:
+    if options.record is not None and options.record.exists():
+        print(f"coop_demo: error: --record: {options.record} exists already", file=sys.stderr)
+        return 2
+    for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
+        nodes.append(JointStateSimNode(namespace=role, context=context, parameter_overrides=[
+            Parameter("robot", value=robot), Parameter("rate_hz", value=options.rate),
+            Parameter("executor", value=options.executor)]))
+    # same timer phase for both simulated robots; their stamps are on the same grid of the
+    # node clock (k / rate), as for two robots on one synchronised controller clock
+    for sim in nodes:
+        sim.timer.reset()
+    for role, robot in (("tool", options.tool_robot), ("part", options.part_robot)):
+        nodes.append(RobotKinematicsNode(namespace=role, context=context, parameter_overrides=[
+            Parameter("robot", value=robot), Parameter("executor", value=options.executor)]))
+    coop = CooperationNode(context=context, parameter_overrides=[
+        Parameter("tool_robot", value=options.tool_robot),
+        Parameter("part_robot", value=options.part_robot),
+        Parameter("tool_base_pose", value=options.tool_base),
+        Parameter("part_base_pose", value=options.part_base),
+        Parameter("max_skew", value=options.max_skew),
+        Parameter("executor", value=options.executor)])
+    nodes.append(coop)
+    if options.record is not None:
+        from coop_kinematics.ros.bag_recorder import BagRecorder
 
-            recorder = BagRecorder(options.record, [t for t, _ in Monitor.TOPICS[:2]],
-                                   context=context)
-            nodes.append(recorder)
-        monitor = Monitor(context)
-        nodes.append(monitor)
-        executor = make_executor(options.executor, context=context)
-        for node in nodes:
-            executor.add_node(node)
+        recorder = BagRecorder(options.record, [t for t, _ in Monitor.TOPICS[:2]],
+                               context=context)
+        nodes.append(recorder)
+    monitor = Monitor(context)
+    nodes.append(monitor)
+    for node in nodes:
+        executor.add_node(node)
+    print(f"coop_demo: tool robot {options.tool_robot} (/tool), part robot "
+          f"{options.part_robot} (/part), {options.rate:g} Hz each, "
+          f"{options.duration:g} s; part base {options.part_base} in world")
+    print("relative twist of the tool seen from the workpiece, in the part frame "
+          f"'{coop.part_frame}' (m/s, rad/s):")
+    print(f"{'t [s]':>7} {'pairs':>7} {'vx':>8} {'vy':>8} {'vz':>8} {'wx':>8} "
+          f"{'wy':>8} {'wz':>8} {'skew[ms]':>8}")
+    end = [time.monotonic() + FIRST_TWIST_TIMEOUT_S, False]  # until the first relative twist
 
-        print(
-            f"coop_demo: tool robot {options.tool_robot} (/tool), part robot "
-            f"{options.part_robot} (/part), {options.rate:g} Hz each, "
-            f"{options.duration:g} s; part base {options.part_base} in world"
-        )
-        print(
-            "relative twist of the tool seen from the workpiece, in the part frame "
-            f"'{coop.part_frame}' (m/s, rad/s):"
-        )
-        print(
-            f"{'t [s]':>7} {'pairs':>7} {'vx':>8} {'vy':>8} {'vz':>8} {'wx':>8} "
-            f"{'wy':>8} {'wz':>8} {'skew[ms]':>8}"
-        )
-        start = time.monotonic()
-        next_print = start + 1.0 / options.print_rate
-        end = start + FIRST_TWIST_TIMEOUT_S  # until the first relative twist
-        counting = False
-        try:
-            while True:
-                now = time.monotonic()
-                if not counting and monitor.counts["/relative_twist"]:
-                    counting = True
-                    end = now + options.duration
-                if now >= next_print:
-                    print(twist_row(now - start, monitor, coop), flush=True)
-                    next_print += 1.0 / options.print_rate
-                if now >= end:
-                    break
-                executor.spin_once(timeout_sec=min(0.05, max(0.0, min(next_print, end) - now)))
-        except (KeyboardInterrupt, ExternalShutdownException):
-            print("interrupted", flush=True)
-        elapsed = time.monotonic() - start
-        print(twist_row(elapsed, monitor, coop), flush=True)
-        print_summary(elapsed, monitor, coop)
-        if options.record is not None:
-            recorder.close()
-            print(f"  recorded {sum(recorder.counts.values())} joint_states into "
-                  f"{options.record} (analyze_bag {options.record} --out DIR)")
-        if monitor.counts["/relative_twist"] == 0:
-            print("coop_demo: error: no relative twist received", file=sys.stderr)
-            return 1
-        if monitor.non_finite:
-            print(
-                f"coop_demo: error: {monitor.non_finite} non-finite relative twists",
-                file=sys.stderr,
-            )
-            return 1
-        return 0
-    finally:
-        for node in nodes:
-            if hasattr(node, "close"):
-                node.close()  # the recorder: its bag is finished even after an error
-        if executor is not None:
-            executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        context.try_shutdown()
+    def end_at(now: float) -> float:
+        if not end[1] and monitor.counts["/relative_twist"]:
+            end[:] = [now + options.duration, True]
+        return end[0]
+
+    elapsed = spin_and_print(executor, options.print_rate,
+                             lambda t: twist_row(t, monitor, coop), end_at)
+    print(twist_row(elapsed, monitor, coop), flush=True)
+    print_summary(elapsed, monitor, coop)
+    if options.record is not None:
+        recorder.close()
+        print(f"  recorded {sum(recorder.counts.values())} joint_states into "
+              f"{options.record} (analyze_bag {options.record} --out DIR)")
+    if monitor.counts["/relative_twist"] == 0:
+        print("coop_demo: error: no relative twist received", file=sys.stderr)
+        return 1
+    if monitor.non_finite:
+        print(f"coop_demo: error: {monitor.non_finite} non-finite relative twists",
+              file=sys.stderr)
+        return 1
+    return 0
 
 
 def main(argv: list[str] | None = None) -> int:
     """Console script ``coop_demo``: 0 after the run, 1 without usable output, 2 on bad args."""
-    if argv is None:
-        argv = sys.argv[1:]
-    try:
-        options = parse_args(argv)
-    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
-        return int(exc.code or 0)
-    if options.record is not None and options.record.exists():
-        print(f"coop_demo: error: --record: {options.record} exists already", file=sys.stderr)
-        return 2
-    try:
-        return _run(options)
-    except (ConfigurationError, RobotFileError) as exc:
-        print(f"coop_demo: error: {exc}", file=sys.stderr)
-        return 2
+    return run_demo("coop_demo", argv, parse_args, _run)
 
 
 if __name__ == "__main__":

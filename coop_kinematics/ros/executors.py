@@ -3,10 +3,11 @@
 What this module offers:
 
 - ``EXECUTOR_CHOICES = ("events", "single_threaded")`` and ``DEFAULT_EXECUTOR``
-  (``"single_threaded"``, rclpy's SingleThreadedExecutor: the only one that gives the
-  message info needed to count lost input exactly; ``"events"`` is
-  ``rclpy.experimental.EventsExecutor``, about 0.6x the CPU per message, see
-  docs/benchmarks.md "Executors", with losses only estimated from stamp gaps).
+  (``coop_kinematics/parameters.py``; ``"single_threaded"``, rclpy's
+  SingleThreadedExecutor: the only one that gives the message info needed to count lost
+  input exactly; ``"events"`` is ``rclpy.experimental.EventsExecutor``, about 0.6x the CPU
+  per message, see docs/benchmarks.md "Executors", with losses only estimated from stamp
+  gaps).
 - ``make_executor(name, context=None)``.
 - ``spin_until_shutdown(executor, context=None, should_stop=None)``: a ``spin_once``
   loop. Use it instead of ``executor.spin()``: on this rclpy (7.1.6) the EventsExecutor's
@@ -29,6 +30,10 @@ What this module offers:
   locations).
 - ``build_whole(node_class)``: ``node_class()``, destroying the half-built node when its
   constructor raises.
+- The demos' ``main`` (``coop_demo``, ``coop_servo_demo``): ``run_demo(prog, argv,
+  parse_args, run)`` (options, a private context, exit code 2 with one line for bad
+  configuration, every node destroyed at the end), ``spin_and_print(executor, print_rate,
+  row, end_at)`` (the live table), ``positive_number`` (an argparse type).
 """
 
 from __future__ import annotations
@@ -36,37 +41,43 @@ from __future__ import annotations
 import argparse
 import contextlib
 import gc
+import math
 import signal
 import sys
 import textwrap
 import threading
+import time
 from collections.abc import Callable, Sequence
 from typing import Any
 
 import rclpy
+from rclpy.context import Context
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.utilities import remove_ros_args
 
-from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
+from coop_kinematics.model.errors import RobotFileError
+from coop_kinematics.parameters import (
+    DEFAULT_EXECUTOR,
+    EXECUTOR_CHOICES,
+    ConfigurationError,
+    ParameterSpec,
+)
 
 __all__ = [
     "DEFAULT_EXECUTOR",
     "EXECUTOR_CHOICES",
     "build_whole",
     "make_executor",
+    "positive_number",
     "ros_args_problem",
+    "run_demo",
     "run_node_main",
+    "spin_and_print",
     "spin_until_shutdown",
 ]
 
-EXECUTOR_CHOICES = ("events", "single_threaded")
-# single_threaded is the default because only it can count lost input exactly (publisher
-# sequence numbers need message info, which rclpy 7.1.6's EventsExecutor cannot deliver):
-# under overload a node must say how much it dropped. events costs about 0.6x the CPU per
-# message (docs/benchmarks.md "Executors") and is one parameter away.
-DEFAULT_EXECUTOR = "single_threaded"
 
 
 def make_executor(name: str = DEFAULT_EXECUTOR, context=None):
@@ -91,17 +102,6 @@ def spin_until_shutdown(
         context = rclpy.get_default_context()
     while context.ok() and not (should_stop is not None and should_stop()):
         executor.spin_once(timeout_sec=period_s)
-
-
-def _configuration_error_types() -> tuple[type[BaseException], ...]:
-    types: list[type[BaseException]] = [ConfigurationError]
-    try:
-        from coop_kinematics import RobotFileError
-
-        types.append(RobotFileError)
-    except ImportError:  # the core is importable in every install; keep the ROS layer usable
-        pass
-    return tuple(types)
 
 
 def _first_line(exc: BaseException) -> str:
@@ -217,7 +217,6 @@ def run_node_main(
     early = _parse_command_line(args, prog, parameters, summary)
     if early is not None:
         return early
-    config_errors = _configuration_error_types()
     node = None
     executor = None
     # Ctrl-C / SIGTERM only set a flag, checked between spin_once calls (<= 0.1 s). rclpy's
@@ -253,7 +252,7 @@ def run_node_main(
         gc.collect()
         gc.freeze()
         spin_until_shutdown(executor, should_stop=stop.is_set)
-    except config_errors as exc:
+    except (ConfigurationError, RobotFileError) as exc:
         print(f"{prog}: error: {exc}", file=sys.stderr)
         return 2
     except (KeyboardInterrupt, ExternalShutdownException):
@@ -267,3 +266,64 @@ def run_node_main(
         for sig, handler in previous.items():
             signal.signal(sig, handler)
     return 0
+
+
+# -- the demos ---------------------------------------------------------------------------
+
+
+def positive_number(text: str) -> float:
+    """argparse type: a finite number > 0."""
+    value = float(text)
+    if not (math.isfinite(value) and value > 0):
+        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
+    return value
+
+
+def run_demo(prog: str, argv: list[str] | None,
+             parse_args: Callable[[list[str]], argparse.Namespace],
+             run: Callable[[argparse.Namespace, Context, Any, list[Node]], int]) -> int:
+    """A demo's ``main``: ``parse_args(argv)`` (``--help``: 0, a usage error: 2), then
+    ``run(options, context, executor, nodes)`` on a new private context and an executor of
+    ``options.executor``; afterwards the executor is shut down and the nodes ``run`` appended
+    to ``nodes`` closed (those with a ``close()``: a recorder finishes its bag even after an
+    error) and destroyed. Returns what ``run`` returns, or 2 with one line on stderr for a
+    ``ConfigurationError`` / ``RobotFileError``."""
+    try:
+        options = parse_args(sys.argv[1:] if argv is None else argv)
+    except SystemExit as exc:  # argparse: --help (0) or a usage error (2)
+        return int(exc.code or 0)
+    context = Context()
+    rclpy.init(context=context)
+    executor = make_executor(options.executor, context=context)
+    nodes: list[Node] = []
+    try:
+        return run(options, context, executor, nodes)
+    except (ConfigurationError, RobotFileError) as exc:
+        print(f"{prog}: error: {exc}", file=sys.stderr)
+        return 2
+    finally:
+        for node in nodes:
+            if hasattr(node, "close"):
+                node.close()
+        executor.shutdown()
+        for node in nodes:
+            node.destroy_node()
+        context.try_shutdown()
+
+
+def spin_and_print(executor: Any, print_rate: float, row: Callable[[float], str],
+                   end_at: Callable[[float], float]) -> float:
+    """Spin ``executor`` until the monotonic time reaches ``end_at(now)`` (asked every turn),
+    printing ``row(seconds since the start)`` ``print_rate`` times a second; Ctrl-C ends it
+    early (``interrupted``). Returns the seconds it ran."""
+    start = time.monotonic()
+    next_print = start + 1.0 / print_rate
+    try:
+        while (now := time.monotonic()) < (end := end_at(now)):
+            if now >= next_print:
+                print(row(now - start), flush=True)
+                next_print += 1.0 / print_rate
+            executor.spin_once(timeout_sec=min(0.05, max(0.0, min(next_print, end) - now)))
+    except (KeyboardInterrupt, ExternalShutdownException):
+        print("interrupted", flush=True)
+    return time.monotonic() - start

@@ -5,19 +5,29 @@
 (``coop_kinematics/streams/joint_state_cdr.py``) and hands any other encoding to
 ``deserialize_joint_state``: rclpy's ``deserialize_message`` into a ``JointStateView``.
 Why the nodes read JointState serialized at all: ``coop_kinematics/ros/outputs.py``.
+
+``JointStateSubscription(node, topic, qos, by_sequence, intake, take, waiting)``: a node's
+serialized ``topic`` subscription, the glue every joint_states node shares: inputs lost
+before the callback counted from the message info, input without a model yet, rejections
+logged, a failure counted and logged, never raised.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 from rclpy.serialization import deserialize_message
 from sensor_msgs.msg import JointState
 
+from coop_kinematics.streams.input_report import INTERNAL_ERROR
 from coop_kinematics.streams.joint_state_cdr import JointStateView
 from coop_kinematics.streams.joint_state_intake import JointStateIntake
 from coop_kinematics.streams.robot_stream import RobotStream
+from coop_kinematics.streams.validation import Rejection
 
-__all__ = ["deserialize_joint_state", "joint_state_intake"]
+__all__ = ["JointStateSubscription", "deserialize_joint_state", "joint_state_intake"]
 
 
 def deserialize_joint_state(data: bytes) -> JointStateView:
@@ -33,3 +43,55 @@ def deserialize_joint_state(data: bytes) -> JointStateView:
 def joint_state_intake(stream: RobotStream) -> JointStateIntake:
     """A node's ``joint_states`` subscription into ``stream`` (see the module docstring)."""
     return JointStateIntake(stream, deserialize_joint_state)
+
+
+class JointStateSubscription:
+    """A node's serialized JointStates on ``topic`` (see the module docstring).
+
+    Each message goes to ``take(data)``, which returns its rejection or None, or to
+    ``waiting()`` while ``intake()`` is None (no model yet). A rejection is logged as a
+    warning, at most once a second; an exception ``take`` raises is counted
+    (``internal_errors``, and an ``internal_error`` rejection of ``intake()``'s stream) and
+    logged as an error, never raised: the node never dies on input. With ``by_sequence`` the
+    callback takes rclpy's message info, and inputs lost before it (gaps in the publisher's
+    sequence numbers) are counted first (``JointStateIntake.count_lost_before``).
+    """
+
+    def __init__(self, node: Any, topic: str, qos: Any, by_sequence: bool,
+                 intake: Callable[[], JointStateIntake | None],
+                 take: Callable[[bytes], Rejection | None], waiting: Callable[[], None]) -> None:
+        self.topic = topic
+        self.internal_errors = 0
+        self._intake, self._take, self._waiting = intake, take, waiting
+        self._logger = node.get_logger()
+        callback = self.on_message_with_info if by_sequence else self.on_message
+        self.subscription = node.create_subscription(JointState, topic, callback, qos, raw=True)
+
+    def on_message_with_info(self, data: bytes, info: dict) -> None:
+        """One message with its info (the single-threaded executor's callback)."""
+        # The info has no publisher id, so gaps are only counted while there is one
+        # publisher (JointStateIntake.set_single_publisher).
+        joint_input = self._intake()
+        if joint_input is not None:
+            joint_input.count_lost_before(info)
+        self.on_message(data)
+
+    def on_message(self, data: bytes) -> None:
+        """One message (the EventsExecutor's callback: rclpy 7.1.6's fails on message info)."""
+        joint_input = self._intake()
+        if joint_input is None:
+            self._waiting()
+            return
+        try:
+            rejection = self._take(data)
+        except Exception as exc:  # the node never dies on input: count and report it
+            self.internal_errors += 1
+            text = f"{type(exc).__name__}: {exc}"
+            joint_input.stream.counter.reject(INTERNAL_ERROR, text)
+            self._logger.error(f"{self.topic} processing failed: {text}",
+                               throttle_duration_sec=1.0)
+            return
+        if rejection is not None:
+            self._logger.warning(
+                f"{self.topic} rejected ({rejection.reason.value}): {rejection.detail}",
+                throttle_duration_sec=1.0)

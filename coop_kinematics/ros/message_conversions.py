@@ -3,13 +3,12 @@
 The nodes' hot paths read and write serialized bytes (``joint_state_input.py``,
 ``outputs.py``); tests, demos and the servo use these: ``stamp_to_ns``, ``fill_pose``,
 ``pose_to_matrix`` (quaternions through ``coop_kinematics/rotation.py``, the conversions the
-nodes and analyze_bag share), ``twist_to_array``, ``accel_to_array``, ``MatrixMessage`` (a
-fixed-shape ``Float64MultiArray`` written in place) and ``matrix_from_multiarray``.
+nodes and analyze_bag share), ``twist_to_array``, ``accel_to_array``, ``matrix_message``
+and ``matrix_from_multiarray`` (a matrix as a ``Float64MultiArray`` and back).
 """
 
 from __future__ import annotations
 
-import array
 from typing import Any
 
 import numpy as np
@@ -19,10 +18,10 @@ from coop_kinematics.output_messages import matrix_dimensions
 from coop_kinematics.rotation import quaternion_from_rotation, quaternion_to_rotation
 
 __all__ = [
-    "MatrixMessage",
     "accel_to_array",
     "fill_pose",
     "matrix_from_multiarray",
+    "matrix_message",
     "pose_to_matrix",
     "stamp_to_ns",
     "twist_to_array",
@@ -46,33 +45,15 @@ def fill_pose(msg: Any, pose: np.ndarray) -> None:
         r00, r01, r02, r10, r11, r12, r20, r21, r22)
 
 
-class MatrixMessage:
-    """A ``Float64MultiArray`` holding one fixed-shape matrix, row-major.
-
-    ``layout.dim`` is ``[rows (size=rows, stride=rows*cols), cols (size=cols,
-    stride=cols)]``, ``data_offset`` 0. ``msg.data`` is an ``array.array('d')`` whose memory
-    is shared with ``self.view`` (a (rows, cols) numpy array), so ``write(m)`` updates the
-    message in place.
-    """
-
-    def __init__(self, rows: int, cols: int) -> None:
-        self.rows = rows
-        self.cols = cols
-        self.msg = Float64MultiArray()
-        self.msg.layout.dim = [
-            MultiArrayDimension(label=label, size=size, stride=stride)
-            for label, size, stride in matrix_dimensions(rows, cols)
-        ]
-        self.msg.layout.data_offset = 0
-        self.msg.data = array.array("d", bytes(8 * rows * cols))
-        # the setter may copy: share memory with the array the message actually holds
-        self._buffer = self.msg.data
-        self.view = np.frombuffer(self._buffer, dtype=np.float64).reshape(rows, cols)
-
-    def write(self, matrix: np.ndarray) -> Float64MultiArray:
-        """Copy ``matrix`` (shape (rows, cols)) into the message; returns the message."""
-        self.view[...] = matrix
-        return self.msg
+def matrix_message(matrix: np.ndarray) -> Float64MultiArray:
+    """A ``Float64MultiArray`` holding the 2-D ``matrix`` row-major: ``layout.dim`` is
+    ``[rows (size=rows, stride=rows*cols), cols (size=cols, stride=cols)]``, ``data_offset``
+    0 (``matrix_from_multiarray`` reads it back)."""
+    rows, cols = matrix.shape
+    msg = Float64MultiArray(data=np.asarray(matrix, dtype=np.float64).ravel().tolist())
+    msg.layout.dim = [MultiArrayDimension(label=label, size=size, stride=stride)
+                      for label, size, stride in matrix_dimensions(rows, cols)]
+    return msg
 
 
 def matrix_from_multiarray(msg: Float64MultiArray) -> np.ndarray:
@@ -97,11 +78,14 @@ def pose_to_matrix(msg: Any) -> np.ndarray:
 
 def twist_to_array(msg: Any) -> np.ndarray:
     """6-vector (linear first) of ``msg.twist`` (TwistStamped)."""
-    lin, ang = msg.twist.linear, msg.twist.angular
-    return np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])
+    return _linear_angular(msg.twist)
 
 
 def accel_to_array(msg: Any) -> np.ndarray:
     """6-vector (linear first) of ``msg.accel`` (AccelStamped)."""
-    lin, ang = msg.accel.linear, msg.accel.angular
+    return _linear_angular(msg.accel)
+
+
+def _linear_angular(vector: Any) -> np.ndarray:
+    lin, ang = vector.linear, vector.angular
     return np.array([lin.x, lin.y, lin.z, ang.x, ang.y, ang.z])

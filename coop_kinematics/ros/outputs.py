@@ -1,7 +1,7 @@
 """The nodes' outputs: messages filled from a flat kinematics row, published serialized.
 
-- ``robot_outputs(...)`` / ``relative_outputs(...)``: the message type, frame ids and row
-  field of each topic of ``robot_kinematics`` / ``cooperation``, from the ROS-free tables of
+- ``output_specs(topics, frames, n_joints)``: the message type, frame ids and row field of
+  each topic of ``robot_kinematics`` or ``cooperation``, from the ROS-free tables of
   ``coop_kinematics/output_messages.py`` (which analyze_bag reads too).
 - ``RowOutputs(node, qos, outputs, layout, publishers=None)``: fixed-size messages
   (PoseStamped, TwistStamped, AccelStamped, VelocityStamped, a Float64MultiArray of fixed
@@ -60,10 +60,10 @@ from coop_kinematics.output_messages import (
     ROBOT_OUTPUT_MESSAGES,
     OutputMessage,
 )
-from coop_kinematics.ros.message_conversions import MatrixMessage
+from coop_kinematics.ros.message_conversions import matrix_message
 from coop_kinematics.serialized_outputs import SerializedOutputs, pack_outputs, prepare
 
-__all__ = ["OUTPUT_TYPES", "RowOutputs", "output_publishers", "relative_outputs", "robot_outputs"]
+__all__ = ["OUTPUT_TYPES", "RowOutputs", "output_publishers", "output_specs"]
 
 _NS_PER_S = 1_000_000_000
 
@@ -133,10 +133,10 @@ _MESSAGE_CLASSES: dict[str, type] = {
     "std_msgs/msg/Float64MultiArray": Float64MultiArray,
 }
 
+_OUTPUT_MESSAGES: dict[str, OutputMessage] = {**ROBOT_OUTPUT_MESSAGES,
+                                               **RELATIVE_OUTPUT_MESSAGES}
 OUTPUT_TYPES: dict[str, type] = {
-    topic: _MESSAGE_CLASSES[message.type_name]
-    for table in (ROBOT_OUTPUT_MESSAGES, RELATIVE_OUTPUT_MESSAGES)
-    for topic, message in table.items()
+    topic: _MESSAGE_CLASSES[message.type_name] for topic, message in _OUTPUT_MESSAGES.items()
 }
 """Each output topic's message class (``coop_kinematics/output_messages.py``'s tables)."""
 
@@ -146,39 +146,25 @@ def output_publishers(node: Any, qos: Any, topics: Sequence[str]) -> dict[str, A
     return {topic: node.create_publisher(OUTPUT_TYPES[topic], topic, qos) for topic in topics}
 
 
-def robot_outputs(topics: Sequence[str], base_frame: str, tip_frame: str,
-                  n_joints: int) -> list[tuple[str, type, Any, str]]:
-    """``RowOutputs`` specs of ``robot_kinematics``' topics (a robot evaluator row's fields,
-    ``ROBOT_OUTPUT_MESSAGES``): ``pose``, ``twist``, ``accel`` in ``base_frame``,
-    ``twist_local``, ``accel_local`` in ``tip_frame``, ``jacobian`` a 6 x ``n_joints``
-    Float64MultiArray."""
-    frames = {"base": base_frame, "tip": tip_frame}
-    return [_output_spec(ROBOT_OUTPUT_MESSAGES[topic], frames, n_joints) for topic in topics]
-
-
-def relative_outputs(topics: Sequence[str], part_frame: str, tool_frame: str,
-                     n_joints: int) -> list[tuple[str, type, Any, str]]:
-    """``RowOutputs`` specs of ``cooperation``'s topics (the relative row's fields,
-    ``RELATIVE_OUTPUT_MESSAGES``): ``relative_pose`` / ``_twist`` / ``_accel`` in
-    ``part_frame``, ``relative_velocity`` the twist as VelocityStamped (body ``tool_frame``,
-    reference ``part_frame``), ``relative_twist_part`` in ``tool_frame``,
-    ``relative_jacobian`` 6 x ``n_joints``."""
-    frames = {"part": part_frame, "tool": tool_frame}
-    return [_output_spec(RELATIVE_OUTPUT_MESSAGES[topic], frames, n_joints) for topic in topics]
-
-
-def _output_spec(message: OutputMessage, frames: dict[str, str],
-                 n_joints: int) -> tuple[str, type, Any, str]:
-    """``(topic, class, prototype, field)``: the prototype carries the frame ids (``frames``:
-    role -> frame id) or, for the Jacobian, the 6 x ``n_joints`` layout."""
-    msg_type = _MESSAGE_CLASSES[message.type_name]
-    if msg_type is Float64MultiArray:
-        prototype = MatrixMessage(6, n_joints).msg
-    else:
-        prototype = msg_type()
-        for key, frame_id in message.frames(frames).items():
-            if key == "header":
-                prototype.header.frame_id = frame_id
-            else:
-                setattr(prototype, key, frame_id)
-    return message.topic, msg_type, prototype, message.field
+def output_specs(topics: Sequence[str], frames: Mapping[str, str],
+                 n_joints: int) -> list[tuple[str, type, Any, str]]:
+    """``RowOutputs`` specs ``(topic, class, prototype, field)`` of ``topics`` (of
+    ``robot_kinematics``, a robot evaluator row's fields, ``ROBOT_OUTPUT_MESSAGES``; or of
+    ``cooperation``, the relative row's, ``RELATIVE_OUTPUT_MESSAGES``): each prototype carries
+    its frame ids (``frames``: role -> frame id; ``base`` and ``tip``, or ``part`` and
+    ``tool``) or, for a Jacobian, its 6 x ``n_joints`` layout."""
+    specs = []
+    for topic in topics:
+        message = _OUTPUT_MESSAGES[topic]
+        msg_type = _MESSAGE_CLASSES[message.type_name]
+        if msg_type is Float64MultiArray:
+            prototype = matrix_message(np.zeros((6, n_joints)))
+        else:
+            prototype = msg_type()
+            for key, frame_id in message.frames(frames).items():
+                if key == "header":
+                    prototype.header.frame_id = frame_id
+                else:
+                    setattr(prototype, key, frame_id)
+        specs.append((topic, msg_type, prototype, message.field))
+    return specs

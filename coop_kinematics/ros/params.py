@@ -59,60 +59,42 @@ __all__ = [
 ]
 
 
-_TYPE_NAMES = {
-    ParameterType.PARAMETER_BOOL: "bool",
-    ParameterType.PARAMETER_INTEGER: "integer",
-    ParameterType.PARAMETER_DOUBLE: "double",
-    ParameterType.PARAMETER_STRING: "string",
-    ParameterType.PARAMETER_STRING_ARRAY: "string array",
-    ParameterType.PARAMETER_DOUBLE_ARRAY: "double array",
-    ParameterType.PARAMETER_INTEGER_ARRAY: "integer array",
-    ParameterType.PARAMETER_BOOL_ARRAY: "bool array",
+# each ParameterType by the name ``ParameterSpec.type_name`` gives its default's type
+_TYPES = {
+    "bool": ParameterType.PARAMETER_BOOL,
+    "integer": ParameterType.PARAMETER_INTEGER,
+    "double": ParameterType.PARAMETER_DOUBLE,
+    "string": ParameterType.PARAMETER_STRING,
+    "string array": ParameterType.PARAMETER_STRING_ARRAY,
+    "double array": ParameterType.PARAMETER_DOUBLE_ARRAY,
+    "integer array": ParameterType.PARAMETER_INTEGER_ARRAY,
+    "bool array": ParameterType.PARAMETER_BOOL_ARRAY,
 }
-
-
-def _parameter_type(default: Any) -> int:
-    if isinstance(default, bool):
-        return ParameterType.PARAMETER_BOOL
-    if isinstance(default, int):
-        return ParameterType.PARAMETER_INTEGER
-    if isinstance(default, float):
-        return ParameterType.PARAMETER_DOUBLE
-    if isinstance(default, str):
-        return ParameterType.PARAMETER_STRING
-    if isinstance(default, (list, tuple)) and default:
-        first = default[0]
-        if isinstance(first, str):
-            return ParameterType.PARAMETER_STRING_ARRAY
-        if isinstance(first, float):
-            return ParameterType.PARAMETER_DOUBLE_ARRAY
-        if isinstance(first, bool):
-            return ParameterType.PARAMETER_BOOL_ARRAY
-        if isinstance(first, int):
-            return ParameterType.PARAMETER_INTEGER_ARRAY
-    raise TypeError(f"unsupported parameter default {default!r}")
-
-
-# the parameter types accepted for a spec's type, besides the type itself
-_ACCEPTED_AS = {
-    ParameterType.PARAMETER_DOUBLE_ARRAY: (ParameterType.PARAMETER_INTEGER_ARRAY,),
-}
-
-
-def _type_accepted(spec_type: int, value_type: int) -> bool:
-    return value_type == spec_type or value_type in _ACCEPTED_AS.get(spec_type, ())
-
-
-def _as_spec_type(spec_type: int, value: Any) -> Any:
-    """``value`` (already of an accepted type) converted to the spec's type (ints -> floats)."""
-    if spec_type == ParameterType.PARAMETER_DOUBLE_ARRAY:
-        return [float(v) for v in value]
-    return value
+_TYPE_NAMES = {ptype: name for name, ptype in _TYPES.items()}
 
 
 def parameter_type(spec: ParameterSpec) -> int:
     """The rcl_interfaces ParameterType of ``spec`` (from its default)."""
-    return _parameter_type(spec.default)
+    return _TYPES[spec.type_name]
+
+
+def _integers_for_doubles(spec: ParameterSpec, param: Parameter) -> bool:
+    return (parameter_type(spec) == ParameterType.PARAMETER_DOUBLE_ARRAY
+            and param.type_.value == ParameterType.PARAMETER_INTEGER_ARRAY)
+
+
+def _type_accepted(spec: ParameterSpec, param: Parameter) -> bool:
+    """``param`` is of the spec's type, or an integer array for a double array."""
+    return param.type_.value == parameter_type(spec) or _integers_for_doubles(spec, param)
+
+
+def _spec_value(spec: ParameterSpec, param: Parameter) -> Any:
+    """``param``'s value as the spec takes it: arrays as lists, integers given for a double
+    array as floats."""
+    value = param.value
+    if isinstance(value, tuple) or hasattr(value, "tolist"):
+        value = list(value)
+    return [float(v) for v in value] if _integers_for_doubles(spec, param) else value
 
 
 def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
@@ -128,7 +110,7 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
         additional_constraints="; ".join(constraints),
         read_only=spec.read_only,
         # double arrays also take integer arrays (converted): the type is checked here
-        dynamic_typing=ptype in _ACCEPTED_AS,
+        dynamic_typing=ptype == ParameterType.PARAMETER_DOUBLE_ARRAY,
     )
     if spec.minimum is not None or spec.maximum is not None:
         if ptype in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
@@ -178,18 +160,13 @@ def declare_parameters(node, specs: Sequence[ParameterSpec]) -> dict[str, Any]:
             raise ConfigurationError(f"parameter '{spec.name}': {problem}") from exc
         except ParameterException as exc:
             raise ConfigurationError(f"parameter '{spec.name}': {exc}") from exc
-        if param.value is not None and not _type_accepted(parameter_type(spec), param.type_.value):
+        if param.value is not None and not _type_accepted(spec, param):
             raise ConfigurationError(
                 f"parameter '{spec.name}': expected {spec.type_name}, "
                 f"got {_describe_value(param)}"
             )
-        value = param.value
-        if isinstance(value, tuple) or hasattr(value, "tolist"):
-            value = list(value)
-        problem = validate_parameter_value(spec, value)  # None: no value given
-        if problem is None:
-            value = _as_spec_type(parameter_type(spec), value)
-            problem = validate_parameter_value(spec, value)
+        value = _spec_value(spec, param)
+        problem = validate_parameter_value(spec, value)  # param.value None: no value given
         if problem is not None:
             raise ConfigurationError(f"parameter '{spec.name}': {problem}")
         values[spec.name] = value
@@ -210,15 +187,12 @@ def install_runtime_validation(
             spec = by_name.get(param.name)
             if spec is None:
                 continue
-            if not _type_accepted(parameter_type(spec), param.type_.value):
+            if not _type_accepted(spec, param):
                 return SetParametersResult(
                     successful=False,
                     reason=f"parameter '{param.name}': expected {spec.type_name}",
                 )
-            value = param.value
-            if isinstance(value, tuple) or hasattr(value, "tolist"):
-                value = list(value)
-            value = _as_spec_type(parameter_type(spec), value)
+            value = _spec_value(spec, param)
             problem = validate_parameter_value(spec, value)
             if problem is not None:
                 return SetParametersResult(

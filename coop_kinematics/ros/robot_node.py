@@ -21,22 +21,22 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 
 from coop_kinematics.parameters import (
     ROBOT_OUTPUTS,
     description_parameter_specs,
     estimator_config,
     input_config_changed,
+    joint_state_input_specs,
     robot_kinematics_method_specs,
     robot_output_specs,
     robot_singularity_specs,
+    runtime_specs,
 )
 from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, robot_status
 from coop_kinematics.ros.executors import run_node_main
-from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.joint_state_input import deserialize_joint_state
-from coop_kinematics.ros.outputs import RowOutputs, output_publishers, robot_outputs
+from coop_kinematics.ros.joint_state_input import JointStateSubscription, deserialize_joint_state
+from coop_kinematics.ros.outputs import RowOutputs, output_publishers, output_specs
 from coop_kinematics.ros.params import declare_parameters, install_runtime_validation
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import (
@@ -46,13 +46,13 @@ from coop_kinematics.ros.robot_description import (
 )
 from coop_kinematics.streams import RobotStream
 from coop_kinematics.streams.input_report import (
-    INTERNAL_ERROR,
     LOSS_COUNTING_SEQUENCE,
     LOSS_COUNTING_STAMPS,
     acceleration_source_text,
     velocity_source_text,
 )
 from coop_kinematics.streams.joint_state_intake import continued_input
+from coop_kinematics.streams.validation import Rejection
 
 __all__ = ["OUTPUTS", "PARAMETERS", "RobotKinematicsNode", "main"]
 
@@ -98,13 +98,13 @@ class RobotKinematicsNode(Node):
         self._zero_stamp_warned = False
         self._qos = output_qos(values["output_depth"])
         self.output_publishers = output_publishers(self, self._qos, self.outputs)
-        self.subscription = self.create_subscription(
-            JointState,
-            "joint_states",
-            self._on_joint_state if by_sequence else self._on_joint_state_no_info,
+        self.robot = self.stream = self.joint_input = None  # until _use_robot
+        self.joint_states = JointStateSubscription(
+            self, "joint_states",
             joint_state_qos(values["joint_states_qos"], values["joint_states_depth"]),
-            raw=True,
-        )
+            by_sequence, lambda: self.joint_input, self._process,
+            lambda: self.robot_description.input_while_waiting())
+        self.subscription = self.joint_states.subscription
         self.diagnostics = DiagnosticsPublisher(
             self,
             f"{self.get_fully_qualified_name()}: kinematics",
@@ -114,7 +114,6 @@ class RobotKinematicsNode(Node):
         )
         # the robot: from the parameters now, or from the robot_description topic when it
         # arrives (issue 16); _use_robot builds everything that depends on it
-        self.robot = self.stream = self.joint_input = None
         self.robot_description = robot_or_description(
             self, values, "", "robot_description", self._use_robot,
             lambda: None if self.stream is None else self.stream.validator.last_names,
@@ -133,7 +132,8 @@ class RobotKinematicsNode(Node):
         stream = RobotStream(robot, **self._stream_args)
         base_frame = self._frames[0] or robot.base_frame
         tip_frame = self._frames[1] or robot.tip_frame
-        specs = robot_outputs(self.outputs, base_frame, tip_frame, robot.n_joints)
+        specs = output_specs(self.outputs, {"base": base_frame, "tip": tip_frame},
+                             robot.n_joints)
         output = RowOutputs(self, self._qos, specs, stream.layout, self.output_publishers)
         joint_input = continued_input(stream, self.joint_input, False, deserialize_joint_state)
         self.stream, self.joint_input, self.output = stream, joint_input, output
@@ -162,34 +162,10 @@ class RobotKinematicsNode(Node):
 
     # -- hot path ------------------------------------------------------------------------
 
-    def _on_joint_state_no_info(self, data: bytes) -> None:
-        if self.robot is None:  # no model yet: nothing to compute, nothing published
-            self.robot_description.input_while_waiting()
-            return
-        try:
-            self._process(data)
-        except Exception as exc:  # the node never dies on input: count and report it
-            self._internal_error(exc)
-
-    def _on_joint_state(self, data: bytes, info: dict) -> None:
-        # Input lost before this callback (the keep-last queue overwrote it under overload,
-        # or best effort lost it) shows as a gap in the publisher's sequence numbers. The
-        # info has no publisher id, so gaps are only counted while there is one publisher.
-        if self.robot is not None:
-            self.joint_input.count_lost_before(info)
-        self._on_joint_state_no_info(data)
-
     def _now_ns(self) -> int:
         return self.get_clock().now().nanoseconds
 
-    def _internal_error(self, exc: Exception) -> None:
-        self.stream.counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
-        self.get_logger().error(
-            f"joint_states processing failed: {type(exc).__name__}: {exc}",
-            throttle_duration_sec=1.0,
-        )
-
-    def _process(self, data: bytes) -> None:
+    def _process(self, data: bytes) -> Rejection | None:
         """One serialized JointState: through the stream (counted there), then published."""
         stamp_ns, rejection = self.joint_input.take_serialized(data, self._now_ns)
         if self.joint_input.zero_stamps and not self._zero_stamp_warned:
@@ -197,14 +173,9 @@ class RobotKinematicsNode(Node):
             self.get_logger().warning(
                 "joint_states with a zero stamp: outputs are stamped with the node clock"
             )
-        if rejection is not None:
-            self.get_logger().warning(
-                f"joint_states rejected ({rejection.reason.value}): {rejection.detail}",
-                throttle_duration_sec=1.0,
-            )
-            return
-        # the stream checked the whole row: every published value is finite
-        self.output.publish(self.stream.row, stamp_ns)
+        if rejection is None:  # the stream checked the whole row: every value is finite
+            self.output.publish(self.stream.row, stamp_ns)
+        return rejection
 
     # -- diagnostics ---------------------------------------------------------------------
 

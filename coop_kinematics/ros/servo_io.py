@@ -28,6 +28,7 @@ from coop_kinematics.servo import (
     pose_command,
     twist_command,
 )
+from coop_kinematics.servo.parameters import COMMAND_OUT_TYPES
 from coop_kinematics.streams.estimator import EstimatorConfig
 from coop_kinematics.streams.robot_stream import RobotStream
 from coop_kinematics.streams.validation import Rejection
@@ -39,8 +40,6 @@ __all__ = [
     "pose_command_from_message",
     "twist_command_from_message",
 ]
-
-COMMAND_OUT_TYPES = ("velocities", "trajectory")
 
 
 def twist_command_from_message(msg: TwistStamped, part_frame: str, tool_frame: str

@@ -1,137 +1,31 @@
-"""Parameters of ``cooperative_servo`` and what they build: the robots' limits, the law's config.
-
-The robots are chosen as in ``cooperation``, with the same parameters (``tool_robot``,
-``part_robot``, ``*_robot_description``, ``*_base_link``, ``*_tip_link``, ``tool_base_pose``,
-``part_base_pose``, ``world_frame``, ``part_frame``, ``tool_frame``: the very specs of
-:mod:`coop_kinematics.ros.cooperation_node`, read-only here). ``joint_limits(values, role,
-robot)`` merges the ``<role>_*_limits`` overrides with the robot description's limits;
-``servo_config(values)`` builds the law's :class:`~coop_kinematics.servo.ServoConfig`. Both
-raise :class:`~coop_kinematics.ros.params.ConfigurationError` naming the parameter.
+"""``cooperative_servo``'s parameters: the servo's (``coop_kinematics/servo/parameters.py``,
+ROS-free), the collision ones (``ros/collision_parameters.py``) and the runtime ones, in that
+order (``PARAMETERS``); ``SUMMARY`` (its ``--help``); ``servo_for_pair(values, robots,
+limits)``: the servo the parameters build for two robots. Errors are
+:class:`~coop_kinematics.parameters.ConfigurationError` naming the parameter.
 """
 
 from __future__ import annotations
 
-import math
 from collections.abc import Mapping
-from dataclasses import replace
 from typing import Any
 
-import numpy as np
-
 from coop_kinematics.cooperation import Cooperation
-from coop_kinematics.parameters import description_parameter_specs
-from coop_kinematics.ros import cooperation_node
+from coop_kinematics.parameters import ConfigurationError, base_pose_matrix, runtime_specs
 from coop_kinematics.ros.collision_parameters import COLLISION_PARAMETERS, collision_scene
-from coop_kinematics.ros.cooperation_node import base_pose_matrix
-from coop_kinematics.ros.input_parameters import joint_state_input_specs, runtime_specs
-from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
-from coop_kinematics.ros.servo_io import COMMAND_OUT_TYPES
-from coop_kinematics.servo import CooperativeServo, JointLimitSet, ServoConfig, limits_from_model
-
-__all__ = ["LIMIT_KINDS", "PARAMETERS", "SUMMARY", "joint_limits", "servo_config", "servo_for_pair",
-           "velocities_by_name"]
-
-LIMIT_KINDS = ("lower", "upper", "velocity", "acceleration")
-_COOPERATION = {spec.name: spec for spec in cooperation_node.PARAMETERS}
-_INPUT = {spec.name: spec for spec in joint_state_input_specs()}
-_LIMIT_TEXT = {
-    "lower": "Lower position limits (rad or m)",
-    "upper": "Upper position limits (rad or m)",
-    "velocity": "Velocity limits (rad/s or m/s, > 0; every joint needs a finite one)",
-    "acceleration": "Acceleration limits (rad/s^2 or m/s^2, > 0; inf = steps allowed)",
-}
-
-
-def _limit_specs(role: str) -> tuple[ParameterSpec, ...]:
-    return tuple(
-        ParameterSpec(
-            f"{role}_{kind}_limits",
-            [math.nan],
-            f"{_LIMIT_TEXT[kind]} of the {role} robot's joints, model order: one value for "
-            "every joint or one per joint; NaN = the robot description's value (URDF <limit>, "
-            "robot-file limits; none where it gives none), inf = no limit.",
-        )
-        for kind in LIMIT_KINDS
-    )
-
-
-PARAMETERS = (
-    *description_parameter_specs("tool_", "3tr", "tool/robot_description"),
-    *description_parameter_specs("part_", "2r", "part/robot_description"),
-    *(replace(_COOPERATION[name], read_only=True)
-      for name in ("tool_base_pose", "part_base_pose", "world_frame")),
-    replace(_COOPERATION["part_frame"],
-            description="The part frame: the frame_id of relative_pose_cmd and of part-frame "
-            "twist commands; empty: the part robot's tip frame."),
-    replace(_COOPERATION["tool_frame"],
-            description="The tool frame: the frame_id of tool-frame twist commands (rotated "
-            "into the part frame); empty: the tool robot's tip frame."),
-    ParameterSpec(
-        "publish_period", 0.01,
-        "Servo period (s): one command per robot every period, from the latest joint states.",
-        minimum=1e-4, maximum=1.0),
-    ParameterSpec(
-        "command_out_type", "velocities",
-        "'velocities': <role>/commands (Float64MultiArray, for JointGroupVelocityController); "
-        "'trajectory': <role>/joint_trajectory (JointTrajectory, one point a period ahead).",
-        choices=COMMAND_OUT_TYPES),
-    ParameterSpec(
-        "command_timeout", 0.1,
-        "A command whose stamp is older than this (s) stops counting: both robots decelerate "
-        "to zero. A zero stamp means the arrival time.",
-        minimum=1e-3, maximum=60.0),
-    ParameterSpec(
-        "stale_timeout", 0.25,
-        "A robot with no accepted joint_states for longer than this (s) is stale: both robots "
-        "decelerate to zero, state 'stale'.",
-        minimum=1e-3, maximum=3600.0),
-    ParameterSpec(
-        "singularity_threshold", 0.1,
-        "Singular values of the (weighted) relative Jacobian below this are damped "
-        "(Chiaverini 1997 eq. 15); state 'singular'. 0 = no damping.",
-        minimum=0.0, maximum=100.0),
-    ParameterSpec(
-        "max_damping", 0.1,
-        "Damping factor lambda_max at a zero singular value; equal to singularity_threshold, "
-        "no direction's gain exceeds 1/singularity_threshold.",
-        minimum=0.0, maximum=100.0),
-    ParameterSpec(
-        "part_motion_share", 0.5,
-        "Where the pair is redundant, how much of the motion the part robot takes: 0 = none "
-        "(tool only), 1 = all; no effect on an exactly determined pair such as 3TR + 2R.",
-        minimum=0.0, maximum=1.0),
-    ParameterSpec(
-        "nullspace_gain", 1.0,
-        "Rate (1/s) of the null-space pull toward mid-range of joints with finite position "
-        "limits, for redundant pairs (more than 6 joints); 0 = off.",
-        minimum=0.0, maximum=1000.0),
-    ParameterSpec(
-        "pose_gain", 10.0,
-        "Proportional gain (1/s) on the pose error of relative_pose_cmd; pose_gain x "
-        "publish_period must be <= 1.",
-        minimum=0.0, maximum=1.0e4),
-    ParameterSpec(
-        "pose_feedforward", True,
-        "Add the twist between successive pose targets (within command_timeout) to the "
-        "proportional term."),
-    *_limit_specs("tool"),
-    *_limit_specs("part"),
-    ParameterSpec(
-        "halt_message_count", 4,
-        "Zero commands published once at rest (idle or stale) before going quiet; 0 = keep "
-        "publishing every period.",
-        minimum=0, maximum=1000000),
-    *(replace(_INPUT[name], read_only=True)
-      for name in ("max_abs_joint_value", "joint_states_qos", "joint_states_depth")),
-    ParameterSpec(
-        "command_qos", "sensor_data",
-        "relative_twist_cmd / relative_pose_cmd subscription QoS (keep last 10): "
-        "'sensor_data' (best effort, matches every publisher) or 'reliable'.",
-        choices=_INPUT["joint_states_qos"].choices),
-    *COLLISION_PARAMETERS,
-    *runtime_specs(),
+from coop_kinematics.servo import CooperativeServo, JointLimitSet
+from coop_kinematics.servo.parameters import (
+    SERVO_PARAMETERS,
+    joint_limits,
+    servo_config,
+    velocities_by_name,
 )
 
+# joint_limits, servo_config and velocities_by_name: for ros/servo_node.py
+__all__ = ["PARAMETERS", "SUMMARY", "joint_limits", "servo_config", "servo_for_pair",
+           "velocities_by_name"]
+
+PARAMETERS = (*SERVO_PARAMETERS, *COLLISION_PARAMETERS, *runtime_specs())
 
 SUMMARY = (
     "Drives the tool robot and the part robot so that the tool moves relative to the part as "
@@ -140,50 +34,6 @@ SUMMARY = (
     "publishes <role>/commands or <role>/joint_trajectory, ~/status, ~/collision_markers "
     "and /diagnostics."
 )
-
-
-def joint_limits(values: Mapping[str, Any], role: str, robot: Any) -> JointLimitSet:
-    """The ``role`` robot's limits: the ``<role>_*_limits`` overrides over the description's."""
-    described = limits_from_model(robot)  # the model's limits (URDF, YAML, built-ins)
-    n = robot.n_joints
-    chosen = {}
-    for kind in LIMIT_KINDS:
-        name = f"{role}_{kind}_limits"
-        given = list(values[name])
-        if len(given) not in (1, n):
-            raise ConfigurationError(
-                f"parameter '{name}': expected 1 or {n} values (joints "
-                f"{list(robot.joint_names)}), got {len(given)}")
-        given_array = np.array(given * n if len(given) == 1 else given, dtype=float)
-        chosen[kind] = np.where(np.isnan(given_array), getattr(described, kind), given_array)
-    for i, joint in enumerate(robot.joint_names):
-        velocity = chosen["velocity"][i]
-        if not (math.isfinite(velocity) and velocity > 0.0):
-            raise ConfigurationError(
-                f"parameter '{role}_velocity_limits': joint '{joint}' has no finite velocity "
-                f"limit > 0 (got {velocity}; the robot description gives "
-                f"{described.velocity[i]}): give one")
-    try:
-        return JointLimitSet(**chosen)
-    except ValueError as exc:
-        raise ConfigurationError(f"parameters '{role}_*_limits': {exc}") from exc
-
-
-def servo_config(values: Mapping[str, Any]) -> ServoConfig:
-    """The law's settings from the parameters."""
-    try:
-        return ServoConfig(
-            period_s=values["publish_period"],
-            command_timeout_s=values["command_timeout"],
-            singularity_threshold=values["singularity_threshold"],
-            max_damping=values["max_damping"],
-            part_motion_share=values["part_motion_share"],
-            nullspace_gain=values["nullspace_gain"],
-            pose_gain=values["pose_gain"],
-            pose_feedforward=values["pose_feedforward"],
-        )
-    except ValueError as exc:
-        raise ConfigurationError(f"parameters 'pose_gain'/'publish_period': {exc}") from exc
 
 
 def servo_for_pair(values: Mapping[str, Any], robots: Mapping[str, Any],
@@ -202,18 +52,3 @@ def servo_for_pair(values: Mapping[str, Any], robots: Mapping[str, Any],
     except ValueError as exc:  # the damper does not fit the period
         raise ConfigurationError(f"parameters 'collision_gain' / 'publish_period': {exc}"
                                  ) from exc
-
-
-def velocities_by_name(previous: np.ndarray, old: Mapping[str, Any],
-                       new: Mapping[str, Any]) -> np.ndarray:
-    """A servo's joint velocities ``previous`` (robots ``old``, tool first) carried by joint
-    name into the joint order of the robots ``new`` (0 for a joint ``old`` has not)."""
-    before = {}
-    start = 0
-    for role in ("tool", "part"):
-        names = old[role].joint_names
-        for i, name in enumerate(names):
-            before[(role, name)] = previous[start + i]
-        start += len(names)
-    return np.array([before.get((role, name), 0.0) for role in ("tool", "part")
-                     for name in new[role].joint_names])
