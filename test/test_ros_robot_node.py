@@ -21,7 +21,13 @@ from coop_kinematics.ros.message_conversions import (
 from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.ros.robot_node import OUTPUTS, RobotKinematicsNode
 from coop_kinematics.streams import DerivativeEstimator, EstimatorConfig
-from coop_kinematics.streams.input_report import ERROR, LOSS_COUNTING_STAMPS, WARN
+from coop_kinematics.streams.input_report import (
+    ERROR,
+    LOSS_COUNTING_STAMPS,
+    WARN,
+    acceleration_source_text,
+    velocity_source_text,
+)
 from coop_kinematics.testing import RosHarness, joint_state
 
 S = 1_000_000_000
@@ -135,7 +141,7 @@ def test_constant_joint_accelerations_give_exact_accelerations(ros, with_velocit
             rig.send(joint_state(robot.joint_names, q, velocity, stamp_ns=stamp0 + k * 10_000_000))
         assert_outputs_match(rig, robot, q, qd, a, stamp0 + 39 * 10_000_000)
         expected = "from JointState.velocity" if with_velocity else "estimated from positions"
-        assert rig.node.velocity_source_text().startswith(expected)
+        assert velocity_source_text(rig.node.stream).startswith(expected)
     finally:
         rig.close()
 
@@ -616,7 +622,7 @@ def test_zero_acceleration_mode_publishes_jdot_qd_only(ros):
         for k, speed in enumerate((1.0, 3.0)):  # velocities change: an estimate would not be 0
             rig.send(joint_state(robot.joint_names, q, [v * speed for v in qd], stamp_ns=S + k))
         assert_outputs_match(rig, robot, q, [3.0 * v for v in qd], [0.0, 0.0, 0.0], S + 1)
-        assert rig.node.acceleration_source_text() == "zero (acceleration_mode=zero)"
+        assert acceleration_source_text(rig.node.stream.config) == "zero (acceleration_mode=zero)"
     finally:
         rig.close()
 

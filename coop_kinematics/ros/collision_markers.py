@@ -25,8 +25,8 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from coop_kinematics.collision import CollisionQueryError, CollisionScene
 from coop_kinematics.model.collision import Box, Capsule, ConvexMesh, Cylinder, HalfSpace, Sphere
+from coop_kinematics.ros.message_conversions import fill_pose
 from coop_kinematics.ros.qos import output_qos
-from coop_kinematics.rotation import quaternion_from_rotation
 
 __all__ = ["CollisionMarkers", "distance_colour"]
 
@@ -39,16 +39,6 @@ def distance_colour(d: float, safety: float, influence: float) -> tuple[float, f
     """Red at d <= d_s, yellow half way, green at d >= d_i (r, g, b)."""
     t = float(np.clip((d - safety) / (influence - safety), 0.0, 1.0))
     return (min(1.0, 2.0 * (1.0 - t)), min(1.0, 2.0 * t), 0.0)
-
-
-def _set_pose(marker: Marker, pose: np.ndarray) -> None:
-    r = pose[:3, :3]
-    x, y, z, w = quaternion_from_rotation(r[0, 0], r[0, 1], r[0, 2], r[1, 0], r[1, 1],
-                                          r[1, 2], r[2, 0], r[2, 1], r[2, 2])
-    o = marker.pose.orientation
-    o.x, o.y, o.z, o.w = float(x), float(y), float(z), float(w)
-    p = marker.pose.position
-    p.x, p.y, p.z = (float(v) for v in pose[:3, 3])
 
 
 class CollisionMarkers:
@@ -135,7 +125,7 @@ class CollisionMarkers:
         for marker, k, offset in self._placed:
             body_pose = poses[scene.names[k]]
             # a half-space's pose is the world's: its slab is placed by the offset alone
-            _set_pose(marker, offset if scene.bodies[k].side == 2 and isinstance(
+            fill_pose(marker, offset if scene.bodies[k].side == 2 and isinstance(
                 scene.bodies[k].body.shape, HalfSpace) else body_pose @ offset)
             marker.header.stamp = stamp
         points, colours = [], []

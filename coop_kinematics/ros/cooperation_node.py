@@ -86,9 +86,7 @@ class CooperationNode(Node):
         self.outputs = tuple(values["outputs"])
         self._base_values = {key: list(values[key]) for key in BASE_POSE_KEYS}
         config = estimator_config(values)
-        # Losses as in robot_kinematics: with the single-threaded executor from gaps in the
-        # publisher's sequence numbers (the message info; the EventsExecutor of rclpy 7.1.6
-        # fails on (msg, info) callbacks), else estimated from gaps in the header stamps.
+        # input lost before the callback: see JointStateSubscription
         by_sequence = values["executor"] != "events"
         self.loss_counting = LOSS_COUNTING_SEQUENCE if by_sequence else LOSS_COUNTING_STAMPS
         self._stream_args = {"config": config, "max_abs_value": values["max_abs_joint_value"],

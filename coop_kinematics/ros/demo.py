@@ -73,56 +73,26 @@ def parse_args(argv: list[str] | None) -> argparse.Namespace:
     parser = argparse.ArgumentParser(
         prog="coop_demo",
         description="Two simulated robots, their kinematics nodes and the cooperation node in "
-        "one process; prints the tool's twist relative to the workpiece.",
-    )
-    parser.add_argument(
-        "--duration",
-        type=positive_number,
-        default=5.0,
-        help="seconds to run, from the first relative twist (default 5)",
-    )
-    parser.add_argument(
-        "--rate",
-        type=positive_number,
-        default=100.0,
-        help="joint state rate of each simulated robot, Hz (default 100)",
-    )
-    parser.add_argument(
-        "--print-rate", type=positive_number, default=4.0,
-        help="table lines per second (default 4)"
-    )
+        "one process; prints the tool's twist relative to the workpiece.")
+    parser.add_argument("--duration", type=positive_number, default=5.0,
+                        help="seconds to run, from the first relative twist (default 5)")
+    parser.add_argument("--rate", type=positive_number, default=100.0,
+                        help="joint state rate of each simulated robot, Hz (default 100)")
+    parser.add_argument("--print-rate", type=positive_number, default=4.0,
+                        help="table lines per second (default 4)")
     parser.add_argument("--tool-robot", default="3tr", help="tool robot (default 3tr)")
     parser.add_argument("--part-robot", default="2r", help="part robot (default 2r)")
-    parser.add_argument(
-        "--tool-base",
-        type=_pose6,
-        default=[0.0] * 6,
-        help="tool robot base pose 'x,y,z,roll,pitch,yaw' (default 0s)",
-    )
-    parser.add_argument(
-        "--part-base",
-        type=_pose6,
-        default=[1.2, 0.0, 0.0, 0.0, 0.0, math.pi],
-        help="part robot base pose (default '1.2,0,0,0,0,pi')",
-    )
-    parser.add_argument(
-        "--max-skew", type=positive_number, default=0.005,
-        help="cooperation max_skew, s (default 0.005)"
-    )
-    parser.add_argument(
-        "--executor",
-        choices=EXECUTOR_CHOICES,
-        default=DEFAULT_EXECUTOR,
-        help=f"executor (default {DEFAULT_EXECUTOR})",
-    )
-    parser.add_argument(
-        "--record",
-        type=Path,
-        default=None,
-        metavar="DIR",
-        help="also record /tool/joint_states and /part/joint_states into a new rosbag2 "
-        "directory DIR (for analyze_bag)",
-    )
+    parser.add_argument("--tool-base", type=_pose6, default=[0.0] * 6,
+                        help="tool robot base pose 'x,y,z,roll,pitch,yaw' (default 0s)")
+    parser.add_argument("--part-base", type=_pose6, default=[1.2, 0.0, 0.0, 0.0, 0.0, math.pi],
+                        help="part robot base pose (default '1.2,0,0,0,0,pi')")
+    parser.add_argument("--max-skew", type=positive_number, default=0.005,
+                        help="cooperation max_skew, s (default 0.005)")
+    parser.add_argument("--executor", choices=EXECUTOR_CHOICES, default=DEFAULT_EXECUTOR,
+                        help=f"executor (default {DEFAULT_EXECUTOR})")
+    parser.add_argument("--record", type=Path, default=None, metavar="DIR",
+                        help="also record /tool/joint_states and /part/joint_states into a "
+                        "new rosbag2 directory DIR (for analyze_bag)")
     return parser.parse_args(argv)
 
 

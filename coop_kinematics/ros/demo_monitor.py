@@ -11,8 +11,7 @@
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.context import Context
@@ -21,6 +20,7 @@ from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from coop_kinematics.ros.cooperation_node import CooperationNode
+from coop_kinematics.ros.message_conversions import stamp_to_ns, twist_to_array
 
 __all__ = ["LEVEL_NAMES", "MONITOR_QOS", "Monitor", "print_summary", "twist_row"]
 
@@ -62,14 +62,13 @@ class Monitor(Node):
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on(self, topic: str, msg) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_to_ns(msg.header.stamp)
         self.counts[topic] += 1
         self.first_ns.setdefault(topic, stamp)
         self.last_ns[topic] = max(stamp, self.last_ns.get(topic, stamp))
         if topic == "/relative_twist":
             self.latest_twist = msg
-            lin, ang = msg.twist.linear, msg.twist.angular
-            if not all(math.isfinite(v) for v in (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)):
+            if not np.isfinite(twist_to_array(msg)).all():
                 self.non_finite += 1
 
     def rate_hz(self, topic: str) -> float:
@@ -93,10 +92,9 @@ def twist_row(elapsed: float, monitor: Monitor, coop: CooperationNode) -> str:
     msg = monitor.latest_twist
     if msg is None:
         return f"{elapsed:7.2f} {coop.pairs_made:7d}   (no relative twist yet)"
-    lin, ang = msg.twist.linear, msg.twist.angular
     last = coop.pairing.last_skew_ns
     skew = "" if last is None else f"{last * 1e-6:8.3f}"
-    values = " ".join(f"{v:+8.4f}" for v in (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+    values = " ".join(f"{v:+8.4f}" for v in twist_to_array(msg).tolist())
     return f"{elapsed:7.2f} {coop.pairs_made:7d} {values} {skew}"
 
 

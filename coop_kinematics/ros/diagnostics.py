@@ -9,7 +9,8 @@ The input counts and what the nodes say about them are ROS-free
   ``build(status)`` with a reused ``DiagnosticStatus`` (``name``, ``hardware_id`` set)
   which fills ``level``, ``message`` and ``values`` (``status.values = [KeyValue...]``)
   and publishes the array stamped with the node clock.
-- ``key_values(pairs)``: list of ``KeyValue`` from ``(key, value)`` pairs (``str(value)``).
+- ``key_values(pairs)``: list of ``KeyValue`` from ``(key, value)`` pairs (``str(value)``);
+  ``fill_status(status, level, problems, pairs)``: a status's level, message and values.
 - ``manipulability(jacobian)``: (w, inverse condition number) from the singular values.
 - ``cooperation_status(node, status, ...)``: the cooperation node's report (with
   ``extra``: another part's level, problem lines and values appended, e.g. the
@@ -44,6 +45,7 @@ from coop_kinematics.streams.staleness import Liveness
 __all__ = [
     "DiagnosticsPublisher",
     "cooperation_status",
+    "fill_status",
     "key_values",
     "manipulability",
     "output_subscribers",
@@ -68,6 +70,15 @@ def manipulability(jacobian: np.ndarray) -> tuple[float, float]:
 def key_values(pairs: Iterable[tuple[str, object]]) -> list[KeyValue]:
     """``KeyValue`` messages from ``(key, value)`` pairs (values through ``str``)."""
     return [KeyValue(key=k, value=str(v)) for k, v in pairs]
+
+
+def fill_status(status: DiagnosticStatus, level: bytes, problems: list[str],
+                pairs: Iterable[tuple[str, object]]) -> None:
+    """``status``'s level, message (the problem lines joined by ``; ``, or ``ok``) and
+    values."""
+    status.level = level
+    status.message = "; ".join(problems) if problems else "ok"
+    status.values = key_values(pairs)
 
 
 class DiagnosticsPublisher:
@@ -188,9 +199,7 @@ def cooperation_status(node: Any, status: DiagnosticStatus, pair_rate: float, no
         level = max(level, extra[0])
         problems += extra[1]
         pairs += extra[2]
-    status.level = level
-    status.message = "; ".join(problems) if problems else "ok"
-    status.values = key_values(pairs)
+    fill_status(status, level, problems, pairs)
 
 
 def robot_status(node: Any, status: DiagnosticStatus, publishers: int, now_ns: int,
@@ -230,9 +239,8 @@ def robot_status(node: Any, status: DiagnosticStatus, publishers: int, now_ns: i
     input_level, input_lines = input_problems("", counter, period,
                                               node.joint_input.losses_from_stamps)
     description_level, description_lines, description_pairs = extra
-    status.level = max(level, input_level, description_level)
+    level = max(level, input_level, description_level)
     problems += input_lines + description_lines
-    status.message = "; ".join(problems) if problems else "ok"
     estimator = stream.estimator
     pairs = [
         ("robot", node.robot.name),
@@ -254,7 +262,7 @@ def robot_status(node: Any, status: DiagnosticStatus, publishers: int, now_ns: i
         ("inverse_condition_number_linear", inv_cond_text),
         *description_pairs,
     ]
-    status.values = key_values(pairs)
+    fill_status(status, level, problems, pairs)
 
 
 def servo_status(node: Any, status: DiagnosticStatus) -> None:
@@ -270,11 +278,10 @@ def servo_status(node: Any, status: DiagnosticStatus) -> None:
     description_pairs = [pair for role, d in node.descriptions.items()
                          for pair in d.key_values(f"{role}.robot_description")]
     if node.servo is None:  # waiting for (or refused) a robot's first description
-        status.level = max(level for level, _ in described)
-        status.message = "; ".join(problem for _, problem in described)
-        status.values = key_values([("state", "waiting"),
-                                    ("commands_without_model", node.commands_without_model),
-                                    *description_pairs])
+        fill_status(status, max(level for level, _ in described),
+                    [problem for _, problem in described],
+                    [("state", "waiting"), ("commands_without_model", node.commands_without_model),
+                     *description_pairs])
         return
     now = node.clock_ns()
     out = node.last_step
@@ -333,9 +340,7 @@ def servo_status(node: Any, status: DiagnosticStatus) -> None:
                   (f"{role}.lost", counter.dropped), (f"{role}.stale", stale),
                   (f"{role}.stale_events", source.stale_events),
                   (f"{role}.seconds_since_last", f"{silence:.3f}")]
-    status.level = level
-    status.message = "; ".join(problems) if problems else "ok"
-    status.values = key_values(pairs)
+    fill_status(status, level, problems, pairs)
 
 
 _SERVO_LEVELS = {ServoState.IDLE: OK, ServoState.TRACKING: OK, ServoState.HALTING: WARN,

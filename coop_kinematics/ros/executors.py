@@ -2,13 +2,9 @@
 
 What this module offers:
 
-- ``EXECUTOR_CHOICES = ("events", "single_threaded")`` and ``DEFAULT_EXECUTOR``
-  (``coop_kinematics/parameters.py``; ``"single_threaded"``, rclpy's
-  SingleThreadedExecutor: the only one that gives the message info needed to count lost
-  input exactly; ``"events"`` is ``rclpy.experimental.EventsExecutor``, about 0.6x the CPU
-  per message, see docs/benchmarks.md "Executors", with losses only estimated from stamp
-  gaps).
-- ``make_executor(name, context=None)``.
+- ``make_executor(name, context=None)``: ``"single_threaded"`` (rclpy's
+  SingleThreadedExecutor, ``DEFAULT_EXECUTOR``) or ``"events"``
+  (``rclpy.experimental.EventsExecutor``); ``coop_kinematics/parameters.py`` says why.
 - ``spin_until_shutdown(executor, context=None, should_stop=None)``: a ``spin_once``
   loop. Use it instead of ``executor.spin()``: on this rclpy (7.1.6) the EventsExecutor's
   ``spin()`` busy-polls (it uses CPU while no message comes) and never returns to Python,

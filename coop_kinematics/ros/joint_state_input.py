@@ -52,9 +52,16 @@ class JointStateSubscription:
     ``waiting()`` while ``intake()`` is None (no model yet). A rejection is logged as a
     warning, at most once a second; an exception ``take`` raises is counted
     (``internal_errors``, and an ``internal_error`` rejection of ``intake()``'s stream) and
-    logged as an error, never raised: the node never dies on input. With ``by_sequence`` the
-    callback takes rclpy's message info, and inputs lost before it (gaps in the publisher's
-    sequence numbers) are counted first (``JointStateIntake.count_lost_before``).
+    logged as an error, never raised: the node never dies on input.
+
+    Input lost before the callback (the keep-last queue overwritten under overload, best
+    effort or upstream losses) is counted exactly from gaps in the publisher's sequence
+    numbers where the message info is available: with ``by_sequence`` (the single-threaded
+    executor) the callback takes it (``JointStateIntake.count_lost_before``). The
+    EventsExecutor of rclpy 7.1.6 fails on (msg, info) callbacks ("SystemError: null
+    argument to internal routine"); there the stream estimates losses from gaps in the header
+    stamps. DDS's message-lost events are not used (partial: keep-last overwrites are not
+    reported; no double count).
     """
 
     def __init__(self, node: Any, topic: str, qos: Any, by_sequence: bool,

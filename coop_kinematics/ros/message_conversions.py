@@ -36,7 +36,8 @@ def stamp_to_ns(stamp: Any) -> int:
 
 
 def fill_pose(msg: Any, pose: np.ndarray) -> None:
-    """Write a 4x4 homogeneous transform (frame in base) into ``msg.pose`` (PoseStamped)."""
+    """Write a 4x4 homogeneous transform (frame in base) into ``msg.pose`` (PoseStamped, or
+    a Marker)."""
     position = msg.pose.position
     position.x, position.y, position.z = pose[:3, 3].tolist()
     orientation = msg.pose.orientation

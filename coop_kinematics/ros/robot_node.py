@@ -48,8 +48,6 @@ from coop_kinematics.streams import RobotStream
 from coop_kinematics.streams.input_report import (
     LOSS_COUNTING_SEQUENCE,
     LOSS_COUNTING_STAMPS,
-    acceleration_source_text,
-    velocity_source_text,
 )
 from coop_kinematics.streams.joint_state_intake import continued_input
 from coop_kinematics.streams.validation import Rejection
@@ -78,12 +76,7 @@ class RobotKinematicsNode(Node):
         self.outputs = tuple(values["outputs"])
         self.singularity_threshold = values["singularity_threshold"]
         config = estimator_config(values)
-        # Input lost before the callback (keep-last queue overwritten under overload, best
-        # effort or upstream losses): exactly from gaps in the publisher's sequence numbers
-        # where the message info is available; the EventsExecutor of rclpy 7.1.6 fails on
-        # (msg, info) callbacks ("SystemError: null argument to internal routine"), so
-        # there it is estimated from gaps in the header stamps. DDS's message-lost events
-        # are not used (partial: keep-last overwrites are not reported; no double count).
+        # input lost before the callback: see JointStateSubscription
         by_sequence = values["executor"] != "events"
         self.loss_counting = LOSS_COUNTING_SEQUENCE if by_sequence else LOSS_COUNTING_STAMPS
         # the one input side (built with each model): validate -> estimate -> evaluate the
@@ -178,14 +171,6 @@ class RobotKinematicsNode(Node):
         return rejection
 
     # -- diagnostics ---------------------------------------------------------------------
-
-    def velocity_source_text(self) -> str:
-        """How qd is obtained for the last accepted message (diagnostics value)."""
-        return velocity_source_text(self.stream)
-
-    def acceleration_source_text(self) -> str:
-        """How qdd is obtained (diagnostics value)."""
-        return acceleration_source_text(self.stream.config)
 
     def _fill_status(self, status: DiagnosticStatus) -> None:
         publishers = self.subscription.get_publisher_count()

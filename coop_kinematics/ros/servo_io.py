@@ -112,15 +112,10 @@ class CommandOutputs:
         self.trajectory = out_type == "trajectory"
         self.period_s = period_s
         self.published = 0
-        qos = output_qos(depth)
-        self._publishers = {}
-        for role in roles:
-            if self.trajectory:
-                self._publishers[role] = node.create_publisher(
-                    JointTrajectory, f"{role}/joint_trajectory", qos)
-            else:
-                self._publishers[role] = node.create_publisher(
-                    Float64MultiArray, f"{role}/commands", qos)
+        msg_type, topic = ((JointTrajectory, "joint_trajectory") if self.trajectory
+                           else (Float64MultiArray, "commands"))
+        self._publishers = {role: node.create_publisher(msg_type, f"{role}/{topic}",
+                                                        output_qos(depth)) for role in roles}
         self._parts = []  # (publisher, message, slice of the servo's joint vector)
         if robots:
             self.set_robots(robots)
