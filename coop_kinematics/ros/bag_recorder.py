@@ -15,8 +15,9 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from rclpy.node import Node
-from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
+
+from coop_kinematics.ros.qos import output_qos
 
 __all__ = ["BagRecorder"]
 
@@ -36,9 +37,7 @@ class BagRecorder(Node):
         self._writer = Writer(self.path, version=9, storage_plugin=StoragePlugin.MCAP)
         self._writer.open()
         store = jazzy_typestore()
-        qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1000,
-                         reliability=ReliabilityPolicy.RELIABLE,
-                         durability=DurabilityPolicy.VOLATILE)
+        qos = output_qos(1000)  # reliable keep-last 1000, as the module docstring says
         self.counts = dict.fromkeys(topics, 0)
         for topic in topics:
             connection = self._writer.add_connection(topic, JOINT_STATE, typestore=store)

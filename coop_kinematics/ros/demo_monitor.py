@@ -16,19 +16,17 @@ from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from coop_kinematics.ros.cooperation_node import CooperationNode
 from coop_kinematics.ros.message_conversions import stamp_to_ns, twist_to_array
+from coop_kinematics.ros.qos import joint_state_qos
 
 __all__ = ["LEVEL_NAMES", "MONITOR_QOS", "Monitor", "print_summary", "twist_row"]
 
 # best effort like the nodes' inputs, but deep enough for a simulator catching up after a
 # stall of this one process (sim_node.MAX_CATCH_UP samples at once)
-MONITOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT
-)
+MONITOR_QOS = joint_state_qos("sensor_data", 100)
 LEVEL_NAMES = {b"\x00": "OK", b"\x01": "WARN", b"\x02": "ERROR", b"\x03": "STALE"}
 
 

@@ -308,10 +308,12 @@ def run_demo(prog: str, argv: list[str] | None,
 
 
 def spin_and_print(executor: Any, print_rate: float, row: Callable[[float], str],
-                   end_at: Callable[[float], float]) -> float:
+                   end_at: Callable[[float], float],
+                   after_spin: Callable[[], None] | None = None) -> float:
     """Spin ``executor`` until the monotonic time reaches ``end_at(now)`` (asked every turn),
-    printing ``row(seconds since the start)`` ``print_rate`` times a second; Ctrl-C ends it
-    early (``interrupted``). Returns the seconds it ran."""
+    printing ``row(seconds since the start)`` ``print_rate`` times a second and calling
+    ``after_spin()`` after each ``spin_once``; Ctrl-C ends it early (``interrupted``).
+    Returns the seconds it ran."""
     start = time.monotonic()
     next_print = start + 1.0 / print_rate
     try:
@@ -320,6 +322,8 @@ def spin_and_print(executor: Any, print_rate: float, row: Callable[[float], str]
                 print(row(now - start), flush=True)
                 next_print += 1.0 / print_rate
             executor.spin_once(timeout_sec=min(0.05, max(0.0, min(next_print, end) - now)))
+            if after_spin is not None:
+                after_spin()
     except (KeyboardInterrupt, ExternalShutdownException):
         print("interrupted", flush=True)
     return time.monotonic() - start

@@ -135,10 +135,8 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
     return result
 
 
-def _describe_value(value: Any) -> str:
-    if isinstance(value, Parameter):
-        return f"{value.value!r} ({_TYPE_NAMES.get(value.type_.value, value.type_.name)})"
-    return repr(value)
+def _describe_value(param: Parameter) -> str:
+    return f"{param.value!r} ({_TYPE_NAMES.get(param.type_.value, param.type_.name)})"
 
 
 def declare_parameters(node, specs: Sequence[ParameterSpec]) -> dict[str, Any]:
