@@ -112,26 +112,17 @@ def descriptor(spec: ParameterSpec) -> ParameterDescriptor:
         # double arrays also take integer arrays (converted): the type is checked here
         dynamic_typing=ptype == ParameterType.PARAMETER_DOUBLE_ARRAY,
     )
-    if spec.minimum is not None or spec.maximum is not None:
-        if ptype in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
-            result.floating_point_range = [
-                FloatingPointRange(
-                    from_value=float(-math.inf if spec.minimum is None else spec.minimum),
-                    to_value=float(math.inf if spec.maximum is None else spec.maximum),
-                    step=0.0,
-                )
-            ]
-        elif ptype in (
-            ParameterType.PARAMETER_INTEGER,
-            ParameterType.PARAMETER_INTEGER_ARRAY,
-        ):
-            result.integer_range = [
-                IntegerRange(
-                    from_value=int(-(2**63) if spec.minimum is None else spec.minimum),
-                    to_value=int(2**63 - 1 if spec.maximum is None else spec.maximum),
-                    step=1,
-                )
-            ]
+    low, high = spec.minimum, spec.maximum
+    if low is None and high is None:
+        return result
+    if ptype in (ParameterType.PARAMETER_DOUBLE, ParameterType.PARAMETER_DOUBLE_ARRAY):
+        result.floating_point_range = [FloatingPointRange(
+            from_value=float(-math.inf if low is None else low),
+            to_value=float(math.inf if high is None else high), step=0.0)]
+    elif ptype in (ParameterType.PARAMETER_INTEGER, ParameterType.PARAMETER_INTEGER_ARRAY):
+        result.integer_range = [IntegerRange(
+            from_value=int(-(2**63) if low is None else low),
+            to_value=int(2**63 - 1 if high is None else high), step=1)]
     return result
 
 

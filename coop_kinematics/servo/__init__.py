@@ -8,7 +8,9 @@
   dampers as constraints, task scaling, DAQP), the ``CollisionSource`` protocol;
 - :mod:`.commands`: ``TwistCommand``, ``PoseCommand`` and their validation (``Refusal``);
 - :mod:`.controller`: ``CooperativeServo`` (one period: ``step``), ``ServoConfig``,
-  ``ServoState``, ``ServoStep``.
+  ``ServoState``, ``ServoStep``;
+- :mod:`.parameters`: the node's parameter specs (but the collision ones) and what they
+  build (joint limits, ``ServoConfig``).
 
 Nothing here imports ROS; the node is :mod:`coop_kinematics.ros.servo_node`.
 """
