@@ -75,7 +75,6 @@ __all__ = [
 ]
 
 
-
 def make_executor(name: str = DEFAULT_EXECUTOR, context=None):
     """A new executor: ``"events"`` (EventsExecutor) or ``"single_threaded"``."""
     if name == "events":
