@@ -28,8 +28,9 @@ import numpy as np
 
 from coop_kinematics import load_robot
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, PART_BASE
-from coop_kinematics.ros.servo_parameters import PARAMETERS, joint_limits, servo_for_pair
+from coop_kinematics.ros.servo_parameters import PARAMETERS, servo_for_pair
 from coop_kinematics.servo import CommandFrame, PoseCommand, TwistCommand
+from coop_kinematics.servo.parameters import joint_limits
 
 PERIOD = 0.01
 # the spindle 37.9 mm deep in the table (the demo's stall of issue 20): the dampers ask for

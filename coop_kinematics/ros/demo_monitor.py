@@ -11,24 +11,22 @@
 
 from __future__ import annotations
 
-import math
-
+import numpy as np
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import AccelStamped, TwistStamped
 from rclpy.context import Context
 from rclpy.node import Node
-from rclpy.qos import HistoryPolicy, QoSProfile, ReliabilityPolicy
 from sensor_msgs.msg import JointState
 
 from coop_kinematics.ros.cooperation_node import CooperationNode
+from coop_kinematics.ros.message_conversions import stamp_to_ns, twist_to_array
+from coop_kinematics.ros.qos import joint_state_qos
 
 __all__ = ["LEVEL_NAMES", "MONITOR_QOS", "Monitor", "print_summary", "twist_row"]
 
 # best effort like the nodes' inputs, but deep enough for a simulator catching up after a
 # stall of this one process (sim_node.MAX_CATCH_UP samples at once)
-MONITOR_QOS = QoSProfile(
-    history=HistoryPolicy.KEEP_LAST, depth=100, reliability=ReliabilityPolicy.BEST_EFFORT
-)
+MONITOR_QOS = joint_state_qos("sensor_data", 100)
 LEVEL_NAMES = {b"\x00": "OK", b"\x01": "WARN", b"\x02": "ERROR", b"\x03": "STALE"}
 
 
@@ -62,14 +60,13 @@ class Monitor(Node):
         self.create_subscription(DiagnosticArray, "/diagnostics", self._on_diagnostics, 10)
 
     def _on(self, topic: str, msg) -> None:
-        stamp = msg.header.stamp.sec * 1_000_000_000 + msg.header.stamp.nanosec
+        stamp = stamp_to_ns(msg.header.stamp)
         self.counts[topic] += 1
         self.first_ns.setdefault(topic, stamp)
         self.last_ns[topic] = max(stamp, self.last_ns.get(topic, stamp))
         if topic == "/relative_twist":
             self.latest_twist = msg
-            lin, ang = msg.twist.linear, msg.twist.angular
-            if not all(math.isfinite(v) for v in (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z)):
+            if not np.isfinite(twist_to_array(msg)).all():
                 self.non_finite += 1
 
     def rate_hz(self, topic: str) -> float:
@@ -93,10 +90,9 @@ def twist_row(elapsed: float, monitor: Monitor, coop: CooperationNode) -> str:
     msg = monitor.latest_twist
     if msg is None:
         return f"{elapsed:7.2f} {coop.pairs_made:7d}   (no relative twist yet)"
-    lin, ang = msg.twist.linear, msg.twist.angular
     last = coop.pairing.last_skew_ns
     skew = "" if last is None else f"{last * 1e-6:8.3f}"
-    values = " ".join(f"{v:+8.4f}" for v in (lin.x, lin.y, lin.z, ang.x, ang.y, ang.z))
+    values = " ".join(f"{v:+8.4f}" for v in twist_to_array(msg).tolist())
     return f"{elapsed:7.2f} {coop.pairs_made:7d} {values} {skew}"
 
 
