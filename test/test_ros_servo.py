@@ -38,8 +38,8 @@ from coop_kinematics import load_robot
 from coop_kinematics.ros.message_conversions import fill_pose
 from coop_kinematics.ros.servo_demo import DEMO_LIMITS, START, circle_target
 from coop_kinematics.ros.servo_node import CooperativeServoNode
-from coop_kinematics.ros.servo_status import STATE_CODES, StatusCode
 from coop_kinematics.servo import ServoState
+from coop_kinematics.servo.status import STATE_CODES, StatusCode
 from coop_kinematics.testing import RosHarness, joint_state
 
 PART_BASE = [1.2, 0.0, 0.0, 0.0, 0.0, math.pi]

@@ -52,8 +52,8 @@ from pinocchio_reference import (
 )
 from servo_cell import SECOND, ServoCell, base_pose, twist_by_difference
 
-from coop_kinematics.ros.servo_status import StatusCode
 from coop_kinematics.servo import ServoState
+from coop_kinematics.servo.status import StatusCode
 from coop_kinematics.testing import RosHarness
 
 PART_BASE = [0.9, 0.0, 0.0, 0.0, 0.0, math.pi]  # the Panda 0.9 m ahead, facing the UR5

@@ -1,5 +1,5 @@
 """``cooperative_servo`` with a robot from its ``robot_description`` topic gets that URDF's
-``<collision>`` shapes, as a URDF file does (ros/collision_parameters.py
+``<collision>`` shapes, as a URDF file does (collision/parameters.py
 ``description_reader``; docs/collision.md, "URDF").
 
 The UR5 of example-robot-data, its text latched on ``/tool/robot_description`` (its meshes are

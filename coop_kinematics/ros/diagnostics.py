@@ -325,7 +325,8 @@ def servo_status(node: Any, status: DiagnosticStatus) -> None:
         ("solver_failures", node.servo.solver_failures),
         ("infeasible_periods", node.servo.infeasible_periods),
         ("acceleration_overrides", node.servo.acceleration_overrides),
-        ("internal_errors", node.internal_errors),
+        ("internal_errors", node.internal_errors + sum(
+            j.internal_errors for j in node.joint_states.values())),
         ("commands_without_model", node.commands_without_model),
         *description_pairs,
     ]

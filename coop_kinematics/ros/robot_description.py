@@ -11,7 +11,7 @@ from there. A node of this package whose parameters name no robot does the same:
   remappings). Each description is read with ``read_model`` (default
   ``coop_kinematics.model.urdf.model_from_urdf_string``: chain ``base_link`` -> ``tip_link``;
   empty: the URDF's root link and its single leaf; ``cooperative_servo`` passes
-  ``ros.collision_parameters.description_reader``, which adds the URDF's ``<collision>``
+  ``collision.parameters.description_reader``, which adds the URDF's ``<collision>``
   shapes), wrapped in the :class:`~coop_kinematics.Robot` front door and handed to
   ``on_robot(robot)``, which builds whatever the node needs from it. The rules:
 

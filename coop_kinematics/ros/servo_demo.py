@@ -41,20 +41,22 @@ import time
 from collections.abc import Callable
 
 import numpy as np
-import rclpy
 from geometry_msgs.msg import PoseStamped
 from rclpy.context import Context
-from rclpy.executors import ExternalShutdownException
 from rclpy.logging import LoggingSeverity
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import qos_profile_sensor_data
 
-from coop_kinematics import Cooperation, RobotFileError, load_robot
+from coop_kinematics import Cooperation, load_robot
 from coop_kinematics.ros.cooperation_node import CooperationNode, base_pose_matrix
-from coop_kinematics.ros.executors import EXECUTOR_CHOICES, make_executor
+from coop_kinematics.ros.executors import (
+    EXECUTOR_CHOICES,
+    positive_number,
+    run_demo,
+    spin_and_print,
+)
 from coop_kinematics.ros.message_conversions import fill_pose, pose_to_matrix, stamp_to_ns
-from coop_kinematics.ros.params import ConfigurationError
 from coop_kinematics.ros.robot_node import RobotKinematicsNode
 from coop_kinematics.ros.servo_node import CooperativeServoNode
 from coop_kinematics.ros.sim_node import JointStateSimNode
@@ -100,31 +102,26 @@ def circle_target(start: np.ndarray, t: float, radius: float = 0.05, lap_s: floa
     return target
 
 
-def _positive(text: str) -> float:
-    value = float(text)
-    if not (math.isfinite(value) and value > 0):
-        raise argparse.ArgumentTypeError(f"must be a positive number, got {text!r}")
-    return value
-
-
 def parse_args(argv: list[str] | None) -> argparse.Namespace:
     """Command-line options (see ``coop_servo_demo --help``)."""
     parser = argparse.ArgumentParser(
         prog="coop_servo_demo",
         description="Two simulated robots driven by cooperative_servo: the tool traces a "
         "circle in the part frame; prints the relative pose error live and a summary.")
-    parser.add_argument("--duration", type=_positive, default=12.0, help="seconds (default 12)")
+    parser.add_argument("--duration", type=positive_number, default=12.0,
+                        help="seconds (default 12)")
     parser.add_argument("--scenario", choices=("circle", "obstacle"), default="circle",
                         help="circle (default): a circle in the part frame; obstacle: a pose "
                         "target behind the part robot's table (the servo stops at the "
                         "collision safety distance)")
-    parser.add_argument("--rate", type=_positive, default=100.0,
+    parser.add_argument("--rate", type=positive_number, default=100.0,
                         help="servo and simulation rate, Hz (default 100)")
-    parser.add_argument("--radius", type=_positive, default=0.05, help="m (default 0.05)")
-    parser.add_argument("--lap", type=_positive, default=10.0, help="s per lap (default 10)")
+    parser.add_argument("--radius", type=positive_number, default=0.05, help="m (default 0.05)")
+    parser.add_argument("--lap", type=positive_number, default=10.0, help="s per lap (default 10)")
     parser.add_argument("--tilt", type=float, default=5.0, help="deg (default 5)")
-    parser.add_argument("--pose-gain", type=_positive, default=20.0, help="1/s (default 20)")
-    parser.add_argument("--print-rate", type=_positive, default=4.0, help="lines/s (default 4)")
+    parser.add_argument("--pose-gain", type=positive_number, default=20.0, help="1/s (default 20)")
+    parser.add_argument("--print-rate", type=positive_number, default=4.0,
+                        help="lines/s (default 4)")
     parser.add_argument("--executor", choices=EXECUTOR_CHOICES, default="events",
                         help="executor (default events: six nodes at 100 Hz in one process)")
     return parser.parse_args(argv)
@@ -204,60 +201,44 @@ def demo_nodes(context: Context, options: argparse.Namespace,
     return nodes
 
 
-def _run(options: argparse.Namespace) -> int:
-    context = Context()
-    rclpy.init(context=context)
-    nodes: list[Node] = []
-    executor = None
-    try:
-        nodes = demo_nodes(context, options)
-        servo = nodes[-1]
-        # same timer phase for both simulated robots (one controller clock): their stamps
-        # then pair within cooperation's max_skew
-        for sim in nodes[0], nodes[2]:
-            sim.timer.reset()
-        servo.get_logger().set_level(LoggingSeverity.WARN)  # the live table, not state logs
-        coop = Cooperation(load_robot("3tr"), load_robot("2r"), np.eye(4),
-                           base_pose_matrix(PART_BASE))
-        first = _start(options)
-        start = coop.evaluate(first["tool"], None, None, first["part"], None, None).pose
-        planner = _Planner(context, start, options, servo.get_clock().now().nanoseconds)
-        nodes.append(planner)
-        executor = make_executor(options.executor, context=context)
-        for node in nodes:
-            executor.add_node(node)
-        # what exists now lives for the whole run: frozen, the collector's full passes no
-        # longer walk it (one took 0.4 to 1.6 s with empty caches) while the robots move
-        gc.collect()
-        gc.freeze()
-        task = (f"circle of {options.radius * 100:g} cm radius, {options.lap:g} s per lap, "
-                f"tilt +-{options.tilt:g} deg" if options.scenario == "circle" else
-                "a pose target 20 cm away, behind the part robot's table")
-        print(f"coop_servo_demo: 3TR tool robot (/tool) and 2R part robot (/part) in "
-              f"velocity-command mode at {options.rate:g} Hz; {task}; {options.duration:g} s")
-        print(f"{'t [s]':>7} {'err [mm]':>9} {'err [deg]':>9} {'state':>17} {'sigma_min':>9} "
-              f"{'scale':>6} {'d_min [mm]':>10} {'q tool':>30} {'q part':>15}")
-        closest: list = [math.inf, None]  # the servo's smallest distance and its pair
-        began = time.monotonic()
-        next_print, end = began + 1.0 / options.print_rate, began + options.duration
-        try:
-            while (now := time.monotonic()) < end:
-                if now >= next_print:
-                    print(_row(planner, servo), flush=True)
-                    next_print += 1.0 / options.print_rate
-                executor.spin_once(timeout_sec=min(0.05, max(0.0, min(next_print, end) - now)))
-                step = servo.last_step
-                if step is not None and step.min_distance < closest[0]:
-                    closest[:] = [step.min_distance, step.closest_pair]
-        except (KeyboardInterrupt, ExternalShutdownException):
-            print("interrupted", flush=True)
-        return _summary(time.monotonic() - began, planner, servo, closest)
-    finally:
-        if executor is not None:
-            executor.shutdown()
-        for node in nodes:
-            node.destroy_node()
-        context.try_shutdown()
+def _run(options: argparse.Namespace, context: Context, executor, nodes: list[Node]) -> int:
+    nodes += demo_nodes(context, options)
+    servo = nodes[-1]
+    # same timer phase for both simulated robots (one controller clock): their stamps then
+    # pair within cooperation's max_skew
+    for sim in nodes[0], nodes[2]:
+        sim.timer.reset()
+    servo.get_logger().set_level(LoggingSeverity.WARN)  # the live table, not state logs
+    coop = Cooperation(load_robot("3tr"), load_robot("2r"), np.eye(4),
+                       base_pose_matrix(PART_BASE))
+    first = _start(options)
+    start = coop.evaluate(first["tool"], None, None, first["part"], None, None).pose
+    planner = _Planner(context, start, options, servo.get_clock().now().nanoseconds)
+    nodes.append(planner)
+    for node in nodes:
+        executor.add_node(node)
+    # what exists now lives for the whole run: frozen, the collector's full passes no
+    # longer walk it (one took 0.4 to 1.6 s with empty caches) while the robots move
+    gc.collect()
+    gc.freeze()
+    task = (f"circle of {options.radius * 100:g} cm radius, {options.lap:g} s per lap, "
+            f"tilt +-{options.tilt:g} deg" if options.scenario == "circle" else
+            "a pose target 20 cm away, behind the part robot's table")
+    print(f"coop_servo_demo: 3TR tool robot (/tool) and 2R part robot (/part) in "
+          f"velocity-command mode at {options.rate:g} Hz; {task}; {options.duration:g} s")
+    print(f"{'t [s]':>7} {'err [mm]':>9} {'err [deg]':>9} {'state':>17} {'sigma_min':>9} "
+          f"{'scale':>6} {'d_min [mm]':>10} {'q tool':>30} {'q part':>15}")
+    closest: list = [math.inf, None]  # the servo's smallest distance and its pair
+
+    def note_closest() -> None:
+        step = servo.last_step
+        if step is not None and step.min_distance < closest[0]:
+            closest[:] = [step.min_distance, step.closest_pair]
+
+    end = time.monotonic() + options.duration
+    elapsed = spin_and_print(executor, options.print_rate, lambda _: _row(planner, servo),
+                             lambda _: end, after_spin=note_closest)
+    return _summary(elapsed, planner, servo, closest)
 
 
 def _row(planner: _Planner, servo: CooperativeServoNode) -> str:
@@ -309,15 +290,7 @@ def _summary(elapsed: float, planner: _Planner, servo: CooperativeServoNode,
 
 def main(argv: list[str] | None = None) -> int:
     """Console script ``coop_servo_demo``: 0 after the run, 1 without tracking, 2 bad args."""
-    try:
-        options = parse_args(sys.argv[1:] if argv is None else argv)
-    except SystemExit as exc:
-        return int(exc.code or 0)
-    try:
-        return _run(options)
-    except (ConfigurationError, RobotFileError) as exc:
-        print(f"coop_servo_demo: error: {exc}", file=sys.stderr)
-        return 2
+    return run_demo("coop_servo_demo", argv, parse_args, _run)
 
 
 if __name__ == "__main__":

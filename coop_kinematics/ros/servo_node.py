@@ -10,10 +10,10 @@ base poses are chosen as in ``cooperation`` (same parameters;
   received wins, refused ones are counted by reason, logged at most once a second, ignored).
 - Out, on a timer every ``publish_period`` from the latest state of each robot:
   ``<role>/commands`` or ``<role>/joint_trajectory`` (``ros.servo_io.CommandOutputs``), ``~/status``
-  (``ros.servo_status``); ``/diagnostics`` (``ros.diagnostics.servo_status``);
+  (``servo.status``); ``/diagnostics`` (``ros.diagnostics.servo_status``);
   ``~/collision_markers`` on its own timer (``ros.collision_markers``).
-- ``~/pause_servo`` (``ros.servo_status.PauseSwitch``); the collision scene from the
-  parameters (``ros.collision_parameters``).
+- ``~/pause_servo`` (``servo.status.PauseSwitch``); the collision scene from the
+  parameters (``collision.parameters``).
 
 ``CooperativeServoNode(start_timer=True, clock_ns=None, **node_kwargs)``: with
 ``start_timer=False`` and a ``clock_ns`` callable a harness steps it itself (``step()``,
@@ -30,14 +30,14 @@ from collections.abc import Callable
 import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from rclpy.node import Node
-from sensor_msgs.msg import JointState
 from std_msgs.msg import Int8
 from std_srvs.srv import SetBool
 
+from coop_kinematics.collision.parameters import description_reader
 from coop_kinematics.ros.collision_markers import CollisionMarkers
-from coop_kinematics.ros.collision_parameters import description_reader
 from coop_kinematics.ros.diagnostics import DiagnosticsPublisher, servo_status
 from coop_kinematics.ros.executors import run_node_main
+from coop_kinematics.ros.joint_state_input import JointStateSubscription
 from coop_kinematics.ros.params import declare_parameters
 from coop_kinematics.ros.qos import joint_state_qos, output_qos
 from coop_kinematics.ros.robot_description import role_descriptions
@@ -55,7 +55,6 @@ from coop_kinematics.ros.servo_parameters import (
     servo_for_pair,
     velocities_by_name,
 )
-from coop_kinematics.ros.servo_status import PauseSwitch, status_code
 from coop_kinematics.serialized_outputs import prepare
 from coop_kinematics.servo import (
     CooperativeServo,
@@ -64,11 +63,11 @@ from coop_kinematics.servo import (
     ServoState,
     ServoStep,
 )
+from coop_kinematics.servo.status import PauseSwitch, status_code
 
 __all__ = ["PARAMETERS", "CooperativeServoNode", "main"]
 
 ROLES = ("tool", "part")
-INTERNAL_ERROR = "internal_error"
 
 
 class CooperativeServoNode(Node):
@@ -95,12 +94,12 @@ class CooperativeServoNode(Node):
         self.servo: CooperativeServo | None = None
         self.part_frame = self.tool_frame = ""
         in_qos = joint_state_qos(values["joint_states_qos"], values["joint_states_depth"])
-        self.joint_subscriptions = {}
-        for role in ROLES:
-            handler = self._on_joint_state_info if self._by_sequence else self._on_joint_state
-            self.joint_subscriptions[role] = self.create_subscription(
-                JointState, f"{role}/joint_states", functools.partial(handler, role), in_qos,
-                raw=True)
+        self.joint_states = {role: JointStateSubscription(
+            self, f"{role}/joint_states", in_qos, self._by_sequence,
+            functools.partial(self._joint_input, role),
+            functools.partial(self._take_joint_state, role),
+            functools.partial(self._input_while_waiting, role)) for role in ROLES}
+        self.joint_subscriptions = {role: j.subscription for role, j in self.joint_states.items()}
         command_qos = joint_state_qos(values["command_qos"], 10)
         self.create_subscription(TwistStamped, "relative_twist_cmd", self._on_twist, command_qos)
         self.create_subscription(PoseStamped, "relative_pose_cmd", self._on_pose, command_qos)
@@ -191,27 +190,15 @@ class CooperativeServoNode(Node):
 
     # -- inputs ------------------------------------------------------------------------
 
-    def _on_joint_state_info(self, role: str, data: bytes, info: dict) -> None:
-        if role in self.sources:
-            self.sources[role].input.count_lost_before(info)
-        self._on_joint_state(role, data)
+    def _joint_input(self, role: str):
+        source = self.sources.get(role)
+        return None if source is None else source.input
 
-    def _on_joint_state(self, role: str, data: bytes) -> None:
-        if role not in self.sources:  # no model of this robot yet
-            self.descriptions[role].input_while_waiting()
-            return
-        try:
-            rejection = self.sources[role].take(data, self.clock_ns)
-        except Exception as exc:  # the node never dies on input: count and report it
-            self.internal_errors += 1
-            self.sources[role].counter.reject(INTERNAL_ERROR, f"{type(exc).__name__}: {exc}")
-            self.get_logger().error(f"{role}/joint_states processing failed: {exc}",
-                                    throttle_duration_sec=1.0)
-            return
-        if rejection is not None:
-            self.get_logger().warning(
-                f"{role}/joint_states rejected ({rejection.reason.value}): {rejection.detail}",
-                throttle_duration_sec=1.0)
+    def _take_joint_state(self, role: str, data: bytes):
+        return self.sources[role].take(data, self.clock_ns)
+
+    def _input_while_waiting(self, role: str) -> None:
+        self.descriptions[role].input_while_waiting()  # no model of this robot yet
 
     def _on_twist(self, msg: TwistStamped) -> None:
         if self.servo is None:  # a robot's model not known yet: nothing to command

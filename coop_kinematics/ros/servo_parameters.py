@@ -1,5 +1,5 @@
 """``cooperative_servo``'s parameters: the servo's (``coop_kinematics/servo/parameters.py``,
-ROS-free), the collision ones (``ros/collision_parameters.py``) and the runtime ones, in that
+ROS-free), the collision ones (``collision/parameters.py``) and the runtime ones, in that
 order (``PARAMETERS``); ``SUMMARY`` (its ``--help``); ``servo_for_pair(values, robots,
 limits)``: the servo the parameters build for two robots. Errors are
 :class:`~coop_kinematics.parameters.ConfigurationError` naming the parameter.
@@ -10,9 +10,9 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from coop_kinematics.collision.parameters import COLLISION_PARAMETERS, collision_scene
 from coop_kinematics.cooperation import Cooperation
 from coop_kinematics.parameters import ConfigurationError, base_pose_matrix, runtime_specs
-from coop_kinematics.ros.collision_parameters import COLLISION_PARAMETERS, collision_scene
 from coop_kinematics.servo import CooperativeServo, JointLimitSet
 from coop_kinematics.servo.parameters import (
     SERVO_PARAMETERS,

@@ -20,7 +20,8 @@ each shape is, docs/ros-interface-servo.md how the servo uses them):
   ``disabled_collision_pairs``);
 - ``tool_shapes`` / ``workpiece_shapes``: YAML rows of shapes on the tool robot's / part
   robot's tip frame (the tool, the workpiece; rows as in a cell file);
-- ``collision_markers_period`` (0.1 s): ``~/collision_markers`` (``ros/collision_markers.py``);
+- ``collision_markers_period`` (0.1 s): ``~/collision_markers``
+  (``coop_kinematics/ros/collision_markers.py``);
 - ``mesh_search_paths``: where a URDF robot's ``package://`` and relative mesh files are
   looked for (after the ament index), before the URDF's own directory.
 
@@ -32,7 +33,7 @@ by ``<role>_robot`` (a .urdf file) or ``<role>_robot_description`` (text) brings
 ``mesh_search_paths``; no file directory).
 
 ``collision_scene(values, robots)`` builds the scene (None with ``collision_check`` false);
-a bad value raises :class:`~coop_kinematics.ros.params.ConfigurationError` naming the
+a bad value raises :class:`~coop_kinematics.parameters.ConfigurationError` naming the
 parameter (the node then exits 2 with that one line).
 """
 
@@ -49,8 +50,7 @@ from coop_kinematics.model.robot import RobotModel
 from coop_kinematics.model.srdf import srdf_disabled_pairs
 from coop_kinematics.model.urdf import model_from_urdf_string
 from coop_kinematics.model.urdf_collision import urdf_collision_bodies, with_urdf_collision
-from coop_kinematics.ros.cooperation_node import base_pose_matrix
-from coop_kinematics.ros.params import ConfigurationError, ParameterSpec
+from coop_kinematics.parameters import ConfigurationError, ParameterSpec, base_pose_matrix
 
 __all__ = ["COLLISION_PARAMETERS", "collision_scene", "description_reader", "disabled_pairs",
            "robot_bodies"]
