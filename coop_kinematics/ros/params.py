@@ -130,6 +130,13 @@ def _describe_value(param: Parameter) -> str:
     return f"{param.value!r} ({_TYPE_NAMES.get(param.type_.value, param.type_.name)})"
 
 
+def _given_parameter(node, spec: ParameterSpec) -> Parameter:
+    """The value given for ``spec`` that its descriptor refused: rclpy leaves a refused
+    parameter undeclared and its exceptions carry only text, so the parameter is declared
+    again with any type and no range (the node stops right after, with the one line)."""
+    return node.declare_parameter(spec.name, None, ParameterDescriptor(dynamic_typing=True))
+
+
 def declare_parameters(node, specs: Sequence[ParameterSpec]) -> dict[str, Any]:
     """Declare ``specs`` on ``node``; return ``{name: value}``; raise ConfigurationError."""
     values: dict[str, Any] = {}
@@ -137,14 +144,14 @@ def declare_parameters(node, specs: Sequence[ParameterSpec]) -> dict[str, Any]:
         try:
             param = node.declare_parameter(spec.name, spec.default, descriptor(spec))
         except InvalidParameterTypeException as exc:
-            override = node._parameter_overrides.get(spec.name)
-            shown = _describe_value(override) if override is not None else ""
+            given = _given_parameter(node, spec)
+            shown = _describe_value(given) if given.value is not None else ""
             raise ConfigurationError(
                 f"parameter '{spec.name}': expected {spec.type_name}, got {shown}".rstrip()
             ) from exc
         except InvalidParameterValueException as exc:
-            override = node._parameter_overrides.get(spec.name)
-            value = override.value if override is not None else spec.default
+            given = _given_parameter(node, spec).value
+            value = given if given is not None else spec.default
             problem = validate_parameter_value(spec, value) or "value refused"
             raise ConfigurationError(f"parameter '{spec.name}': {problem}") from exc
         except ParameterException as exc:
