@@ -8,11 +8,16 @@ v_o = J_v qd and w = J_w qd, as ``robot.kinematics(q, frame=i).jacobian`` gives 
     J_p = J_v - [p - o]x J_w                                                     (D1)
 
 where [r]x is the cross-product matrix (r x a = [r]x a). docs/collision.md, eq. D1.
+
+:func:`point_jacobian` is written as loops so that :func:`damper_rates_into`, the scene's row
+kernel (compiled by ``coop_kinematics.jit.compiled``), calls it as it is.
 """
 
 from __future__ import annotations
 
 import numpy as np
+
+from coop_kinematics.jit import compiled, numba_enabled
 
 
 def point_jacobian(frame_jacobian: np.ndarray, origin: np.ndarray, point: np.ndarray
@@ -25,6 +30,59 @@ def point_jacobian(frame_jacobian: np.ndarray, origin: np.ndarray, point: np.nda
         >>> point_jacobian(J, np.zeros(3), np.array([1.0, 0.0, 0.0])).ravel().tolist()
         [0.0, 1.0, 0.0]
     """
-    x, y, z = np.asarray(point, dtype=float) - np.asarray(origin, dtype=float)
-    cross = np.array([[0.0, -z, y], [z, 0.0, -x], [-y, x, 0.0]])  # [p - o]x
-    return frame_jacobian[:3] - cross @ frame_jacobian[3:]  # eq. D1
+    x, y, z = point[0] - origin[0], point[1] - origin[1], point[2] - origin[2]
+    out = np.empty((3, frame_jacobian.shape[1]))
+    for j in range(frame_jacobian.shape[1]):
+        wx, wy, wz = frame_jacobian[3, j], frame_jacobian[4, j], frame_jacobian[5, j]
+        # eq. D1, column j: J_v - [p - o]x J_w = J_v - (p - o) x w
+        out[0, j] = frame_jacobian[0, j] - (y * wz - z * wy)
+        out[1, j] = frame_jacobian[1, j] - (z * wx - x * wz)
+        out[2, j] = frame_jacobian[2, j] - (x * wy - y * wx)
+    return out
+
+
+point_jacobian_compiled = compiled(point_jacobian) if numba_enabled() else point_jacobian
+
+
+def _damper_rates_loop(out: np.ndarray, witness: np.ndarray, count: int, rows_pair: np.ndarray,
+                       pair_a: np.ndarray, pair_b: np.ndarray, body_frame_row: np.ndarray,
+                       frame_robot: np.ndarray, frame_local: np.ndarray,
+                       base_inverses: np.ndarray, tool_poses: np.ndarray,
+                       tool_jacobians: np.ndarray, part_poses: np.ndarray,
+                       part_jacobians: np.ndarray, n_tool: int) -> None:
+    """``out[r] = n^T (J_pa - J_pb)`` for the first ``count`` rows: the rate of the distance
+    of pair ``rows_pair[r]`` (bodies a, b) per joint velocity, qd = (qd_tool, qd_part).
+
+    ``witness[r]`` holds p_a, p_b and the unit normal n from b to a (world). J_p is eq. D1 in
+    the body's robot base frame, where that robot's frame ``poses`` and ``jacobians`` are
+    (n^T R_B J_p = (R_B^T n)^T J_p, ``base_inverses[side]`` = R_B^-1); a static body (frame
+    row with ``frame_robot`` -1) adds nothing."""
+    for r in range(count):
+        out[r, :] = 0.0
+        k = rows_pair[r]
+        for end in range(2):
+            body = pair_a[k] if end == 0 else pair_b[k]
+            frame_row = body_frame_row[body]
+            side = frame_robot[frame_row]
+            if side < 0:
+                continue
+            poses = tool_poses if side == 0 else part_poses
+            jacobians = tool_jacobians if side == 0 else part_jacobians
+            start = 0 if side == 0 else n_tool
+            local = frame_local[frame_row]
+            inverse = base_inverses[side]
+            point, normal = np.empty(3), np.empty(3)
+            for i in range(3):
+                point[i] = inverse[i, 3]
+                normal[i] = 0.0
+                for j in range(3):
+                    point[i] += inverse[i, j] * witness[r, end, j]
+                    normal[i] += inverse[i, j] * witness[r, 2, j]
+            jacobian = point_jacobian_compiled(jacobians[local], poses[local, :3, 3], point)
+            sign = 1.0 if end == 0 else -1.0
+            for c in range(jacobian.shape[1]):
+                rate = normal[0] * jacobian[0, c] + normal[1] * jacobian[1, c]
+                out[r, start + c] += sign * (rate + normal[2] * jacobian[2, c])
+
+
+damper_rates_into = compiled(_damper_rates_loop)

@@ -31,7 +31,7 @@ from coop_kinematics.collision.geometry import (
     near_pairs_compiled,
     segment_distances,
 )
-from coop_kinematics.collision.jacobian import point_jacobian
+from coop_kinematics.collision.jacobian import damper_rates_into
 from coop_kinematics.collision.pairs import OBSTACLE, PART, TOOL, SceneBody, checked_pairs
 from coop_kinematics.model.collision import (
     WORLD,
@@ -279,7 +279,16 @@ class CollisionScene:
         self._place_bodies(np.flatnonzero(~self._moving))  # static: placed once, here
         for body in np.flatnonzero(~self._moving):
             self._set_transform(body)
-        self._broadphase()  # compiles (or loads) the kernel now, not in the first period
+        # the query's buffers: per kept pair its witness points and normal, pair index,
+        # distance and row
+        self._witness = np.zeros((len(pairs), 3, 3))
+        self._row_pairs = np.zeros(len(pairs), dtype=np.int64)
+        self._distances = np.zeros(len(pairs))
+        self._rates = np.zeros((len(pairs), self.n_columns))
+        self._base_inverses = np.array([frames.base_inverse for frames in self._robot_frames])
+        # compile (or load) the kernels now, not in the first period
+        self._broadphase()
+        self._rates_into(0)
 
     # -- the queries ------------------------------------------------------------------
 
@@ -288,36 +297,30 @@ class CollisionScene:
         influence distance (eq. D2). Raises ValueError for a q of the wrong size or not
         finite, CollisionQueryError when coal fails on a pair (no rows are then known)."""
         self._update(q_tool, q_part)
-        rows: list[np.ndarray] = []
-        bounds: list[float] = []
-        distances: list[float] = []
-        names: list[tuple[str, str]] = []
-        best, best_pair = math.inf, None
-        for k in self._broadphase():
+        count = 0
+        for k in self._broadphase().tolist():
             d = self._measure(k)
-            if d >= self._influence[k]:
-                continue
-            p_a, p_b, normal = self._witness(k)
-            a, b = self._pair_a[k], self._pair_b[k]
-            d_s, d_i = self._safety[k], self._influence[k]
-            # eq. D2 (velocity damper, Faverjon & Tournassoud 1987):
-            #   n^T (J_pa - J_pb) qd >= -xi (d - d_s) / (d_i - d_s)
-            row = np.zeros(self.n_columns)
-            self._add_rate(row, a, p_a, normal, 1.0)
-            self._add_rate(row, b, p_b, normal, -1.0)
-            rows.append(row)
-            bounds.append(-self.gain * (d - d_s) / (d_i - d_s))
-            distances.append(d)
-            names.append(self.pairs[k])
-            if d < best:
-                best, best_pair = d, self.pairs[k]
+            if d < self._influence[k]:
+                self._witness_into(count, k)
+                self._distances[count] = d
+                count += 1
+        self._check_witnesses(count)
+        pairs = self._row_pairs[:count]
+        # eq. D2 (velocity damper, Faverjon & Tournassoud 1987):
+        #   n^T (J_pa - J_pb) qd >= -xi (d - d_s) / (d_i - d_s),  A qd >= b
+        self._rates_into(count)  # A: n^T (J_pa - J_pb), eq. D1's point Jacobians
+        distance = self._distances[:count].copy()
+        d_s, d_i = self._safety[pairs], self._influence[pairs]
+        bounds = -self.gain * (distance - d_s) / (d_i - d_s)  # eq. D2: b
+        names = tuple(self.pairs[k] for k in pairs.tolist())
+        closest = int(np.argmin(distance)) if count else -1
         return DamperRows(
-            A=np.array(rows).reshape(len(rows), self.n_columns),
-            b=np.array(bounds, dtype=float),
-            distance=np.array(distances, dtype=float),
-            pairs=tuple(names),
-            min_distance=best,
-            closest_pair=best_pair,
+            A=self._rates[:count].copy(),
+            b=bounds,
+            distance=distance,
+            pairs=names,
+            min_distance=float(distance[closest]) if count else math.inf,
+            closest_pair=names[closest] if count else None,
         )
 
     def distances(self, q_tool: np.ndarray, q_part: np.ndarray) -> dict[tuple[str, str], float]:
@@ -331,7 +334,11 @@ class CollisionScene:
         frame."""
         self._update(q_tool, q_part)
         k = self.pairs.index(tuple(pair))
-        return (self._measure(k), *self._witness(k))
+        d = self._measure(k)
+        self._witness_into(0, k)
+        self._check_witnesses(1)
+        p_a, p_b, normal = self._witness[0].copy()
+        return d, p_a, p_b, normal
 
     def body_poses(self, q_tool: np.ndarray, q_part: np.ndarray) -> dict[str, np.ndarray]:
         """Every body's shape pose in the world at (q_tool, q_part)."""
@@ -418,16 +425,24 @@ class CollisionScene:
         raise CollisionQueryError(f"coal's distance of {self.pairs[k][0]!r} and "
                                   f"{self.pairs[k][1]!r} failed (returned {d!r})")
 
-    def _witness(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The witness points on a and b (world) of the pair ``_measure`` just measured, and
-        the unit normal from b to a (coal's normal points from o1 = a to o2 = b)."""
-        result = self._result
-        p_a, p_b = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
-        normal = -np.array(result.normal)
-        if not np.isfinite(p_a + p_b + normal).all():
+    def _witness_into(self, row: int, k: int) -> None:
+        """Keep the witness points on a and b (world) of pair k, which ``_measure`` just
+        measured, and the unit normal from b to a (coal's normal points from o1 = a to
+        o2 = b), as row ``row`` of the query's witness buffer."""
+        result, witness = self._result, self._witness[row]
+        witness[0] = result.getNearestPoint1()
+        witness[1] = result.getNearestPoint2()
+        np.negative(result.normal, out=witness[2])
+        self._row_pairs[row] = k
+
+    def _check_witnesses(self, count: int) -> None:
+        """CollisionQueryError naming the first of the ``count`` kept pairs whose witness
+        points or normal are not finite."""
+        finite = np.isfinite(self._witness[:count]).all(axis=(1, 2))
+        if not finite.all():
+            k = self._row_pairs[int(np.argmin(finite))]
             raise CollisionQueryError(f"coal's witness points of {self.pairs[k][0]!r} and "
                                       f"{self.pairs[k][1]!r} are not finite")
-        return p_a, p_b, normal
 
     def _set_transform(self, body: int) -> None:
         """Give a shape's coal transform its world pose (once per query)."""
@@ -437,18 +452,11 @@ class CollisionScene:
             transform.setTranslation(self._translations[body])
             self._placed[body] = True
 
-    def _add_rate(self, row: np.ndarray, body: int, point: np.ndarray, normal: np.ndarray,
-                  sign: float) -> None:
-        """Add sign * n^T J_p to ``row``: J_p the world-frame Jacobian of ``point`` fixed to
-        ``body`` (eq. D1 in the robot's base frame, where the frame Jacobians are; n^T R_B J_p
-        = (R_B^T n)^T J_p); nothing for a static body."""
-        frame_row = self._body_frame_row[body]
-        side = self._frame_robot[frame_row]
-        if side < 0:
-            return
-        frames = self._robot_frames[side]
-        local = self._frame_local[frame_row]
-        rotation_t = frames.base_inverse[:3, :3]
-        point_base = rotation_t @ point + frames.base_inverse[:3, 3]
-        jacobian = point_jacobian(frames.jacobians[local], frames.poses[local, :3, 3], point_base)
-        row[frames.columns] += sign * ((rotation_t @ normal) @ jacobian)
+    def _rates_into(self, count: int) -> None:
+        """The first ``count`` rows of ``self._rates``: n^T (J_pa - J_pb) of the kept pairs
+        (one compiled loop, :func:`~coop_kinematics.collision.jacobian.damper_rates_into`)."""
+        tool, part = self._robot_frames
+        damper_rates_into(self._rates, self._witness, count, self._row_pairs, self._pair_a,
+                          self._pair_b, self._body_frame_row, self._frame_robot,
+                          self._frame_local, self._base_inverses, tool.poses, tool.jacobians,
+                          part.poses, part.jacobians, tool.n)
