@@ -11,7 +11,8 @@ of Pinocchio calls: later calls, the first call of a fresh process, without numb
 servo-e2e (the servo loop at 1 kHz through separate processes), analysis (analyze_bag on a
 generated recording of two robots at 1 kHz, 10 minutes, against rosbags reading and
 deserializing the same messages: bench/analysis.py), collision (CollisionScene.damper_rows
-against every pair through coal: bench/collision_bench.py) and fleet (analyze_bag over 200
+against every pair through coal, and the servo step with that scene against the step
+without it: bench/collision_bench.py) and fleet (analyze_bag over 200
 recordings of 10 s, 2 workers against 1 and against single runs: bench/fleet.py). Every ratio
 is against a reference measured in the same run. CPU figures are process CPU time; medians
 over repeats.
@@ -175,9 +176,9 @@ def main(argv: list[str] | None = None) -> int:
 
         rows += bench_servo_first_periods()
     if "collision" in sections:
-        from collision_bench import bench_collision  # damper_rows (bench/collision_bench.py)
+        from collision_bench import bench_collision, bench_collision_step  # damper_rows, step
 
-        rows += bench_collision(calls, repeats)
+        rows += bench_collision(calls, repeats) + bench_collision_step(calls, repeats)
     if "analysis" in sections:
         from analysis import bench_analysis  # analyze_bag on a generated recording
 

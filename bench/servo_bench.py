@@ -47,12 +47,12 @@ from coop_kinematics.servo.limits import acceleration_ramp, motion_bounds
 SECOND = 1_000_000_000
 
 
-def _seed_servo() -> tuple[CooperativeServo, np.ndarray, np.ndarray]:
+def _seed_servo(collision=None) -> tuple[CooperativeServo, np.ndarray, np.ndarray]:
     coop = Cooperation(load_robot("3tr"), load_robot("2r"), np.eye(4),
                        base_pose_matrix(PART_BASE))
     limits = JointLimitSet(*(DEMO_LIMITS[f"tool_{k}_limits"] + DEMO_LIMITS[f"part_{k}_limits"] * 2
                              for k in ("lower", "upper", "velocity", "acceleration")))
-    return (CooperativeServo(coop, limits, ServoConfig(period_s=0.001)),
+    return (CooperativeServo(coop, limits, ServoConfig(period_s=0.001), collision=collision),
             np.array(START["tool"]), np.array(START["part"]))
 
 

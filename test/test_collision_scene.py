@@ -19,6 +19,7 @@ import pytest
 
 from coop_kinematics import load_robot
 from coop_kinematics.collision import CollisionScene
+from coop_kinematics.jit import numba_enabled
 from coop_kinematics.model.collision import (
     WORLD,
     Box,
@@ -405,3 +406,33 @@ def test_a_scene_without_pairs_answers_empty(seed_robots):
     assert rows.A.shape == (0, 6) and rows.pairs == () and rows.min_distance == math.inf
     assert scene.distances(np.zeros(4), np.zeros(2)) == {}
     assert tool.collision_bodies == tool.model.collision_bodies
+
+
+def _collision_kernels() -> dict[str, int]:
+    """Compiled signatures of every numba kernel of the collision modules."""
+    from coop_kinematics.collision import geometry, jacobian
+
+    return {f"{module.__name__}.{name}": len(kernel.signatures)
+            for module in (geometry, jacobian) for name in dir(module)
+            if (kernel := getattr(module, name)) is not None
+            and getattr(kernel, "signatures", None) is not None}
+
+
+def test_a_scene_compiles_its_kernels_when_built_never_in_a_query(seed_robots):
+    """Issue 20: no kernel compiles lazily in operation. Building the scene compiles (or
+    loads) the placing, broadphase and row kernels; queries with and without rows, every
+    pair measured, and witness points then add no compiled signature."""
+    floor = CollisionBody("floor", HalfSpace([0.0, 0.0, 1.0], 0.3), WORLD)
+    scene, configurations = close_seed_cell(seed_robots, [floor])
+    before = _collision_kernels()
+    if numba_enabled():
+        assert all(before[f"coop_kinematics.collision.{name}"] >= 1 for name in (
+            "geometry.place_bodies_compiled", "geometry.near_pairs_compiled",
+            "jacobian.damper_rates_into"))
+    rows = 0
+    for q_tool, q_part in configurations(100, seed=11):
+        rows += len(scene.damper_rows(q_tool, q_part).pairs)
+        scene.distances(q_tool, q_part)
+    scene.witness_points(q_tool, q_part, scene.pairs[0])
+    assert rows > 20
+    assert _collision_kernels() == before

@@ -123,7 +123,27 @@ def segment_distances(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.nda
     return np.linalg.norm(p0 + d1 * s[:, None] - q0 - d2 * t[:, None], axis=1)
 
 
-# -- the broadphase as one compiled loop (numba, when enabled; bench/collision_bench.py) ----
+# -- the placing and the broadphase as compiled loops (numba, when enabled) ----------------
+
+
+def _place_loop(frame_poses: np.ndarray, body_frame_row: np.ndarray,
+                origin_rotations: np.ndarray, origin_translations: np.ndarray,
+                bodies: np.ndarray, rotations: np.ndarray, translations: np.ndarray) -> None:
+    """World rotation and translation of the shapes ``bodies`` (frame pose @ origin) into
+    ``rotations`` (B, 3, 3) and ``translations`` (B, 3)."""
+    for body in bodies:
+        frame = frame_poses[body_frame_row[body]]
+        for i in range(3):
+            for j in range(3):
+                rotations[body, i, j] = (frame[i, 0] * origin_rotations[body, 0, j]
+                                         + frame[i, 1] * origin_rotations[body, 1, j]
+                                         + frame[i, 2] * origin_rotations[body, 2, j])
+            translations[body, i] = (frame[i, 0] * origin_translations[body, 0]
+                                     + frame[i, 1] * origin_translations[body, 1]
+                                     + frame[i, 2] * origin_translations[body, 2] + frame[i, 3])
+
+
+place_bodies_compiled = compiled(_place_loop) if numba_enabled() else None
 
 
 def _segment_gap(p0: np.ndarray, p1: np.ndarray, q0: np.ndarray, q1: np.ndarray) -> float:

@@ -29,6 +29,7 @@ from coop_kinematics.collision.geometry import (
     bounding_sphere,
     coal_geometry,
     near_pairs_compiled,
+    place_bodies_compiled,
     segment_distances,
 )
 from coop_kinematics.collision.jacobian import damper_rates_into
@@ -275,10 +276,14 @@ class CollisionScene:
         self._origin_translations = np.ascontiguousarray(self._origins[:, :3, 3])
         self._moving_bodies = np.flatnonzero(self._moving)
         self._moving_rows = self._body_frame_row[self._moving_bodies]
-        self._placed = np.zeros(len(entries), dtype=bool)
+        # per body: its coal transform holds this query's pose (Python lists: read per pair)
+        self._placed = [False] * len(entries)
         self._place_bodies(np.flatnonzero(~self._moving))  # static: placed once, here
-        for body in np.flatnonzero(~self._moving):
+        for body in np.flatnonzero(~self._moving).tolist():
             self._set_transform(body)
+        self._placed_at_start = list(self._placed)
+        self._pair_bodies = list(zip(self._pair_a.tolist(), self._pair_b.tolist(), strict=True))
+        self._influence_values = self._influence.tolist()
         # the query's buffers: per kept pair its witness points and normal, pair index,
         # distance and row
         self._witness = np.zeros((len(pairs), 3, 3))
@@ -300,7 +305,7 @@ class CollisionScene:
         count = 0
         for k in self._broadphase().tolist():
             d = self._measure(k)
-            if d < self._influence[k]:
+            if d < self._influence_values[k]:
                 self._witness_into(count, k)
                 self._distances[count] = d
                 count += 1
@@ -365,10 +370,16 @@ class CollisionScene:
             start = self._frame_table_start[side]
             frames.evaluate(q_array, self._frame_poses[start:start + len(frames.frames)])
         self._place_bodies(self._moving_bodies)
-        self._placed[self._moving_bodies] = False
+        self._placed = list(self._placed_at_start)
 
     def _place_bodies(self, bodies: np.ndarray) -> None:
-        """World rotation and translation of the shapes ``bodies``: frame pose @ origin."""
+        """World rotation and translation of the shapes ``bodies``: frame pose @ origin (the
+        compiled loop when numba is on, else numpy)."""
+        if place_bodies_compiled is not None:
+            place_bodies_compiled(self._frame_poses, self._body_frame_row,
+                                  self._origin_rotations, self._origin_translations, bodies,
+                                  self._rotations, self._translations)
+            return
         frames = self._frame_poses[self._body_frame_row[bodies]]
         rotations = frames[:, :3, :3]
         self._rotations[bodies] = np.matmul(rotations, self._origin_rotations[bodies])
@@ -412,9 +423,11 @@ class CollisionScene:
 
     def _measure(self, k: int) -> float:
         """coal's signed distance of pair k; its result stays in ``self._result``."""
-        a, b = self._pair_a[k], self._pair_b[k]
-        self._set_transform(a)
-        self._set_transform(b)
+        a, b = self._pair_bodies[k]
+        if not self._placed[a]:
+            self._set_transform(a)
+        if not self._placed[b]:
+            self._set_transform(b)
         result = self._result
         for request in (self._request, self._default_request):
             result.clear()  # a result keeps the smallest distance it has seen
@@ -445,12 +458,9 @@ class CollisionScene:
                                       f"{self.pairs[k][1]!r} are not finite")
 
     def _set_transform(self, body: int) -> None:
-        """Give a shape's coal transform its world pose (once per query)."""
-        if not self._placed[body]:
-            transform = self._transforms[body]
-            transform.setRotation(self._rotations[body])
-            transform.setTranslation(self._translations[body])
-            self._placed[body] = True
+        """Give a shape's coal transform its world pose (its first pair in a query)."""
+        self._transforms[body].setTransform(self._rotations[body], self._translations[body])
+        self._placed[body] = True
 
     def _rates_into(self, count: int) -> None:
         """The first ``count`` rows of ``self._rates``: n^T (J_pa - J_pb) of the kept pairs
