@@ -428,7 +428,7 @@ def test_a_scene_compiles_its_kernels_when_built_never_in_a_query(seed_robots):
     if numba_enabled():
         assert all(before[f"coop_kinematics.collision.{name}"] >= 1 for name in (
             "geometry.place_bodies_compiled", "geometry.near_pairs_compiled",
-            "jacobian.damper_rates_into"))
+            "jacobian.damper_rows_into"))
     rows = 0
     for q_tool, q_part in configurations(100, seed=11):
         rows += len(scene.damper_rows(q_tool, q_part).pairs)

@@ -1,4 +1,5 @@
-"""The point Jacobian: the velocity of a point fixed to a frame, from that frame's Jacobian.
+"""The point Jacobian: the velocity of a point fixed to a frame, from that frame's Jacobian;
+and the velocity dampers built from it (eq. D2, docs/collision.md).
 
 A point p fixed to frame {i} moves as the frame does: v_p = v_o + w x (p - o), with o the
 frame's origin, v_o its velocity and w its angular velocity (the velocity field of a rigid
@@ -9,7 +10,7 @@ v_o = J_v qd and w = J_w qd, as ``robot.kinematics(q, frame=i).jacobian`` gives 
 
 where [r]x is the cross-product matrix (r x a = [r]x a). docs/collision.md, eq. D1.
 
-:func:`point_jacobian` is written as loops so that :func:`damper_rates_into`, the scene's row
+:func:`point_jacobian` is written as loops so that :func:`damper_rows_into`, the scene's row
 kernel (compiled by ``coop_kinematics.jit.compiled``), calls it as it is.
 """
 
@@ -44,22 +45,31 @@ def point_jacobian(frame_jacobian: np.ndarray, origin: np.ndarray, point: np.nda
 point_jacobian_compiled = compiled(point_jacobian) if numba_enabled() else point_jacobian
 
 
-def _damper_rates_loop(out: np.ndarray, witness: np.ndarray, count: int, rows_pair: np.ndarray,
-                       pair_a: np.ndarray, pair_b: np.ndarray, body_frame_row: np.ndarray,
-                       frame_robot: np.ndarray, frame_local: np.ndarray,
-                       base_inverses: np.ndarray, tool_poses: np.ndarray,
-                       tool_jacobians: np.ndarray, part_poses: np.ndarray,
-                       part_jacobians: np.ndarray, n_tool: int) -> None:
-    """``out[r] = n^T (J_pa - J_pb)`` for the first ``count`` rows: the rate of the distance
-    of pair ``rows_pair[r]`` (bodies a, b) per joint velocity, qd = (qd_tool, qd_part).
+def _damper_rows_loop(rows: np.ndarray, bounds: np.ndarray, witness: np.ndarray,
+                      distances: np.ndarray, count: int, rows_pair: np.ndarray,
+                      safety: np.ndarray, influence: np.ndarray, gain: float,
+                      pair_a: np.ndarray, pair_b: np.ndarray, body_frame_row: np.ndarray,
+                      frame_robot: np.ndarray, frame_local: np.ndarray,
+                      base_inverses: np.ndarray, tool_poses: np.ndarray,
+                      tool_jacobians: np.ndarray, part_poses: np.ndarray,
+                      part_jacobians: np.ndarray, n_tool: int) -> int:
+    """The velocity dampers ``rows[r] @ qd >= bounds[r]`` (eq. D2) of the first ``count``
+    kept pairs, qd = (qd_tool, qd_part); returns the index r of the closest (the first of
+    equals), -1 when ``count`` is 0.
 
-    ``witness[r]`` holds p_a, p_b and the unit normal n from b to a (world). J_p is eq. D1 in
-    the body's robot base frame, where that robot's frame ``poses`` and ``jacobians`` are
-    (n^T R_B J_p = (R_B^T n)^T J_p, ``base_inverses[side]`` = R_B^-1); a static body (frame
-    row with ``frame_robot`` -1) adds nothing."""
+    Row r is pair ``rows_pair[r]`` (bodies a, b) at distance ``distances[r]``;
+    ``witness[r]`` holds p_a, p_b and the unit normal n from b to a (world). The row is
+    n^T (J_pa - J_pb), J_p by eq. D1 in the body's robot base frame, where that robot's frame
+    ``poses`` and ``jacobians`` are (n^T R_B J_p = (R_B^T n)^T J_p, ``base_inverses[side]`` =
+    R_B^-1); a static body (frame row with ``frame_robot`` -1) adds nothing."""
+    closest = -1
     for r in range(count):
-        out[r, :] = 0.0
         k = rows_pair[r]
+        d_s, d_i = safety[k], influence[k]
+        bounds[r] = -gain * (distances[r] - d_s) / (d_i - d_s)  # eq. D2, right-hand side
+        if closest < 0 or distances[r] < distances[closest]:
+            closest = r
+        rows[r, :] = 0.0
         for end in range(2):
             body = pair_a[k] if end == 0 else pair_b[k]
             frame_row = body_frame_row[body]
@@ -80,9 +90,10 @@ def _damper_rates_loop(out: np.ndarray, witness: np.ndarray, count: int, rows_pa
                     normal[i] += inverse[i, j] * witness[r, 2, j]
             jacobian = point_jacobian_compiled(jacobians[local], poses[local, :3, 3], point)
             sign = 1.0 if end == 0 else -1.0
-            for c in range(jacobian.shape[1]):
+            for c in range(jacobian.shape[1]):  # eq. D2, left-hand side: n^T (J_pa - J_pb)
                 rate = normal[0] * jacobian[0, c] + normal[1] * jacobian[1, c]
-                out[r, start + c] += sign * (rate + normal[2] * jacobian[2, c])
+                rows[r, start + c] += sign * (rate + normal[2] * jacobian[2, c])
+    return closest
 
 
-damper_rates_into = compiled(_damper_rates_loop)
+damper_rows_into = compiled(_damper_rows_loop)

@@ -32,7 +32,7 @@ from coop_kinematics.collision.geometry import (
     place_bodies_compiled,
     segment_distances,
 )
-from coop_kinematics.collision.jacobian import damper_rates_into
+from coop_kinematics.collision.jacobian import damper_rows_into
 from coop_kinematics.collision.pairs import OBSTACLE, PART, TOOL, SceneBody, checked_pairs
 from coop_kinematics.model.collision import (
     WORLD,
@@ -290,10 +290,11 @@ class CollisionScene:
         self._row_pairs = np.zeros(len(pairs), dtype=np.int64)
         self._distances = np.zeros(len(pairs))
         self._rates = np.zeros((len(pairs), self.n_columns))
+        self._bounds = np.zeros(len(pairs))
         self._base_inverses = np.array([frames.base_inverse for frames in self._robot_frames])
         # compile (or load) the kernels now, not in the first period
         self._broadphase()
-        self._rates_into(0)
+        self._rows_into(0)
 
     # -- the queries ------------------------------------------------------------------
 
@@ -310,21 +311,14 @@ class CollisionScene:
                 self._distances[count] = d
                 count += 1
         self._check_witnesses(count)
-        pairs = self._row_pairs[:count]
-        # eq. D2 (velocity damper, Faverjon & Tournassoud 1987):
-        #   n^T (J_pa - J_pb) qd >= -xi (d - d_s) / (d_i - d_s),  A qd >= b
-        self._rates_into(count)  # A: n^T (J_pa - J_pb), eq. D1's point Jacobians
-        distance = self._distances[:count].copy()
-        d_s, d_i = self._safety[pairs], self._influence[pairs]
-        bounds = -self.gain * (distance - d_s) / (d_i - d_s)  # eq. D2: b
-        names = tuple(self.pairs[k] for k in pairs.tolist())
-        closest = int(np.argmin(distance)) if count else -1
+        closest = self._rows_into(count)  # eq. D2 (eq. D1's point Jacobians)
+        names = tuple(self.pairs[k] for k in self._row_pairs[:count].tolist())
         return DamperRows(
             A=self._rates[:count].copy(),
-            b=bounds,
-            distance=distance,
+            b=self._bounds[:count].copy(),
+            distance=self._distances[:count].copy(),
             pairs=names,
-            min_distance=float(distance[closest]) if count else math.inf,
+            min_distance=float(self._distances[closest]) if count else math.inf,
             closest_pair=names[closest] if count else None,
         )
 
@@ -451,10 +445,11 @@ class CollisionScene:
     def _check_witnesses(self, count: int) -> None:
         """CollisionQueryError naming the first of the ``count`` kept pairs whose witness
         points or normal are not finite."""
+        if np.isfinite(self._witness[:count]).all():
+            return
         finite = np.isfinite(self._witness[:count]).all(axis=(1, 2))
-        if not finite.all():
-            k = self._row_pairs[int(np.argmin(finite))]
-            raise CollisionQueryError(f"coal's witness points of {self.pairs[k][0]!r} and "
+        k = self._row_pairs[int(np.argmin(finite))]
+        raise CollisionQueryError(f"coal's witness points of {self.pairs[k][0]!r} and "
                                       f"{self.pairs[k][1]!r} are not finite")
 
     def _set_transform(self, body: int) -> None:
@@ -462,11 +457,14 @@ class CollisionScene:
         self._transforms[body].setTransform(self._rotations[body], self._translations[body])
         self._placed[body] = True
 
-    def _rates_into(self, count: int) -> None:
-        """The first ``count`` rows of ``self._rates``: n^T (J_pa - J_pb) of the kept pairs
-        (one compiled loop, :func:`~coop_kinematics.collision.jacobian.damper_rates_into`)."""
+    def _rows_into(self, count: int) -> int:
+        """The first ``count`` rows and bounds of the kept pairs (eq. D2) into ``self._rates``
+        and ``self._bounds``, by one compiled loop
+        (:func:`~coop_kinematics.collision.jacobian.damper_rows_into`); returns the closest
+        row's index (-1 if none)."""
         tool, part = self._robot_frames
-        damper_rates_into(self._rates, self._witness, count, self._row_pairs, self._pair_a,
-                          self._pair_b, self._body_frame_row, self._frame_robot,
-                          self._frame_local, self._base_inverses, tool.poses, tool.jacobians,
-                          part.poses, part.jacobians, tool.n)
+        return int(damper_rows_into(
+            self._rates, self._bounds, self._witness, self._distances, count, self._row_pairs,
+            self._safety, self._influence, self.gain, self._pair_a, self._pair_b,
+            self._body_frame_row, self._frame_robot, self._frame_local, self._base_inverses,
+            tool.poses, tool.jacobians, part.poses, part.jacobians, tool.n))
