@@ -5,14 +5,19 @@ functor and buffer is made in its constructor; a query builds nothing. One query
 (:meth:`CollisionScene.damper_rows`):
 
 1. each frame that carries a body is evaluated once, by its generated evaluator (pose and
-   base-frame Jacobian, linear rows first), and placed in the world by its robot's base pose;
+   base-frame Jacobian, linear rows first), placed in the world by its robot's base pose, and
+   every moving shape placed on its frame (one compiled loop);
 2. broadphase: per body a bounding sphere, then a bounding capsule; a pair whose spheres or
    capsules are ``influence_distance`` or more apart (for a half-space: their height above
-   it) is skipped, since its distance is at least that (numpy, all pairs at once);
+   it) is skipped, since its distance is at least that (one compiled loop; numpy without
+   numba);
 3. narrow phase: coal's distance between the two shapes (signed: negative when they
-   overlap), its witness points p_a, p_b and normal;
-4. a row per pair closer than ``influence_distance`` (eq. D2), from the witness points' point
-   Jacobians (eq. D1).
+   overlap); for a pair closer than ``influence_distance`` its witness points p_a, p_b and
+   normal, into one buffer;
+4. a row per such pair (eq. D2), from the witness points' point Jacobians (eq. D1): one
+   compiled loop over them all.
+
+Every loop compiles (or loads) in the constructor, never in a query (issue 20).
 """
 
 from __future__ import annotations
