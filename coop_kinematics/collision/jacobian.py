@@ -58,7 +58,7 @@ def _damper_rows_loop(rows: np.ndarray, bounds: np.ndarray, witness: np.ndarray,
     equals), -1 when ``count`` is 0.
 
     Row r is pair ``rows_pair[r]`` (bodies a, b) at distance ``distances[r]``;
-    ``witness[r]`` holds p_a, p_b and the unit normal n from b to a (world). The row is
+    ``witness[r]`` holds p_a, p_b and coal's unit normal from a to b, -n (world). The row is
     n^T (J_pa - J_pb), J_p by eq. D1 in the body's robot base frame, where that robot's frame
     ``poses`` and ``jacobians`` are (n^T R_B J_p = (R_B^T n)^T J_p, ``base_inverses[side]`` =
     R_B^-1); a static body (frame row with ``frame_robot`` -1) adds nothing."""
@@ -87,7 +87,7 @@ def _damper_rows_loop(rows: np.ndarray, bounds: np.ndarray, witness: np.ndarray,
                 normal[i] = 0.0
                 for j in range(3):
                     point[i] += inverse[i, j] * witness[r, end, j]
-                    normal[i] += inverse[i, j] * witness[r, 2, j]
+                    normal[i] -= inverse[i, j] * witness[r, 2, j]  # n = -coal's
             jacobian = point_jacobian_compiled(jacobians[local], poses[local, :3, 3], point)
             sign = 1.0 if end == 0 else -1.0
             for c in range(jacobian.shape[1]):  # eq. D2, left-hand side: n^T (J_pa - J_pb)

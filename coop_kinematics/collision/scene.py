@@ -341,8 +341,8 @@ class CollisionScene:
         d = self._measure(k)
         self._witness_into(0, k)
         self._check_witnesses(1)
-        p_a, p_b, normal = self._witness[0].copy()
-        return d, p_a, p_b, normal
+        p_a, p_b, coal_normal = self._witness[0].copy()
+        return d, p_a, p_b, -coal_normal
 
     def body_poses(self, q_tool: np.ndarray, q_part: np.ndarray) -> dict[str, np.ndarray]:
         """Every body's shape pose in the world at (q_tool, q_part)."""
@@ -439,12 +439,12 @@ class CollisionScene:
 
     def _witness_into(self, row: int, k: int) -> None:
         """Keep the witness points on a and b (world) of pair k, which ``_measure`` just
-        measured, and the unit normal from b to a (coal's normal points from o1 = a to
-        o2 = b), as row ``row`` of the query's witness buffer."""
+        measured, and coal's unit normal (from o1 = a to o2 = b: the scene's n negated), as
+        row ``row`` of the query's witness buffer."""
         result, witness = self._result, self._witness[row]
         witness[0] = result.getNearestPoint1()
         witness[1] = result.getNearestPoint2()
-        np.negative(result.normal, out=witness[2])
+        witness[2] = result.normal
         self._row_pairs[row] = k
 
     def _check_witnesses(self, count: int) -> None:
