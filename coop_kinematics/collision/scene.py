@@ -5,14 +5,19 @@ functor and buffer is made in its constructor; a query builds nothing. One query
 (:meth:`CollisionScene.damper_rows`):
 
 1. each frame that carries a body is evaluated once, by its generated evaluator (pose and
-   base-frame Jacobian, linear rows first), and placed in the world by its robot's base pose;
+   base-frame Jacobian, linear rows first), placed in the world by its robot's base pose, and
+   every moving shape placed on its frame (one compiled loop);
 2. broadphase: per body a bounding sphere, then a bounding capsule; a pair whose spheres or
    capsules are ``influence_distance`` or more apart (for a half-space: their height above
-   it) is skipped, since its distance is at least that (numpy, all pairs at once);
+   it) is skipped, since its distance is at least that (one compiled loop; numpy without
+   numba);
 3. narrow phase: coal's distance between the two shapes (signed: negative when they
-   overlap), its witness points p_a, p_b and normal;
-4. a row per pair closer than ``influence_distance`` (eq. D2), from the witness points' point
-   Jacobians (eq. D1).
+   overlap); for a pair closer than ``influence_distance`` its witness points p_a, p_b and
+   normal, into one buffer;
+4. a row per such pair (eq. D2), from the witness points' point Jacobians (eq. D1): one
+   compiled loop over them all.
+
+Every loop compiles (or loads) in the constructor, never in a query (issue 20).
 """
 
 from __future__ import annotations
@@ -29,9 +34,10 @@ from coop_kinematics.collision.geometry import (
     bounding_sphere,
     coal_geometry,
     near_pairs_compiled,
+    place_bodies_compiled,
     segment_distances,
 )
-from coop_kinematics.collision.jacobian import point_jacobian
+from coop_kinematics.collision.jacobian import damper_rows_into
 from coop_kinematics.collision.pairs import OBSTACLE, PART, TOOL, SceneBody, checked_pairs
 from coop_kinematics.model.collision import (
     WORLD,
@@ -275,11 +281,25 @@ class CollisionScene:
         self._origin_translations = np.ascontiguousarray(self._origins[:, :3, 3])
         self._moving_bodies = np.flatnonzero(self._moving)
         self._moving_rows = self._body_frame_row[self._moving_bodies]
-        self._placed = np.zeros(len(entries), dtype=bool)
+        # per body: its coal transform holds this query's pose (Python lists: read per pair)
+        self._placed = [False] * len(entries)
         self._place_bodies(np.flatnonzero(~self._moving))  # static: placed once, here
-        for body in np.flatnonzero(~self._moving):
+        for body in np.flatnonzero(~self._moving).tolist():
             self._set_transform(body)
-        self._broadphase()  # compiles (or loads) the kernel now, not in the first period
+        self._placed_at_start = list(self._placed)
+        self._pair_bodies = list(zip(self._pair_a.tolist(), self._pair_b.tolist(), strict=True))
+        self._influence_values = self._influence.tolist()
+        # the query's buffers: per kept pair its witness points and normal, pair index,
+        # distance and row
+        self._witness = np.zeros((len(pairs), 3, 3))
+        self._row_pairs = np.zeros(len(pairs), dtype=np.int64)
+        self._distances = np.zeros(len(pairs))
+        self._rates = np.zeros((len(pairs), self.n_columns))
+        self._bounds = np.zeros(len(pairs))
+        self._base_inverses = np.array([frames.base_inverse for frames in self._robot_frames])
+        # compile (or load) the kernels now, not in the first period
+        self._broadphase()
+        self._rows_into(0)
 
     # -- the queries ------------------------------------------------------------------
 
@@ -288,36 +308,23 @@ class CollisionScene:
         influence distance (eq. D2). Raises ValueError for a q of the wrong size or not
         finite, CollisionQueryError when coal fails on a pair (no rows are then known)."""
         self._update(q_tool, q_part)
-        rows: list[np.ndarray] = []
-        bounds: list[float] = []
-        distances: list[float] = []
-        names: list[tuple[str, str]] = []
-        best, best_pair = math.inf, None
-        for k in self._broadphase():
+        count = 0
+        for k in self._broadphase().tolist():
             d = self._measure(k)
-            if d >= self._influence[k]:
-                continue
-            p_a, p_b, normal = self._witness(k)
-            a, b = self._pair_a[k], self._pair_b[k]
-            d_s, d_i = self._safety[k], self._influence[k]
-            # eq. D2 (velocity damper, Faverjon & Tournassoud 1987):
-            #   n^T (J_pa - J_pb) qd >= -xi (d - d_s) / (d_i - d_s)
-            row = np.zeros(self.n_columns)
-            self._add_rate(row, a, p_a, normal, 1.0)
-            self._add_rate(row, b, p_b, normal, -1.0)
-            rows.append(row)
-            bounds.append(-self.gain * (d - d_s) / (d_i - d_s))
-            distances.append(d)
-            names.append(self.pairs[k])
-            if d < best:
-                best, best_pair = d, self.pairs[k]
+            if d < self._influence_values[k]:
+                self._witness_into(count, k)
+                self._distances[count] = d
+                count += 1
+        self._check_witnesses(count)
+        closest = self._rows_into(count)  # eq. D2 (eq. D1's point Jacobians)
+        names = tuple(self.pairs[k] for k in self._row_pairs[:count].tolist())
         return DamperRows(
-            A=np.array(rows).reshape(len(rows), self.n_columns),
-            b=np.array(bounds, dtype=float),
-            distance=np.array(distances, dtype=float),
-            pairs=tuple(names),
-            min_distance=best,
-            closest_pair=best_pair,
+            A=self._rates[:count].copy(),
+            b=self._bounds[:count].copy(),
+            distance=self._distances[:count].copy(),
+            pairs=names,
+            min_distance=float(self._distances[closest]) if count else math.inf,
+            closest_pair=names[closest] if count else None,
         )
 
     def distances(self, q_tool: np.ndarray, q_part: np.ndarray) -> dict[tuple[str, str], float]:
@@ -331,7 +338,11 @@ class CollisionScene:
         frame."""
         self._update(q_tool, q_part)
         k = self.pairs.index(tuple(pair))
-        return (self._measure(k), *self._witness(k))
+        d = self._measure(k)
+        self._witness_into(0, k)
+        self._check_witnesses(1)
+        p_a, p_b, coal_normal = self._witness[0].copy()
+        return d, p_a, p_b, -coal_normal
 
     def body_poses(self, q_tool: np.ndarray, q_part: np.ndarray) -> dict[str, np.ndarray]:
         """Every body's shape pose in the world at (q_tool, q_part)."""
@@ -358,10 +369,16 @@ class CollisionScene:
             start = self._frame_table_start[side]
             frames.evaluate(q_array, self._frame_poses[start:start + len(frames.frames)])
         self._place_bodies(self._moving_bodies)
-        self._placed[self._moving_bodies] = False
+        self._placed = list(self._placed_at_start)
 
     def _place_bodies(self, bodies: np.ndarray) -> None:
-        """World rotation and translation of the shapes ``bodies``: frame pose @ origin."""
+        """World rotation and translation of the shapes ``bodies``: frame pose @ origin (the
+        compiled loop when numba is on, else numpy)."""
+        if place_bodies_compiled is not None:
+            place_bodies_compiled(self._frame_poses, self._body_frame_row,
+                                  self._origin_rotations, self._origin_translations, bodies,
+                                  self._rotations, self._translations)
+            return
         frames = self._frame_poses[self._body_frame_row[bodies]]
         rotations = frames[:, :3, :3]
         self._rotations[bodies] = np.matmul(rotations, self._origin_rotations[bodies])
@@ -405,9 +422,11 @@ class CollisionScene:
 
     def _measure(self, k: int) -> float:
         """coal's signed distance of pair k; its result stays in ``self._result``."""
-        a, b = self._pair_a[k], self._pair_b[k]
-        self._set_transform(a)
-        self._set_transform(b)
+        a, b = self._pair_bodies[k]
+        if not self._placed[a]:
+            self._set_transform(a)
+        if not self._placed[b]:
+            self._set_transform(b)
         result = self._result
         for request in (self._request, self._default_request):
             result.clear()  # a result keeps the smallest distance it has seen
@@ -418,37 +437,39 @@ class CollisionScene:
         raise CollisionQueryError(f"coal's distance of {self.pairs[k][0]!r} and "
                                   f"{self.pairs[k][1]!r} failed (returned {d!r})")
 
-    def _witness(self, k: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        """The witness points on a and b (world) of the pair ``_measure`` just measured, and
-        the unit normal from b to a (coal's normal points from o1 = a to o2 = b)."""
-        result = self._result
-        p_a, p_b = np.array(result.getNearestPoint1()), np.array(result.getNearestPoint2())
-        normal = -np.array(result.normal)
-        if not np.isfinite(p_a + p_b + normal).all():
-            raise CollisionQueryError(f"coal's witness points of {self.pairs[k][0]!r} and "
+    def _witness_into(self, row: int, k: int) -> None:
+        """Keep the witness points on a and b (world) of pair k, which ``_measure`` just
+        measured, and coal's unit normal (from o1 = a to o2 = b: the scene's n negated), as
+        row ``row`` of the query's witness buffer."""
+        result, witness = self._result, self._witness[row]
+        witness[0] = result.getNearestPoint1()
+        witness[1] = result.getNearestPoint2()
+        witness[2] = result.normal
+        self._row_pairs[row] = k
+
+    def _check_witnesses(self, count: int) -> None:
+        """CollisionQueryError naming the first of the ``count`` kept pairs whose witness
+        points or normal are not finite."""
+        if np.isfinite(self._witness[:count]).all():
+            return
+        finite = np.isfinite(self._witness[:count]).all(axis=(1, 2))
+        k = self._row_pairs[int(np.argmin(finite))]
+        raise CollisionQueryError(f"coal's witness points of {self.pairs[k][0]!r} and "
                                       f"{self.pairs[k][1]!r} are not finite")
-        return p_a, p_b, normal
 
     def _set_transform(self, body: int) -> None:
-        """Give a shape's coal transform its world pose (once per query)."""
-        if not self._placed[body]:
-            transform = self._transforms[body]
-            transform.setRotation(self._rotations[body])
-            transform.setTranslation(self._translations[body])
-            self._placed[body] = True
+        """Give a shape's coal transform its world pose (its first pair in a query)."""
+        self._transforms[body].setTransform(self._rotations[body], self._translations[body])
+        self._placed[body] = True
 
-    def _add_rate(self, row: np.ndarray, body: int, point: np.ndarray, normal: np.ndarray,
-                  sign: float) -> None:
-        """Add sign * n^T J_p to ``row``: J_p the world-frame Jacobian of ``point`` fixed to
-        ``body`` (eq. D1 in the robot's base frame, where the frame Jacobians are; n^T R_B J_p
-        = (R_B^T n)^T J_p); nothing for a static body."""
-        frame_row = self._body_frame_row[body]
-        side = self._frame_robot[frame_row]
-        if side < 0:
-            return
-        frames = self._robot_frames[side]
-        local = self._frame_local[frame_row]
-        rotation_t = frames.base_inverse[:3, :3]
-        point_base = rotation_t @ point + frames.base_inverse[:3, 3]
-        jacobian = point_jacobian(frames.jacobians[local], frames.poses[local, :3, 3], point_base)
-        row[frames.columns] += sign * ((rotation_t @ normal) @ jacobian)
+    def _rows_into(self, count: int) -> int:
+        """The first ``count`` rows and bounds of the kept pairs (eq. D2) into ``self._rates``
+        and ``self._bounds``, by one compiled loop
+        (:func:`~coop_kinematics.collision.jacobian.damper_rows_into`); returns the closest
+        row's index (-1 if none)."""
+        tool, part = self._robot_frames
+        return int(damper_rows_into(
+            self._rates, self._bounds, self._witness, self._distances, count, self._row_pairs,
+            self._safety, self._influence, self.gain, self._pair_a, self._pair_b,
+            self._body_frame_row, self._frame_robot, self._frame_local, self._base_inverses,
+            tool.poses, tool.jacobians, part.poses, part.jacobians, tool.n))
