@@ -274,7 +274,8 @@ def test_a_twist_into_the_part_robot_stops_at_the_safety_distance_measured_indep
         markers = None
         if collision_check:  # ~/collision_markers at the final state (stepped: no timer)
             collector = ros.collect("/cooperative_servo/collision_markers", MarkerArray)
-            ros.wait_for_matching(collector)
+            # both sides: the servo publishes markers only to a subscription it has seen
+            ros.wait_for_matching(collector, cell.servo.markers.publisher)
             cell.servo.publish_markers()
             markers = collector.wait_for(1)[-1]
     measured = [meter.between_robots(t, p)

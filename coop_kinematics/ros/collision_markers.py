@@ -12,6 +12,8 @@ states:
 - namespace ``pairs``: one ``LINE_LIST`` (id 0) with a segment between the witness points of
   each checked pair closer than the influence distance, coloured by distance: red at or
   below the safety distance d_s, through yellow, to green at the influence distance d_i.
+
+Published only while someone subscribes (RViz, ``ros2 topic echo``).
 """
 
 from __future__ import annotations
@@ -112,7 +114,11 @@ class CollisionMarkers:
         self._placed.append((marker, k, offset))
 
     def publish(self, q_tool: np.ndarray, q_part: np.ndarray) -> None:
-        """Place every marker at (q_tool, q_part) and publish (a failed query is counted)."""
+        """Place every marker at (q_tool, q_part) and publish (a failed query is counted);
+        nothing is computed or sent while no one subscribes (a UR5 + Panda message, its
+        hulls' triangle lists, costs milliseconds on the servo's executor)."""
+        if self.publisher.get_subscription_count() == 0:
+            return
         scene = self.scene
         try:
             poses = scene.body_poses(q_tool, q_part)
