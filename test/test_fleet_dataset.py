@@ -61,18 +61,6 @@ def run_killing_a_task(args: list, out: Path, is_task_process) -> tuple[int, tup
     return killed, result["code"]
 
 
-def _mcap_messages(directory: Path) -> tuple[list, list]:
-    """Every message (topic, log and publish time, bytes) of relative.mcap, read by the
-    mcap library, and its metadata records."""
-    from mcap.reader import make_reader
-
-    with (directory / "relative.mcap").open("rb") as stream:
-        reader = make_reader(stream)
-        messages = [(c.topic, m.log_time, m.publish_time, m.data)
-                    for _, c, m in reader.iter_messages()]
-        return messages, [(r.name, r.metadata) for r in reader.iter_metadata()]
-
-
 def run(*args: str) -> tuple[int, str, str]:
     stdout, stderr = io.StringIO(), io.StringIO()
     with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
@@ -154,11 +142,9 @@ def test_each_recording_has_the_bytes_and_values_of_its_single_run(fleet):
     for name, single in fleet["singles"].items():
         assert (fleet["out"] / name / "relative.csv").read_bytes() == (
             single / "relative.csv").read_bytes(), name
-        if name == "cell_split":  # the same messages; MCAP chunks end where input files do
-            assert _mcap_messages(fleet["out"] / name) == _mcap_messages(single)
-        else:
-            assert (fleet["out"] / name / "relative.mcap").read_bytes() == (
-                single / "relative.mcap").read_bytes(), name
+        # the split recording too: its chunks hold 1024 pairs whatever the input files
+        assert (fleet["out"] / name / "relative.mcap").read_bytes() == (
+            single / "relative.mcap").read_bytes(), name
         got = pq.read_table(fleet["out"] / name / "relative.parquet")
         want = pq.read_table(single / "relative.parquet")
         assert got.num_rows > 0

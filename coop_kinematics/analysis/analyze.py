@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from coop_kinematics.analysis import csv_out, parquet_out
-from coop_kinematics.analysis.bag_writer import BAG_FILE, RelativeBagWriter
+from coop_kinematics.analysis.bag_writer import BAG_FILE, PairRecords, RelativeBagWriter
 from coop_kinematics.analysis.messages import OutputTemplates, quaternions
 from coop_kinematics.analysis.pipeline import (
     REJECT_REASONS,
@@ -178,7 +178,7 @@ class _Prepared:
     chunk: PairChunk
     rejections: tuple
     series: np.ndarray
-    bag: list
+    bag: PairRecords
     csv: np.ndarray | None
     table: tuple[np.ndarray, np.ndarray] | None
 

@@ -7,8 +7,9 @@ storage file, whose own ``rosbag2`` metadata record and summary describe it) and
 work. The file is what rosbag2's MCAP storage writes: profile ``ros2``, ``ros2msg`` schemas
 from the Jazzy type store (rosbags' ``Typestore.generate_msgdef``), channel metadata
 ``offered_qos_profiles``, one uncompressed chunk per ``pairs_per_chunk`` pairs with its
-message indexes, and a summary (schemas, channels, statistics, chunk indexes, the metadata
-index, summary offsets) and footer.
+message indexes (whatever blocks the pairs come in: the file depends on the pairs only, not
+on the input's batches or files), and a summary (schemas, channels, statistics, chunk
+indexes, the metadata index, summary offsets) and footer.
 
 Every record is written by the ``mcap`` library's own record classes
 (``mcap.records``, framed by ``mcap.data_stream.RecordBuilder``), with one difference in
@@ -39,7 +40,7 @@ from coop_kinematics.analysis.messages import OutputTemplates
 from coop_kinematics.analysis.pipeline import PairChunk
 from coop_kinematics.output_messages import RELATIVE_OUTPUT_MESSAGES
 
-__all__ = ["BAG_FILE", "RelativeBagWriter"]
+__all__ = ["BAG_FILE", "PairRecords", "RelativeBagWriter"]
 
 BAG_FILE = "relative.mcap"
 _MAGIC = b"\x89MCAP0\r\n"  # the MCAP magic, before the header and after the footer
@@ -83,14 +84,16 @@ def _message_index(channel: int, entries: np.ndarray) -> bytes:
 
 
 @dataclass
-class _Block:
-    """One MCAP chunk laid out: the message records of ``count`` pairs and their index."""
+class PairRecords:
+    """Pairs laid out for the file: the message records of ``count`` pairs (one row each)
+    and the log time of each pair."""
 
     records: np.ndarray
-    index: dict[int, np.ndarray]
-    start_ns: int
-    end_ns: int
-    count: int
+    log_ns: np.ndarray
+
+    @property
+    def count(self) -> int:
+        return int(self.log_ns.shape[0])
 
 
 class RelativeBagWriter:
@@ -148,6 +151,7 @@ class RelativeBagWriter:
         self.pair_size = position
         self._pair_template = np.concatenate(records)
         self._chunk_indexes: list[Any] = []
+        self._pending: PairRecords | None = None  # the pairs of a chunk not full yet
         self._start_ns: int | None = None
         self._end_ns = 0
         self.pairs = 0
@@ -157,28 +161,13 @@ class RelativeBagWriter:
         """Messages written so far."""
         return self.pairs * len(self._channels)
 
-    def prepare(self, chunk: PairChunk, quaternion: np.ndarray) -> list[_Block]:
-        """The MCAP chunks of ``chunk``'s messages, laid out but not written: no state is
-        touched, so chunks may be prepared in any thread and order; :meth:`commit` writes
-        them (in the pairs' order)."""
-        count = len(chunk)
-        if count == 0:
-            return []
-        rows = self._records(chunk, quaternion)
-        blocks = []
-        for first in range(0, count, self.pairs_per_chunk):
-            last = min(count, first + self.pairs_per_chunk)
-            log_ns = chunk.log_ns[first:last]
-            n = last - first
-            index = {}
-            for channel, base in zip(self._channels, self._bases, strict=True):
-                entries = np.empty((n, 2), dtype=np.uint64)
-                entries[:, 0] = log_ns
-                entries[:, 1] = np.arange(n, dtype=np.uint64) * self.pair_size + base
-                index[channel.id] = entries
-            blocks.append(_Block(rows[first:last], index, int(log_ns.min()), int(log_ns.max()),
-                                 n))
-        return blocks
+    def prepare(self, chunk: PairChunk, quaternion: np.ndarray) -> PairRecords:
+        """``chunk``'s messages laid out but not written: no state is touched, so chunks
+        may be prepared in any thread and order; :meth:`commit` writes them (in the pairs'
+        order)."""
+        return PairRecords(self._records(chunk, quaternion) if len(chunk) else
+                      np.empty((0, self.pair_size), dtype=np.uint8),
+                      np.ascontiguousarray(chunk.log_ns, dtype=np.int64))
 
     def _records(self, chunk: PairChunk, quaternion: np.ndarray) -> np.ndarray:
         """(K, pair_size) uint8: each pair's six message records, back to back."""
@@ -196,34 +185,59 @@ class RelativeBagWriter:
                                      topic, chunk, quaternion)
         return block
 
-    def commit(self, blocks: list[_Block]) -> None:
-        """Write prepared chunks (:meth:`prepare`) into the file, in order."""
+    def commit(self, block: PairRecords) -> None:
+        """Add prepared pairs (:meth:`prepare`, or the records of pairs of an earlier file
+        and their log times) in order. The file gets one chunk per ``pairs_per_chunk``
+        pairs whatever the blocks' sizes (the last chunk, written by :meth:`close`, may
+        hold fewer): its bytes depend on the pairs only, not on how they came in."""
+        records, log_ns = block.records, block.log_ns
+        size = self.pairs_per_chunk
+        if self._pending is not None:
+            need = size - self._pending.count
+            records = np.concatenate((self._pending.records, records[:need]))
+            log_ns = np.concatenate((self._pending.log_ns, log_ns[:need]))
+            self._pending = None
+            if log_ns.shape[0] < size:
+                self._pending = PairRecords(records, log_ns)
+                return
+            self._write_chunk(records, log_ns)
+            records, log_ns = block.records[need:], block.log_ns[need:]
+        full = log_ns.shape[0] // size * size
+        for first in range(0, full, size):
+            self._write_chunk(records[first:first + size], log_ns[first:first + size])
+        if full < log_ns.shape[0]:
+            self._pending = PairRecords(records[full:], log_ns[full:])
+
+    def _write_chunk(self, records: np.ndarray, log_ns: np.ndarray) -> None:
+        """One chunk of pairs and its message indexes."""
         from mcap.records import Chunk, ChunkIndex
 
-        for item in blocks:
-            data = memoryview(np.ascontiguousarray(item.records)).cast("B")
-            start = self._file.tell()
-            self._file.write(_record(Chunk(compression="", data=data,
-                                           message_start_time=item.start_ns,
-                                           message_end_time=item.end_ns,
-                                           uncompressed_crc=0,  # (optional: 0)
-                                           uncompressed_size=len(data))))
-            chunk_end = self._file.tell()
-            offsets = {}
-            for channel_id, entries in item.index.items():
-                offsets[channel_id] = self._file.tell()
-                self._file.write(_message_index(channel_id, entries))
-            self._chunk_indexes.append(ChunkIndex(
-                message_start_time=item.start_ns, message_end_time=item.end_ns,
-                chunk_start_offset=start, chunk_length=chunk_end - start,
-                message_index_offsets=offsets, message_index_length=self._file.tell()
-                - chunk_end, compression="", compressed_size=len(data),
-                uncompressed_size=len(data)))
-            if self._start_ns is None:
-                self._start_ns = item.start_ns
-            self._start_ns = min(self._start_ns, item.start_ns)
-            self._end_ns = max(self._end_ns, item.end_ns)
-            self.pairs += item.count
+        count = log_ns.shape[0]
+        start_ns, end_ns = int(log_ns.min()), int(log_ns.max())
+        data = memoryview(np.ascontiguousarray(records)).cast("B")
+        start = self._file.tell()
+        self._file.write(_record(Chunk(compression="", data=data,
+                                       message_start_time=start_ns,
+                                       message_end_time=end_ns,
+                                       uncompressed_crc=0,  # (optional: 0)
+                                       uncompressed_size=len(data))))
+        chunk_end = self._file.tell()
+        offsets = {}
+        for channel, base in zip(self._channels, self._bases, strict=True):
+            entries = np.empty((count, 2), dtype=np.uint64)
+            entries[:, 0] = log_ns
+            entries[:, 1] = np.arange(count, dtype=np.uint64) * self.pair_size + base
+            offsets[channel.id] = self._file.tell()
+            self._file.write(_message_index(channel.id, entries))
+        self._chunk_indexes.append(ChunkIndex(
+            message_start_time=start_ns, message_end_time=end_ns,
+            chunk_start_offset=start, chunk_length=chunk_end - start,
+            message_index_offsets=offsets, message_index_length=self._file.tell()
+            - chunk_end, compression="", compressed_size=len(data),
+            uncompressed_size=len(data)))
+        self._start_ns = start_ns if self._start_ns is None else min(self._start_ns, start_ns)
+        self._end_ns = max(self._end_ns, end_ns)
+        self.pairs += count
 
     def _bag_information(self) -> dict[str, Any]:
         """``rosbag2_bagfile_information`` of the bag (rosbag2's metadata, version 9)."""
@@ -259,6 +273,9 @@ class RelativeBagWriter:
             SummaryOffset,
         )
 
+        if self._pending is not None:
+            self._write_chunk(self._pending.records, self._pending.log_ns)
+            self._pending = None
         information = {"rosbag2_bagfile_information": self._bag_information()}
         text = yaml.safe_dump(information, default_flow_style=False)
         file = self._file
