@@ -18,6 +18,7 @@ analysed as far as the recording could be read (``summary["skipped"]`` says what
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import queue
@@ -41,14 +42,15 @@ from coop_kinematics.analysis.pipeline import (
     CooperationPipeline,
     InputLog,
     PairChunk,
+    PipelineState,
     pipeline_parameters,
 )
 from coop_kinematics.analysis.plots import PlotProcess, write_plots
 from coop_kinematics.analysis.recording import MessageBatch, Recording, RecordingError
 from coop_kinematics.analysis.report import SERIES, Statistics, pair_series
 
-__all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_PARTIAL", "AnalysisResult", "analyze_recording",
-           "csv_columns", "summary_text"]
+__all__ = ["EXIT_BAD_INPUT", "EXIT_OK", "EXIT_PARTIAL", "AnalysisResult", "Segment",
+           "analyze_recording", "csv_columns", "summary_text"]
 
 EXIT_OK, EXIT_BAD_INPUT, EXIT_PARTIAL = 0, 2, 3
 CSV_FILE = "relative.csv"
@@ -68,6 +70,27 @@ class AnalysisResult:
     summary: dict | None = None
     error: str = ""
     problems: tuple[str, ...] = ()
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A recording analysed in parts (``fleet/split.py``): what this analysis of it does.
+
+    ``batches``: applied to the recording's batches (the part's messages, or the whole
+    recording cut where the parts begin); ``state``: the pipeline resumed from it first
+    (:meth:`~coop_kinematics.analysis.pipeline.CooperationPipeline.resume`); ``origin_ns``:
+    the recording's first log time (``time_s``; None: the first message's); ``tables``:
+    ``relative.csv``, ``relative.parquet`` and ``relative.mcap`` written; ``summary``:
+    ``summary.json``, ``inputs.parquet`` and the plots written."""
+
+    batches: Callable[[Iterator[MessageBatch]], Iterator[MessageBatch]] | None = None
+    state: PipelineState | None = None
+    origin_ns: int | None = None
+    tables: bool = True
+    summary: bool = True
+
+
+WHOLE = Segment()
 
 
 def csv_columns(pipeline: CooperationPipeline) -> tuple[list[str], list[str]]:
@@ -178,7 +201,7 @@ class _Prepared:
     chunk: PairChunk
     rejections: tuple
     series: np.ndarray
-    bag: PairRecords
+    bag: PairRecords | None
     csv: np.ndarray | None
     table: tuple[np.ndarray, np.ndarray] | None
 
@@ -186,14 +209,16 @@ class _Prepared:
 def analyze_recording(recording: Recording, pipeline: CooperationPipeline,
                       out_dir: Path | str, progress: bool | None = None,
                       label: str | None = None, plots: bool = True,
-                      plotter: PlotProcess | None = None) -> AnalysisResult:
+                      plotter: PlotProcess | None = None, segment: Segment = WHOLE
+                      ) -> AnalysisResult:
     """Analyse the opened, checked ``recording`` with ``pipeline`` (built from the checked
     parameters) into ``out_dir``, replacing it if it exists (the caller decided that; see
     the module docstring).
 
     ``plots``: False leaves ``plots/`` out (the PNGs cost about a second to draw, whatever
     the recording's length). ``plotter``: the plotting processes to draw them, started
-    earlier by the caller (closed here); None: drawn in this process.
+    earlier by the caller (closed here); None: drawn in this process. ``segment``: the
+    part of a recording analysed in parts (:class:`Segment`), else the whole.
     """
     started = time.perf_counter()
     out_dir = Path(out_dir)
@@ -206,7 +231,7 @@ def analyze_recording(recording: Recording, pipeline: CooperationPipeline,
         staging.mkdir(parents=True)
         try:
             summary = _analyze_into(recording, pipeline, staging, progress, label, started,
-                                    plots, plotter)
+                                    plots and segment.summary, plotter, segment)
         except RecordingError as exc:
             shutil.rmtree(staging, ignore_errors=True)
             return AnalysisResult(EXIT_BAD_INPUT, out_dir, error=str(exc))
@@ -232,14 +257,15 @@ def _no_message(recording: Recording) -> RecordingError:
 
 def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: Path,
                   progress: bool | None, label: str | None, started: float,
-                  with_plots: bool, plotter: PlotProcess | None) -> dict:
+                  with_plots: bool, plotter: PlotProcess | None, segment: Segment) -> dict:
     listed = [c for c in recording.index_counts.values() if c is not None]
     total = sum(listed) if len(listed) == 2 else None
     span = None
     if recording.start_ns is not None and recording.end_ns is not None:
         span = (recording.end_ns - recording.start_ns) * 1e-9
     templates = OutputTemplates(pipeline.part_frame, pipeline.tool_frame, pipeline.n_joints)
-    bag = RelativeBagWriter(staging, templates)
+    tables = segment.tables
+    bag = RelativeBagWriter(staging, templates) if tables else None
     csv_out.prepare()
     ints, floats = csv_columns(pipeline)
     metadata = parquet_out.table_metadata(
@@ -248,15 +274,24 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
          for role, r in pipeline.robots.items()},
         {"part_frame": pipeline.part_frame, "tool_frame": pipeline.tool_frame,
          "world_frame": pipeline.world_frame}, str(recording.path))
-    pipeline.input_log = InputLog()
+    pipeline.input_log = InputLog() if segment.summary else None
+    if segment.state is not None:
+        pipeline.resume(segment.state)
     batches = recording.batches(pipeline.batch_size)
+    if segment.batches is not None:
+        batches = segment.batches(batches)
+
+    def abort() -> None:
+        if bag is not None:
+            bag.abort()
+
     first = next(batches, None)
     if first is None:
-        bag.abort()
+        abort()
         raise _no_message(recording)
     table = parquet_out.RelativeParquetWriter(staging / parquet_out.RELATIVE_FILE, ints, floats,
-                                              metadata)
-    origin_ns = int(first.log_ns[0])
+                                              metadata) if tables else None
+    origin_ns = int(first.log_ns[0]) if segment.origin_ns is None else segment.origin_ns
     stats = Statistics(pipeline.max_skew_ns * 1e-9, origin_ns, span)
     enabled = sys.stdout.isatty() if progress is None else progress
     bar = _Progress(total, label or recording.path.name, enabled)
@@ -267,12 +302,15 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
         yield from batches
 
     try:
-        with (staging / CSV_FILE).open("wb") as csv_file:
-            csv_out.write_header(csv_file, ints + floats)
+        with (staging / CSV_FILE).open("wb") if tables else contextlib.nullcontext() as csv_file:
+            if tables:
+                csv_out.write_header(csv_file, ints + floats)
 
             def prepare(chunk: PairChunk, rejections: tuple) -> _Prepared:
-                quaternion = quaternions(chunk.pose)
                 series = pair_series(chunk)
+                if not tables:
+                    return _Prepared(chunk, rejections, series, None, None, None)
+                quaternion = quaternions(chunk.pose)
                 block = _table_block(chunk, quaternion, series, origin_ns) if len(chunk) \
                     else None
                 text = None if block is None else csv_out.format_block(*block)
@@ -280,7 +318,8 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
                                  text, block)
 
             def commit(ready: _Prepared) -> None:
-                bag.commit(ready.bag)
+                if ready.bag is not None:
+                    bag.commit(ready.bag)
                 stats.add_pairs(ready.chunk, ready.series)
                 if ready.csv is not None:
                     csv_file.write(ready.csv)
@@ -296,14 +335,15 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
                     counted = done
     except BaseException:
         bar.close()
-        bag.abort()
+        abort()
         raise
     bar.close()
-    table.close()
+    if table is not None:
+        table.close()
     stats.add_rejections(*pipeline.rejections.drain())
     read = recording.read_counts
     if min(read) == 0:
-        bag.abort()
+        abort()
         if max(read) == 0:
             raise _no_message(recording)
         missing = recording.tool_topic if read[0] == 0 else recording.part_topic
@@ -317,15 +357,19 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
                 stale, (pipeline.last_log_ns - origin_ns) * 1e-9)
     if plotter is not None:
         plotter.start(*plot_job)  # drawn while the bag is finished here
-    bag.close()
-    parquet_out.write_inputs(staging / parquet_out.INPUTS_FILE, pipeline.input_log.columns(),
-                             [pipeline.tool_robot.name, pipeline.part_robot.name],
-                             REJECT_REASONS, metadata)
+    if bag is not None:
+        bag.close()
+    if pipeline.input_log is not None:
+        parquet_out.write_inputs(staging / parquet_out.INPUTS_FILE,
+                                 pipeline.input_log.columns(),
+                                 [pipeline.tool_robot.name, pipeline.part_robot.name],
+                                 REJECT_REASONS, metadata)
     plots = [] if not with_plots else (plotter.result() if plotter is not None
                                        else write_plots(*plot_job))
     summary = _summary(recording, pipeline, stats, stale, [p.name for p in plots],
                        time.perf_counter() - started)
-    (staging / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
+    if segment.summary:
+        (staging / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")
     return summary
 
 

@@ -42,6 +42,8 @@ The same ROS-free classes the nodes run (``coop_kinematics.streams``), not a cop
 
 from __future__ import annotations
 
+import copy
+import dataclasses
 import math
 import time
 from collections.abc import Iterable, Iterator
@@ -83,6 +85,7 @@ __all__ = [
     "CooperationPipeline",
     "InputLog",
     "PairChunk",
+    "PipelineState",
     "RejectionLog",
     "pipeline_parameters",
 ]
@@ -229,6 +232,84 @@ class InputLog:
         return out
 
 
+# -- the state a recording's messages leave (snapshot / resume) ------------------------------
+
+_STATE_MODULES = ("coop_kinematics.streams.", "coop_kinematics.analysis.pipeline")
+_PLAIN = (int, float, str, bool, bytes, tuple, list, dict, set, frozenset, type(None))
+
+
+class _NotState:
+    """In a state: an attribute that is configuration (robots, evaluators, functions), the
+    same in a pipeline built from the same values, or an alias of state kept elsewhere."""
+
+
+_NOT_STATE = _NotState()
+
+
+@dataclass
+class _ObjectState:
+    """An object's data attributes, by name (nested objects of the streams as their own)."""
+
+    fields: dict[str, Any]
+
+
+def _attribute_names(obj: object) -> list[str]:
+    names = list(vars(obj)) if hasattr(obj, "__dict__") else []
+    for cls in type(obj).__mro__:
+        slots = getattr(cls, "__slots__", ())
+        names += [n for n in ((slots,) if isinstance(slots, str) else slots)
+                  if n not in names and n != "__dict__" and hasattr(obj, n)]
+    return names
+
+
+def _is_state_object(value: object) -> bool:
+    """An object of the streams (or of this module) whose attributes are state; frozen
+    dataclasses are values."""
+    module = type(value).__module__ + "."
+    if not any(module.startswith(m) for m in _STATE_MODULES):
+        return False
+    return not (dataclasses.is_dataclass(value) and type(value).__dataclass_params__.frozen)  # type: ignore[union-attr]
+
+
+def _captured(value: Any, seen: set[int]) -> Any:
+    if isinstance(value, np.ndarray):
+        return value.copy()
+    if isinstance(value, _PLAIN) or (dataclasses.is_dataclass(value)
+                                      and not _is_state_object(value)):
+        return copy.deepcopy(value)
+    if not _is_state_object(value) or id(value) in seen:  # (an alias: restored once)
+        return _NOT_STATE
+    seen.add(id(value))
+    return _ObjectState({name: _captured(getattr(value, name), seen)
+                         for name in _attribute_names(value)})
+
+
+def _restore(target: object, state: _ObjectState) -> None:
+    """``state`` into ``target`` in place: arrays copied into the arrays there (views of
+    them stay views), nested objects restored into the objects there (aliases stay)."""
+    for name, saved in state.fields.items():
+        if isinstance(saved, _NotState):
+            continue
+        current = getattr(target, name)
+        if isinstance(saved, _ObjectState):
+            _restore(current, saved)
+        elif (isinstance(saved, np.ndarray) and isinstance(current, np.ndarray)
+              and current.shape == saved.shape and current.dtype == saved.dtype):
+            current[...] = saved
+        else:
+            setattr(target, name, copy.deepcopy(saved))
+
+
+@dataclass
+class PipelineState:
+    """What the messages fed so far left in a :class:`CooperationPipeline`: plain data
+    (picklable, to send to another process or machine), from :meth:`CooperationPipeline.snapshot`,
+    for :meth:`CooperationPipeline.resume`."""
+
+    parts: dict[str, Any]
+
+
+
 class _RobotInput:
     """One robot's stream and what the pipeline keeps beside it: the name list it reads
     in the compiled pass, its waiting states' rows (a ring: see ``_remember``)."""
@@ -323,6 +404,33 @@ class CooperationPipeline:
     def messages(self) -> list[int]:
         """Messages fed, per robot."""
         return [entry.messages for entry in self.inputs]
+
+    # -- a recording in parts: its state carried across ------------------------------------
+
+    _STATE = ("pairing", "staleness", "rejections", "_start_ns", "_clock", "_turned",
+              "pairs_made", "non_finite_results", "non_finite_stamps_ns", "internal_errors",
+              "stale_events_log_ns", "last_log_ns")
+
+    def snapshot(self) -> PipelineState:
+        """The state the messages fed so far left (between two :meth:`feed` calls): each
+        robot's stream (validator, estimator, stamp counters, counts), its waiting states'
+        rows, the pairing, the staleness judge and clock, the counts and the rejections not
+        drained. A pipeline built from the same values and :meth:`resume` d from it gives,
+        for the messages that follow, what this one gives: the same chunks to the bit
+        (``fleet/split.py`` analyses a recording in parts so; test/test_fleet_split.py).
+        Not in it: ``input_log`` (the caller's) and ``evaluation_seconds``."""
+        seen: set[int] = set()
+        parts = {name: _captured(getattr(self, name), seen) for name in self._STATE}
+        parts["inputs"] = [_captured(entry, seen) for entry in self.inputs]
+        return PipelineState(parts)
+
+    def resume(self, state: PipelineState) -> None:
+        """Continue from ``state`` (:meth:`snapshot` of a pipeline built from the same
+        values): this pipeline's state is replaced by it."""
+        parts = dict(state.parts)
+        for entry, saved in zip(self.inputs, parts.pop("inputs"), strict=True):
+            _restore(entry, saved)
+        _restore(self, _ObjectState(parts))
 
     # -- one batch ------------------------------------------------------------------------
 

@@ -125,6 +125,11 @@ def build_parser() -> argparse.ArgumentParser:
                              "this scheduler (tcp://HOST:8786; default: "
                              "$DASK_SCHEDULER_ADDRESS, else this machine's process pool; "
                              "needs the fleet extra: pip install '.[fleet]')")
+    parser.add_argument("--split-minutes", type=float, default=None, metavar="N",
+                        help="a recording longer than N minutes (fractions allowed) is "
+                             "analysed as several tasks of N minutes each, run in parallel, "
+                             "with the same outputs as one task (a fleet run, even for one "
+                             "recording; default: one task per recording)")
     parser.add_argument("--no-plots", action="store_true",
                         help="leave plots/ out (drawing them takes about a second)")
     _parameter_options(parser)
@@ -198,7 +203,8 @@ def _plotter(options: argparse.Namespace) -> Any:
     checks the inputs (``analysis.plots.PlotProcess``); else None."""
     from coop_kinematics.analysis.plots import available
 
-    if options.no_plots or len(options.recordings) != 1 or (os.cpu_count() or 1) < 2:
+    if (options.no_plots or len(options.recordings) != 1 or options.split_minutes
+            or options.scheduler or (os.cpu_count() or 1) < 2):
         return None
     single = Path(options.recordings[0])
     if not (single.is_file() or (single / "metadata.yaml").is_file()):
@@ -234,6 +240,8 @@ def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
     values = _values(options)
     if options.jobs is not None and options.jobs < 1:
         raise UsageError(f"--jobs: must be at least 1, got {options.jobs}")
+    if options.split_minutes is not None and not options.split_minutes > 0:
+        raise UsageError(f"--split-minutes: must be more than 0, got {options.split_minutes:g}")
     try:  # robots, bases, estimator: checked (and compiled) once, before anything is read
         pipeline = CooperationPipeline(values)
     except ConfigurationError as exc:
@@ -242,7 +250,7 @@ def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
         recordings, expanded = expand(options.recordings)
     except InputError as exc:
         raise UsageError(str(exc)) from exc
-    if len(recordings) > 1 or expanded or options.scheduler:
+    if len(recordings) > 1 or expanded or options.scheduler or options.split_minutes:
         return _fleet_run(options, values, recordings)
     out = Path(options.out)
     if out.exists():
@@ -304,12 +312,12 @@ def _fleet_run(options: argparse.Namespace, values: dict[str, Any],
     workers = options.jobs or os.cpu_count() or 1
     progress = sys.stderr.isatty()
     if options.scheduler:
-        def runner(t: list[Task]) -> list[dict[str, Any]]:
-            return run_dask(t, options.scheduler, progress)
+        def runner(function: Any, items: list[Any]) -> list[Any]:
+            return run_dask(function, items, options.scheduler, progress)
     else:
-        def runner(t: list[Task]) -> list[dict[str, Any]]:
-            return run_local(t, workers, progress)
-    results = run_fleet(tasks, out, runner, not options.no_plots)
+        def runner(function: Any, items: list[Any]) -> list[Any]:
+            return run_local(function, items, workers, progress)
+    results = run_fleet(tasks, out, runner, not options.no_plots, options.split_minutes)
     code = EXIT_OK
     for result in results:
         if result["text"]:

@@ -24,7 +24,7 @@ from typing import Any
 
 from coop_kinematics.fleet.inputs import FLEET_DIR
 
-__all__ = ["Task", "partition_dir", "run_task"]
+__all__ = ["Task", "finish_task", "fingerprint", "partition_dir", "run_task", "up_to_date"]
 
 
 @dataclass(frozen=True)
@@ -76,7 +76,7 @@ def _write_atomically(path: Path, text: str) -> None:
     temporary.replace(path)
 
 
-def _up_to_date(task: Task, stamp: dict[str, Any]) -> dict[str, Any] | None:
+def up_to_date(task: Task, stamp: dict[str, Any]) -> dict[str, Any] | None:
     """The recorded row when the task's outputs are complete and up to date, else None."""
     out = Path(task.out)
     try:
@@ -123,15 +123,14 @@ def _publish_partition(out: Path, name: str) -> None:
 def run_task(task: Task) -> dict[str, Any]:
     """The recording's summary row (``fleet.summary.summary_row``) plus ``text`` (what
     ``analyze_bag`` prints for it), ``problems`` and ``up_to_date`` (not redone)."""
-    from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT, analyze_recording, summary_text
+    from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT, analyze_recording
     from coop_kinematics.analysis.pipeline import CooperationPipeline
     from coop_kinematics.analysis.recording import RecordingError, open_recording
-    from coop_kinematics.fleet.summary import summary_row
 
     out = Path(task.out)
     stamp = fingerprint(task)
     if not task.force:
-        row = _up_to_date(task, stamp)
+        row = up_to_date(task, stamp)
         if row is not None:
             return {**row, "text": "", "problems": [], "up_to_date": True}
     summary, error, problems = None, "", []
@@ -152,6 +151,18 @@ def run_task(task: Task) -> dict[str, Any]:
                      + (f": {text[0]})" if text else ")"))
         finally:
             recording.close()
+    return finish_task(task, stamp, code, error, summary, problems)
+
+
+def finish_task(task: Task, stamp: dict[str, Any], code: int, error: str,
+                summary: dict | None, problems: list[str]) -> dict[str, Any]:
+    """The recording analysed into ``OUT/<name>/`` (or not: exit 2) added to the dataset:
+    its partition published (or its outputs removed), its record written last; returns
+    ``run_task``'s result."""
+    from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT, summary_text
+    from coop_kinematics.fleet.summary import summary_row
+
+    out = Path(task.out)
     if code == EXIT_BAD_INPUT:
         _remove_outputs(out, task.name)
     else:
