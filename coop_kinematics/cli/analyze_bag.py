@@ -330,8 +330,11 @@ def _fleet_run(options: argparse.Namespace, values: dict[str, Any],
             code = EXIT_PARTIAL
     skipped = sum(r["up_to_date"] for r in results)
     failed = sum(r["exit_status"] != EXIT_OK for r in results)
+    split = [r["parts"] for r in results if "parts" in r]
     print(f"fleet: {len(results)} recordings ({skipped} up to date, not redone; {failed} "
-          f"not analysed whole): {out / FLEET_DIR}/summary.csv", flush=True)
+          f"not analysed whole" + (f"; {len(split)} split into {sum(split)} tasks"
+                                   if split else "")
+          + f"): {out / FLEET_DIR}/summary.csv", flush=True)
     return code
 
 

@@ -7,7 +7,8 @@ each message to the next, so a part of a recording cannot start from nothing. Th
    (``analysis.analyze.Segment(tables=False)``: the pipeline, the statistics, ``summary.json``,
    ``inputs.parquet`` and the plots, exactly those of the whole run), its batches cut at
    the first message logged ``minutes``, ``2 * minutes``, ... after the first one, and the
-   pipeline's state (``CooperationPipeline.snapshot``) taken at each cut. This pass costs
+   pipeline's state (``CooperationPipeline.snapshot``) taken at each cut and written
+   beside the parts (``OUT/.<name>.split/state-<k>.pickle``). This pass costs
    the pipeline's share of the analysis (reading, validation, estimation, the robots' rows,
    pairing, relative kinematics: about a fifth, docs/analysis.md), not the writing of the
    outputs. A recording that is not longer than ``minutes``, is up to date, could not be
@@ -30,6 +31,7 @@ from __future__ import annotations
 
 import json
 import os
+import pickle
 import shutil
 from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
@@ -50,15 +52,16 @@ __all__ = ["Part", "join_parts", "plan_parts", "run_part"]
 @dataclass(frozen=True)
 class Part:
     """One part of a recording (plain data: sent to a process or a worker): messages
-    ``first`` to ``end`` (None: the last) in reading order, the pipeline's ``state`` after
-    the messages before it (None for the first part), the recording's first log time."""
+    ``first`` to ``end`` (None: the last) in reading order, the file holding the pipeline's
+    state after the messages before it (pickled; None for the first part), the
+    recording's first log time."""
 
     task: Task
     index: int
     first: int
     end: int | None
     origin_ns: int
-    state: PipelineState | None
+    state_file: str | None
 
 
 def split_dir(task: Task) -> Path:
@@ -128,7 +131,12 @@ def plan_parts(task: Task, minutes: float) -> list[Part] | None:
         shutil.rmtree(directory, ignore_errors=True)
         return None
     origin_ns = result.summary["recording"]["log_time"]["first_ns"]
-    starts = [(0, None), *cuts]
+    starts: list[tuple[int, str | None]] = [(0, None)]
+    for k, (position, state) in enumerate(cuts, start=1):
+        # (a few MB each, mostly the waiting states' rows: beside the parts, not in the tasks)
+        path = directory / f"state-{k}.pickle"
+        path.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
+        starts.append((position, str(path)))
     ends = [position for position, _ in cuts] + [None]
     return [Part(task, k, first, end, origin_ns, state)
             for k, ((first, state), end) in enumerate(zip(starts, ends, strict=True))]
@@ -166,11 +174,13 @@ def run_part(part: Part) -> dict[str, Any]:
 
     task = part.task
     try:
+        state = (None if part.state_file is None
+                 else pickle.loads(Path(part.state_file).read_bytes()))
         recording = open_recording(task.recording, task.tool_topic, task.part_topic)
         try:
             result = analyze_recording(
                 recording, CooperationPipeline(task.values), _part_dir(part), progress=False,
-                plots=False, segment=Segment(_messages(part.first, part.end), part.state,
+                plots=False, segment=Segment(_messages(part.first, part.end), state,
                                              part.origin_ns, summary=False))
         finally:
             recording.close()
@@ -240,7 +250,7 @@ def _join_mcap(parts: Sequence[Path], directory: Path, values: dict[str, Any]) -
 
 def join_parts(plan: list[Part], results: Sequence[dict[str, Any]]) -> dict[str, Any]:
     """Step 3: the recording's outputs from its parts' (module docstring); the same result
-    as ``task.run_task``."""
+    as ``task.run_task``, with ``parts``: how many."""
     from coop_kinematics.analysis.analyze import CSV_FILE, EXIT_OK, SUMMARY_FILE
     from coop_kinematics.analysis.parquet_out import RELATIVE_FILE
 
@@ -267,4 +277,5 @@ def join_parts(plan: list[Part], results: Sequence[dict[str, Any]]) -> dict[str,
     staging.replace(target)
     shutil.rmtree(directory, ignore_errors=True)
     summary = json.loads((target / SUMMARY_FILE).read_text())
-    return finish_task(task, fingerprint(task), EXIT_OK, "", summary, [])
+    return {**finish_task(task, fingerprint(task), EXIT_OK, "", summary, []),
+            "parts": len(plan)}
