@@ -29,10 +29,14 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
-__all__ = ["INPUTS_FILE", "RELATIVE_FILE", "ROW_GROUP", "RelativeParquetWriter",
-           "package_version", "relative_schema", "table_metadata", "write_inputs"]
+__all__ = ["INPUTS_FILE", "RELATIVE_FILE", "RELATIVE_WRITE_OPTIONS", "ROW_GROUP",
+           "RelativeParquetWriter", "package_version", "relative_schema", "table_metadata",
+           "write_inputs"]
 
 RELATIVE_FILE = "relative.parquet"
+RELATIVE_WRITE_OPTIONS: dict[str, Any] = {"compression": "zstd", "use_dictionary": False}
+"""How ``relative.parquet`` is written (its numbers do not repeat: dictionary pages cost
+twice the time of the whole write of a 1000-row file and make it 15 % larger)."""
 INPUTS_FILE = "inputs.parquet"
 ROW_GROUP = 65_536
 METADATA_KEY = b"coop_kinematics"
@@ -88,7 +92,7 @@ class RelativeParquetWriter:
                  float_names: Sequence[str], metadata: dict[str, Any]) -> None:
         self.schema = relative_schema(int_names, float_names, metadata)
         self._ints = len(int_names)
-        self._writer = pq.ParquetWriter(str(path), self.schema, compression="zstd")
+        self._writer = pq.ParquetWriter(str(path), self.schema, **RELATIVE_WRITE_OPTIONS)
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []
         self._rows = 0
 
@@ -144,4 +148,5 @@ def write_inputs(path: Path | str, columns: dict[str, np.ndarray], robot_names: 
     schema = pa.schema([table.schema.field(n).with_metadata({"description": d})
                         .with_nullable(n == "stamp_ns") for n, d in descriptions.items()],
                        metadata={METADATA_KEY: json.dumps(metadata).encode()})
-    pq.write_table(table.cast(schema), str(path), compression="zstd")
+    pq.write_table(table.cast(schema), str(path), compression="zstd",
+                   use_dictionary=["role", "robot", "status"])

@@ -613,7 +613,8 @@ def _mcap_paths(path: Path) -> list[Path] | None:
     import yaml
 
     try:
-        info = yaml.safe_load((path / "metadata.yaml").read_text())[
+        info = yaml.load((path / "metadata.yaml").read_text(),  # libyaml's parser if built
+                         Loader=getattr(yaml, "CSafeLoader", yaml.SafeLoader))[
             "rosbag2_bagfile_information"]
         files = [path / name for name in info["relative_file_paths"]]
     except Exception:  # rosbags says what is wrong with it

@@ -203,10 +203,14 @@ def _join_csv(parts: Sequence[Path], path: Path) -> None:
 def _join_parquet(parts: Sequence[Path], path: Path) -> None:
     import pyarrow.parquet as pq
 
-    from coop_kinematics.analysis.parquet_out import RELATIVE_FILE, ROW_GROUP
+    from coop_kinematics.analysis.parquet_out import (
+        RELATIVE_FILE,
+        RELATIVE_WRITE_OPTIONS,
+        ROW_GROUP,
+    )
 
     schema = pq.read_schema(parts[0] / RELATIVE_FILE)
-    with pq.ParquetWriter(str(path), schema, compression="zstd") as writer:
+    with pq.ParquetWriter(str(path), schema, **RELATIVE_WRITE_OPTIONS) as writer:
         for part in parts:
             writer.write_table(pq.read_table(part / RELATIVE_FILE, schema=schema),
                                row_group_size=ROW_GROUP)
