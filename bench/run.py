@@ -12,7 +12,9 @@ servo-e2e (the servo loop at 1 kHz through separate processes), analysis (analyz
 generated recording of two robots at 1 kHz, 10 minutes, against rosbags reading and
 deserializing the same messages: bench/analysis.py), collision (CollisionScene.damper_rows
 against every pair through coal: bench/collision_bench.py) and fleet (analyze_bag over 200
-recordings of 10 s, 2 workers against 1 and against single runs: bench/fleet.py). Every ratio
+recordings of 10 s, 2 workers against 1 and against single runs; one 600 s recording in
+1-minute tasks on a 2-worker LocalCluster against one task, and a worker's peak memory:
+bench/fleet.py). Every ratio
 is against a reference measured in the same run. CPU figures are process CPU time; medians
 over repeats.
 """
@@ -183,9 +185,10 @@ def main(argv: list[str] | None = None) -> int:
 
         rows += bench_analysis(60.0 if quick else 600.0)
     if "fleet" in sections:
-        from fleet import bench_fleet  # analyze_bag over many generated recordings
+        from fleet import bench_fleet, bench_split  # analyze_bag over many recordings
 
         rows += bench_fleet(20 if quick else 200, 10.0)
+        rows += bench_split(180.0 if quick else 600.0)  # one long recording in parts
     print(flush=True)
     buffer = io.StringIO()
     print("Headline (issue 21): the front door with its fields, and the first batch of a "

@@ -1,5 +1,5 @@
-"""relative.parquet and inputs.parquet: their schema, and what they hold read back by pandas and
-DuckDB (as a user reads them) against relative.csv and against the recording's own plan.
+"""relative.parquet and inputs.parquet: their schema, and what they hold read back by pandas,
+polars and DuckDB (as a user reads them) against relative.csv and against the recording's own plan.
 
 The recording is test_analyze_bag's mixed one (bad inputs of every kind mixed in); the
 oracle of ``inputs.parquet`` is the documented pairing rule (``PairingOracle``) run in the
@@ -18,6 +18,7 @@ from pathlib import Path
 import duckdb
 import numpy as np
 import pandas as pd
+import polars as pl
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
@@ -68,14 +69,18 @@ def test_relative_parquet_schema_is_the_csvs_columns_with_real_types_and_metadat
     assert header[:5] == pipeline_ints and len(header) == 5 + len(pipeline_floats)
 
 
-def test_relative_parquet_read_by_pandas_and_duckdb_equals_the_csv_value_for_value(analysis):
+def test_relative_parquet_read_by_pandas_polars_duckdb_equals_the_csv_value_for_value(analysis):
     header, rows = _csv_rows(analysis / "relative.csv")
     by_pandas = pd.read_parquet(analysis / "relative.parquet")
     by_duckdb = duckdb.sql(
         f"SELECT * FROM read_parquet('{analysis / 'relative.parquet'}')").df()
+    by_polars = pl.read_parquet(analysis / "relative.parquet")
+    assert by_polars.schema["stamp_ns"] == pl.Int64 and by_polars.schema["pose_x"] == pl.Float64
+    by_polars = {name: by_polars[name] for name in by_polars.columns}  # polars Series
     assert len(rows) > 100 and len(by_pandas) == len(rows) == len(by_duckdb)
-    for frame in (by_pandas, by_duckdb):
-        assert list(frame.columns) == header
+    for frame in (by_pandas, by_duckdb, by_polars):
+        assert len(frame[header[0]]) == len(rows)
+        assert list(frame.keys()) == header
         for k, name in enumerate(header):
             column = frame[name].to_numpy()
             if name.endswith("_ns"):

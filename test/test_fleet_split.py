@@ -148,7 +148,7 @@ def test_split_into_minute_tasks_on_a_dask_cluster_gives_the_outputs_of_one(outp
     distributed = pytest.importorskip("distributed")
     got = outputs["base"] / "dask"
     with distributed.LocalCluster(n_workers=2, processes=True, threads_per_worker=1,
-                                  host="127.0.0.1", dashboard_address=None, memory_limit=0,
+                                  host="127.0.0.1", dashboard_address=":0", memory_limit=0,
                                   silence_logs=logging.ERROR) as cluster:
         code, stdout, stderr = run(outputs["recording"], "--out", got, "--split-minutes", "1",
                                    "--scheduler", cluster.scheduler_address, *ROBOTS)

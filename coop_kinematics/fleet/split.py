@@ -43,7 +43,6 @@ import numpy as np
 from coop_kinematics.fleet.task import Task, fingerprint, finish_task, run_task, up_to_date
 
 if TYPE_CHECKING:
-    from coop_kinematics.analysis.pipeline import PipelineState
     from coop_kinematics.analysis.recording import MessageBatch
 
 __all__ = ["Part", "join_parts", "plan_parts", "run_part"]
@@ -69,12 +68,14 @@ def split_dir(task: Task) -> Path:
     return Path(task.out) / f".{task.name}.split"
 
 
-def _cut_every(step_ns: int, cuts: list[tuple[int, PipelineState]], pipeline: Any
+def _cut_every(step_ns: int, directory: Path, cuts: list[tuple[int, str]], pipeline: Any
                ) -> Callable[[Iterator[MessageBatch]], Iterator[MessageBatch]]:
     """Batches cut before the first message logged ``step_ns``, ``2 * step_ns``, ... after the
     first one (the next cut after the first message at or past the last), the pipeline's
-    state appended to ``cuts`` at each: when the pipeline asks for what follows a cut, it
-    has taken everything before it."""
+    state written at each into ``directory/state-<k>.pickle`` and (position, file) appended
+    to ``cuts``: when the pipeline asks for what follows a cut, it has taken everything
+    before it. (A few MB each, mostly the waiting states' rows: in files, not in memory or
+    in the tasks.)"""
 
     def cut(batches: Iterator[MessageBatch]) -> Iterator[MessageBatch]:
         position = 0  # messages yielded
@@ -90,7 +91,10 @@ def _cut_every(step_ns: int, cuts: list[tuple[int, PipelineState]], pipeline: An
                     yield batch.part(0, k)
                     position += k
                     batch = batch.part(k, len(batch))
-                cuts.append((position, pipeline.snapshot()))
+                path = directory / f"state-{len(cuts) + 1}.pickle"
+                path.write_bytes(pickle.dumps(pipeline.snapshot(),
+                                              protocol=pickle.HIGHEST_PROTOCOL))
+                cuts.append((position, str(path)))
                 first_ns = int(batch.log_ns[0])
                 next_ns += step_ns * (1 + (first_ns - next_ns) // step_ns)
             yield batch
@@ -117,12 +121,13 @@ def plan_parts(task: Task, minutes: float) -> list[Part] | None:
         if recording.start_ns is None or recording.end_ns - recording.start_ns <= step_ns:
             return None
         pipeline = CooperationPipeline(task.values)
-        cuts: list[tuple[int, PipelineState]] = []
+        cuts: list[tuple[int, str]] = []
         shutil.rmtree(directory, ignore_errors=True)
+        directory.mkdir(parents=True)
         result = analyze_recording(recording, pipeline, directory / "summary", progress=False,
                                    plots=task.plots,
-                                   segment=Segment(_cut_every(step_ns, cuts, pipeline),
-                                                   tables=False))
+                                   segment=Segment(_cut_every(step_ns, directory, cuts,
+                                                              pipeline), tables=False))
     except Exception:  # whatever fails: the one task says it
         result = None
     finally:
@@ -131,12 +136,7 @@ def plan_parts(task: Task, minutes: float) -> list[Part] | None:
         shutil.rmtree(directory, ignore_errors=True)
         return None
     origin_ns = result.summary["recording"]["log_time"]["first_ns"]
-    starts: list[tuple[int, str | None]] = [(0, None)]
-    for k, (position, state) in enumerate(cuts, start=1):
-        # (a few MB each, mostly the waiting states' rows: beside the parts, not in the tasks)
-        path = directory / f"state-{k}.pickle"
-        path.write_bytes(pickle.dumps(state, protocol=pickle.HIGHEST_PROTOCOL))
-        starts.append((position, str(path)))
+    starts: list[tuple[int, str | None]] = [(0, None), *cuts]
     ends = [position for position, _ in cuts] + [None]
     return [Part(task, k, first, end, origin_ns, state)
             for k, ((first, state), end) in enumerate(zip(starts, ends, strict=True))]
