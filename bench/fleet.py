@@ -139,7 +139,7 @@ def _cluster_run(recording: Path, out: Path, split: bool) -> tuple[float, int]:
     return wall, max(peaks.values()) * 1024  # (ru_maxrss is in KiB on Linux)
 
 
-def bench_split(seconds: float = 600.0, rate_hz: float = 100.0) -> list[Row]:
+def bench_split(seconds: float = 600.0, rate_hz: float = 1000.0) -> list[Row]:
     """The split rows (see the module docstring)."""
     from coop_kinematics.testing.recordings import two_robot_stream, write_recording
 

@@ -220,7 +220,7 @@ def _join_mcap(parts: Sequence[Path], directory: Path, values: dict[str, Any]) -
     """The parts' pairs, in order, through one ``RelativeBagWriter`` (relative.mcap and
     metadata.yaml in ``directory``)."""
     import pyarrow.parquet as pq
-    from mcap.records import Chunk
+    from mcap.reader import make_reader
     from mcap.stream_reader import StreamReader
 
     from coop_kinematics.analysis.bag_writer import BAG_FILE, PairRecords, RelativeBagWriter
@@ -237,12 +237,15 @@ def _join_mcap(parts: Sequence[Path], directory: Path, values: dict[str, Any]) -
             log_ns = log_ns.to_numpy()
             done = 0
             with (part / BAG_FILE).open("rb") as stream:
-                for record in StreamReader(stream, emit_chunks=True).records:
-                    if isinstance(record, Chunk):
-                        pairs = np.frombuffer(record.data, dtype=np.uint8).reshape(
-                            -1, bag.pair_size)
-                        bag.commit(PairRecords(pairs, log_ns[done:done + pairs.shape[0]]))
-                        done += pairs.shape[0]
+                indexes = make_reader(stream).get_summary().chunk_indexes
+                for index in sorted(indexes, key=lambda x: x.chunk_start_offset):
+                    # the chunk record alone (its message indexes are not read: written again)
+                    stream.seek(index.chunk_start_offset)
+                    chunk = next(iter(StreamReader(stream, skip_magic=True,
+                                                   emit_chunks=True).records))
+                    pairs = np.frombuffer(chunk.data, dtype=np.uint8).reshape(-1, bag.pair_size)
+                    bag.commit(PairRecords(pairs, log_ns[done:done + pairs.shape[0]]))
+                    done += pairs.shape[0]
             if done != log_ns.shape[0]:
                 raise RuntimeError(f"{part}: {done} pairs in {BAG_FILE}, {log_ns.shape[0]} "
                                    f"in {RELATIVE_FILE}")
