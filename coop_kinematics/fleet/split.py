@@ -8,12 +8,11 @@ each message to the next, so a part of a recording cannot start from nothing. Th
    ``inputs.parquet`` and the plots, exactly those of the whole run), its batches cut at
    the first message logged ``minutes``, ``2 * minutes``, ... after the first one, and the
    pipeline's state (``CooperationPipeline.snapshot``) taken at each cut and written
-   beside the parts (``OUT/.<name>.split/state-<k>.pickle``). This pass costs
-   the pipeline's share of the analysis (reading, validation, estimation, the robots' rows,
-   pairing, relative kinematics: about a fifth, docs/analysis.md), not the writing of the
-   outputs. A recording that is not longer than ``minutes``, is up to date, could not be
-   read whole (exit 2 or 3: its problems are reported by the one task it becomes) or has
-   a single part gives None: it is one task as before.
+   beside the parts (``OUT/.<name>.split/state-<k>.pickle``). This pass costs all but the
+   formatting and writing of the tables (80 % of one task: docs/analysis.md, "Long
+   recordings in parts"). A recording that is not longer than ``minutes``, is up to date,
+   could not be read whole (exit 2 or 3: its problems are reported by the one task it
+   becomes) or has a single part gives None: it is one task as before.
 2. ``run_part(part)`` (the parts, in parallel with every other task): messages
    ``[first, end)`` of the reading order, the pipeline resumed from the state at ``first``,
    the tables only (``Segment(summary=False)``), into ``OUT/.<name>.split/part-<k>/``.
