@@ -5,6 +5,8 @@
 - ``task``: one recording analysed into ``OUT/<name>/`` (``analysis.analyze``) and added
   to the dataset ``OUT/fleet/`` (its partition of ``fleet/relative/``, its record in
   ``fleet/tasks/``), or skipped when its outputs are complete and up to date;
+- ``split``: a recording longer than ``--split-minutes`` as several tasks with the outputs
+  of one (a pre-pass for the pipeline's state at each cut, the parts, their joining);
 - ``summary``: ``fleet/summary.parquet`` / ``summary.csv`` (one row per recording) and the
   comparison plots ``fleet/plots/*.png``;
 - ``engine``: the tasks run in a standard-library process pool on this machine, with a
