@@ -43,7 +43,6 @@ The same ROS-free classes the nodes run (``coop_kinematics.streams``), not a cop
 from __future__ import annotations
 
 import math
-import time
 from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
@@ -65,12 +64,12 @@ from coop_kinematics.robot import Robot
 from coop_kinematics.streams import (
     ROLES,
     Rejection,
-    RejectReason,
     RobotStream,
     StalenessJudge,
     StampPairing,
 )
 from coop_kinematics.streams.arrival_kernels import replay_arrivals
+from coop_kinematics.streams.input_report import INTERNAL_ERROR, REJECT_KEYS
 from coop_kinematics.streams.joint_state_cdr import (
     gather_known,
     names_key,
@@ -96,10 +95,9 @@ _OFFLINE = (
     "max_skew", "stale_timeout", "pair_buffer",
     "acceleration_mode", "acceleration_cutoff_hz", "estimator_max_gap", "max_abs_joint_value",
 )
-INTERNAL_ERROR = "internal_error"
-
-REJECT_REASONS: tuple[str, ...] = (*(r.value for r in RejectReason), INTERNAL_ERROR)
-"""Rejection reason codes, in a fixed order (``RejectionLog.reason`` indexes it)."""
+REJECT_REASONS: tuple[str, ...] = REJECT_KEYS
+"""Rejection reason codes, in a fixed order (``RejectionLog.reason`` indexes it): the
+nodes' (``streams.input_report.REJECT_KEYS``), with ``internal_error``."""
 _REASON_INDEX = {reason: i for i, reason in enumerate(REJECT_REASONS)}
 
 DEFAULT_BATCH = 4096
@@ -314,7 +312,6 @@ class CooperationPipeline:
         self.non_finite_stamps_ns: list[int] = []
         self.internal_errors = 0
         self.stale_events_log_ns: list[tuple[str, int]] = []
-        self.evaluation_seconds = 0.0
         self.last_log_ns = 0
         self.input_log: InputLog | None = None  # set to an InputLog to keep one row per input
         self._status = np.zeros(0, dtype=np.int8)
@@ -413,11 +410,8 @@ class CooperationPipeline:
                         out = np.empty((total, stream.size))
                     out[position:stop] = block.rows
                 for k, rejection in block.rejections:
-                    rejected_log.append(int(log_ns[run[k]]))
-                    rejected_reason.append(_REASON_INDEX[rejection.reason.value])
-                    self._status[run[k]] = rejected_reason[-1]
-                    entry_key = (ROLES[role], rejection.reason.value)
-                    self.rejections.first_detail.setdefault(entry_key, rejection.detail)
+                    self._rejected(role, int(run[k]), log_ns, rejection, rejected_log,
+                                   rejected_reason)
                 position = stop
                 continue
             i = int(mine[position])
@@ -436,15 +430,20 @@ class CooperationPipeline:
                     out = np.empty((total, stream.size))
                 out[position] = stream.row
             else:
-                rejected_log.append(int(log_ns[i]))
-                rejected_reason.append(_REASON_INDEX[str(rejection.reason)])
-                self._status[i] = rejected_reason[-1]
-                self.rejections.first_detail.setdefault((ROLES[role], str(rejection.reason)),
-                                                        rejection.detail)
+                self._rejected(role, i, log_ns, rejection, rejected_log, rejected_reason)
             position += 1
         row_of[mine] = np.arange(total)
         self.rejections.add(rejected_log, role, rejected_reason)
         return out if out is not None else np.empty((total, stream.size))
+
+    def _rejected(self, role: int, i: int, log_ns: np.ndarray, rejection: Rejection,
+                  rejected_log: list[int], rejected_reason: list[int]) -> None:
+        """Message ``i`` of robot ``role`` rejected: logged, its status and first detail."""
+        reason = str(rejection.reason)
+        rejected_log.append(int(log_ns[i]))
+        rejected_reason.append(_REASON_INDEX[reason])
+        self._status[i] = rejected_reason[-1]
+        self.rejections.first_detail.setdefault((ROLES[role], reason), rejection.detail)
 
     def _gather_known(self, batch: MessageBatch, which: np.ndarray, role: int,
                       stamps: np.ndarray, known: np.ndarray, has_velocity: np.ndarray,
@@ -546,7 +545,6 @@ class CooperationPipeline:
                                  self.inputs[0].stream.size)
         part_rows = self._gather(part_at, rows[1] if rows else None, rings[1] if rings else None,
                                  self.inputs[1].stream.size)
-        started = time.perf_counter()
         # (the evaluator's own batch memory, reused once nothing refers to it)
         out = self.cooperation.batch_memory.take((count, self.cooperation.relative_layout.size))
         with np.errstate(all="ignore"):
@@ -560,7 +558,6 @@ class CooperationPipeline:
                 values = getattr(state, name)
                 finite &= np.isfinite(values.reshape(count, math.prod(values.shape[1:]))).all(
                     axis=1)
-        self.evaluation_seconds += time.perf_counter() - started
         stamp = np.maximum(tool_stamps, part_stamps)
         if not finite.all():
             bad = ~finite
