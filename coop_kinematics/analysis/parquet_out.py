@@ -88,7 +88,10 @@ class RelativeParquetWriter:
                  float_names: Sequence[str], metadata: dict[str, Any]) -> None:
         self.schema = relative_schema(int_names, float_names, metadata)
         self._ints = len(int_names)
-        self._writer = pq.ParquetWriter(str(path), self.schema, compression="zstd")
+        # no dictionary encoding: the stamps and doubles are nearly all distinct, and trying
+        # a dictionary per column first cost 4 times the plain encoding's time
+        self._writer = pq.ParquetWriter(str(path), self.schema, compression="zstd",
+                                        use_dictionary=False)
         self._pending: list[tuple[np.ndarray, np.ndarray]] = []
         self._rows = 0
 
