@@ -17,9 +17,8 @@
   own message objects and serializer (the same bytes, test/test_analyze_bag.py).
 
 - the command a user types, ``analyze_bag RECORDING --out DIR``, timed from outside (its
-  start-up, imports and loading of compiled code included; the plots drawn by two child
-  processes forked at its start): the real-time ratio, and its wall time against the
-  reference's.
+  start-up, imports and loading of compiled code included): the real-time ratio, and its
+  wall time against the reference's.
 
 Targets (issue 21): the command >= 40x faster than real time and <= 1x the reference's
 wall time; peak memory growth < 300 MB however long the recording.
@@ -123,7 +122,7 @@ print(json.dumps({"fast_us": fast_us, "rosbags_us": slow_us}))
 def _command_line(recording: Path, out: Path) -> dict:
     """``analyze_bag RECORDING --out DIR`` as a user types it (the console script in this
     interpreter's bin/), timed from outside: start-up, imports, compiled-code loading, the
-    analysis, plots and writing, and the child processes; CPU of the whole process tree."""
+    analysis, plots and writing; CPU of the whole process tree."""
     script = Path(sys.executable).with_name("analyze_bag")
     before = resource.getrusage(resource.RUSAGE_CHILDREN)
     wall = time.perf_counter()

@@ -797,11 +797,10 @@ def test_bad_option_stops_with_one_line_exit_2(bad_recordings, tmp_path, capsys,
     assert not (tmp_path / "o").exists()
 
 
-def test_the_command_draws_in_child_processes_with_the_same_outputs(
+def test_the_command_gives_the_outputs_of_the_analysis_in_this_process(
         mixed_recording, mixed_analysis, tmp_path):
-    """`analyze_bag` as a user runs it, in a process of its own without other threads: the
-    plots are drawn by two child processes (this test process runs threads, so the
-    fixture's analysis drew them in-process). Same bytes, same pixels."""
+    """`analyze_bag` as a user runs it, in a process of its own, gives the outputs of the
+    fixture's analysis in this test process: same bytes, same pixels."""
     import subprocess
     import sys
 

@@ -20,16 +20,14 @@ from __future__ import annotations
 
 import json
 import os
-import queue
 import shutil
 import sys
-import threading
 import time
-from collections.abc import Callable, Iterator
-from concurrent.futures import ThreadPoolExecutor
+from collections import deque
+from collections.abc import Iterator
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import numpy as np
 
@@ -43,7 +41,7 @@ from coop_kinematics.analysis.pipeline import (
     PairChunk,
     pipeline_parameters,
 )
-from coop_kinematics.analysis.plots import PlotProcess, write_plots
+from coop_kinematics.analysis.plots import write_plots
 from coop_kinematics.analysis.recording import MessageBatch, Recording, RecordingError
 from coop_kinematics.analysis.report import SERIES, Statistics, pair_series
 
@@ -55,7 +53,6 @@ CSV_FILE = "relative.csv"
 SUMMARY_FILE = "summary.json"
 
 _INT_COLUMNS = ("stamp_ns", "tool_stamp_ns", "part_stamp_ns", "skew_ns", "log_ns")
-_VECTOR = ("x", "y", "z")
 
 
 @dataclass
@@ -119,61 +116,9 @@ class _Progress:
             self.bar.close()
 
 
-class _Writer:
-    """Writes the chunks while the pipeline makes the next ones, in two stages: each chunk
-    is *prepared* (its numbers turned into what is written: quaternions, the plotted series,
-    CSV text, MCAP records; no shared state) by one of ``workers`` threads, in any order,
-    then *committed* (written to the files, added to the statistics) by one more thread, in
-    the chunks' order. The heavy parts release the GIL (the compiled kernels, numpy's
-    linear algebra and copies, file writes), so the threads run beside the pipeline's
-    thread. At most ``depth`` chunks wait for their commit (bounded memory); an error in a
-    thread is raised in the caller at the next ``put`` or at the end."""
-
-    def __init__(self, prepare: Callable[..., Any], commit: Callable[[Any], None],
-                 workers: int = 2, depth: int = 4) -> None:
-        self._prepare = prepare
-        self._commit = commit
-        self._workers = workers
-        self._queue: queue.Queue = queue.Queue(maxsize=depth)
-        self._error: BaseException | None = None
-        self._pool: ThreadPoolExecutor | None = None
-        self._thread = threading.Thread(target=self._run, name="analysis-writer", daemon=True)
-
-    def __enter__(self) -> _Writer:
-        self._pool = ThreadPoolExecutor(self._workers, thread_name_prefix="analysis-prepare")
-        self._thread.start()
-        return self
-
-    def _run(self) -> None:
-        while True:
-            future = self._queue.get()
-            if future is None:
-                return
-            if self._error is None:
-                try:
-                    self._commit(future.result())
-                except BaseException as exc:  # handed to the caller
-                    self._error = exc
-
-    def put(self, *item: Any) -> None:
-        """Queue one chunk's writing (waits while ``depth`` chunks wait)."""
-        if self._error is not None:
-            raise self._error
-        assert self._pool is not None
-        self._queue.put(self._pool.submit(self._prepare, *item))
-
-    def __exit__(self, kind: Any, value: Any, traceback: Any) -> None:
-        self._queue.put(None)
-        self._thread.join()
-        assert self._pool is not None
-        self._pool.shutdown()
-        if self._error is not None and kind is None:
-            raise self._error
-
-
 @dataclass
 class _Prepared:
-    """One chunk made ready to write (``_Writer``'s first stage)."""
+    """One chunk made ready to write: what :func:`_analyze_into` commits, in order."""
 
     chunk: PairChunk
     rejections: tuple
@@ -185,37 +130,27 @@ class _Prepared:
 
 def analyze_recording(recording: Recording, pipeline: CooperationPipeline,
                       out_dir: Path | str, progress: bool | None = None,
-                      label: str | None = None, plots: bool = True,
-                      plotter: PlotProcess | None = None) -> AnalysisResult:
+                      label: str | None = None, plots: bool = True) -> AnalysisResult:
     """Analyse the opened, checked ``recording`` with ``pipeline`` (built from the checked
     parameters) into ``out_dir``, replacing it if it exists (the caller decided that; see
     the module docstring).
 
     ``plots``: False leaves ``plots/`` out (the PNGs cost about a second to draw, whatever
-    the recording's length). ``plotter``: the plotting processes to draw them, started
-    earlier by the caller (closed here); None: drawn in this process.
+    the recording's length).
     """
     started = time.perf_counter()
     out_dir = Path(out_dir)
     staging = out_dir.parent / f".{out_dir.name}.partial-{os.getpid()}"
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
     try:
-        if plotter is not None and not plots:
-            plotter.close()
-            plotter = None
+        summary = _analyze_into(recording, pipeline, staging, progress, label, started, plots)
+    except RecordingError as exc:
         shutil.rmtree(staging, ignore_errors=True)
-        staging.mkdir(parents=True)
-        try:
-            summary = _analyze_into(recording, pipeline, staging, progress, label, started,
-                                    plots, plotter)
-        except RecordingError as exc:
-            shutil.rmtree(staging, ignore_errors=True)
-            return AnalysisResult(EXIT_BAD_INPUT, out_dir, error=str(exc))
-        except BaseException:
-            shutil.rmtree(staging, ignore_errors=True)
-            raise
-    finally:
-        if plotter is not None:
-            plotter.close()
+        return AnalysisResult(EXIT_BAD_INPUT, out_dir, error=str(exc))
+    except BaseException:
+        shutil.rmtree(staging, ignore_errors=True)
+        raise
     if out_dir.exists():
         shutil.rmtree(out_dir)
     staging.replace(out_dir)
@@ -232,7 +167,7 @@ def _no_message(recording: Recording) -> RecordingError:
 
 def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: Path,
                   progress: bool | None, label: str | None, started: float,
-                  with_plots: bool, plotter: PlotProcess | None) -> dict:
+                  with_plots: bool) -> dict:
     listed = [c for c in recording.index_counts.values() if c is not None]
     total = sum(listed) if len(listed) == 2 else None
     span = None
@@ -288,12 +223,19 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
                     table.write(*ready.table)
                 stats.add_rejections(*ready.rejections)
 
-            with _Writer(prepare, commit) as writer:
+            # each chunk prepared by one of two threads while the pipeline makes the next
+            # (the heavy parts release the GIL), committed here in order; at most 4 wait
+            pending: deque[Future] = deque()
+            with ThreadPoolExecutor(2) as pool:
                 for chunk in pipeline.run(all_batches()):
-                    writer.put(chunk, pipeline.rejections.drain())
+                    pending.append(pool.submit(prepare, chunk, pipeline.rejections.drain()))
+                    while len(pending) > 4 or (pending and pending[0].done()):
+                        commit(pending.popleft().result())
                     done = sum(pipeline.messages)
                     bar.update(done - counted)
                     counted = done
+                while pending:
+                    commit(pending.popleft().result())
     except BaseException:
         bar.close()
         bag.abort()
@@ -313,16 +255,13 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
              pipeline.stale_events_log_ns]
     title = f"{recording.path.name}: {pipeline.tool_robot.name} (tool) + " \
             f"{pipeline.part_robot.name} (part)"
-    plot_job = (staging / "plots", stats, pipeline.part_frame, pipeline.tool_frame, title,
-                stale, (pipeline.last_log_ns - origin_ns) * 1e-9)
-    if plotter is not None:
-        plotter.start(*plot_job)  # drawn while the bag is finished here
     bag.close()
     parquet_out.write_inputs(staging / parquet_out.INPUTS_FILE, pipeline.input_log.columns(),
                              [pipeline.tool_robot.name, pipeline.part_robot.name],
                              REJECT_REASONS, metadata)
-    plots = [] if not with_plots else (plotter.result() if plotter is not None
-                                       else write_plots(*plot_job))
+    plots = [] if not with_plots else write_plots(
+        staging / "plots", stats, pipeline.part_frame, pipeline.tool_frame, title, stale,
+        (pipeline.last_log_ns - origin_ns) * 1e-9)
     summary = _summary(recording, pipeline, stats, stale, [p.name for p in plots],
                        time.perf_counter() - started)
     (staging / SUMMARY_FILE).write_text(json.dumps(summary, indent=2) + "\n")

@@ -15,25 +15,13 @@ binning; lines break where no pair was made for 0.25 s or more):
 
 Time axes: seconds since the recording's first message (log time).
 
-Importing matplotlib and drawing the five figures cost one to three seconds whatever the
-recording's length. :class:`PlotProcess` moves both into two child processes forked before
-the analysis starts (``analyze_bag`` forks them right after reading its options): matplotlib
-is imported there while the parent loads its kernels and analyses, and the figures are
-drawn from the final statistics, sent over a pipe, the two children side by side
-(:data:`GROUPS`), while the parent finishes the other files. The PNGs are written with zlib
-level 1 (the same pixels as the default level 6, about a fifth larger, drawn a fifth
-faster).
+Drawing the five figures costs about a second whatever the recording's length (the PNGs
+are written with zlib level 1: the same pixels as the default level 6, about a fifth larger,
+drawn a fifth faster).
 """
 
 from __future__ import annotations
 
-import contextlib
-import gc
-import multiprocessing
-import threading
-import traceback
-from collections.abc import Sequence
-from multiprocessing.connection import Connection
 from pathlib import Path
 from types import ModuleType
 
@@ -42,7 +30,7 @@ import numpy as np
 from coop_kinematics.analysis.pipeline import REJECT_REASONS
 from coop_kinematics.analysis.report import SERIES, Statistics
 
-__all__ = ["PLOTS", "PlotProcess", "available", "write_plots"]
+__all__ = ["PLOTS", "write_plots"]
 
 PLOTS = ("relative_twist.png", "relative_speed.png", "smallest_singular_value.png",
          "skew_histogram.png", "rejected_inputs.png")
@@ -86,113 +74,107 @@ def _band(axis, stats: Statistics, column: int, label: str, color: str | None = 
 
 
 def write_plots(directory: Path, stats: Statistics, part_frame: str, tool_frame: str,
-                title: str, stale_events: list[tuple[str, float]], span_s: float,
-                names: Sequence[str] = PLOTS) -> list[Path]:
-    """Write the plots ``names`` (default all five, :data:`PLOTS`) into ``directory`` (time
-    axes over ``[0, span_s]``); returns their paths, in :data:`PLOTS` order."""
+                title: str, stale_events: list[tuple[str, float]], span_s: float) -> list[Path]:
+    """Write the five plots (:data:`PLOTS`) into ``directory`` (time axes over
+    ``[0, span_s]``); returns their paths, in :data:`PLOTS` order."""
     plt = _pyplot()
     directory.mkdir(parents=True, exist_ok=True)
     time_label = "time since the recording's first message [s] (log time)"
     binning = f"per {stats.series.bin_s * 1e3:g} ms bin: line = mean, band = min..max"
     paths = []
 
-    if PLOTS[0] in names:
-        fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
-        for k, name in enumerate(SERIES[:3]):
-            _band(top, stats, k, name)
-        for k, name in enumerate(SERIES[3:6]):
-            _band(bottom, stats, 3 + k, name)
-        top.set_ylabel(f"linear velocity [m/s]\nin part frame '{part_frame}'")
-        bottom.set_ylabel(f"angular velocity [rad/s]\nin part frame '{part_frame}'")
-        bottom.set_xlabel(time_label)
-        top.set_title(f"relative_twist: tool '{tool_frame}' seen from the part\n{title}")
-        for axis in (top, bottom):
-            axis.grid(True, alpha=0.3)
-            if stats.pairs:
-                axis.legend(loc="best", fontsize="small")
-        bottom.annotate(binning, (0.0, -0.28), xycoords="axes fraction", fontsize="x-small")
-        paths.append(_save(fig, directory / PLOTS[0], plt, span_s))
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6.5), sharex=True)
+    for k, name in enumerate(SERIES[:3]):
+        _band(top, stats, k, name)
+    for k, name in enumerate(SERIES[3:6]):
+        _band(bottom, stats, 3 + k, name)
+    top.set_ylabel(f"linear velocity [m/s]\nin part frame '{part_frame}'")
+    bottom.set_ylabel(f"angular velocity [rad/s]\nin part frame '{part_frame}'")
+    bottom.set_xlabel(time_label)
+    top.set_title(f"relative_twist: tool '{tool_frame}' seen from the part\n{title}")
+    for axis in (top, bottom):
+        axis.grid(True, alpha=0.3)
+        if stats.pairs:
+            axis.legend(loc="best", fontsize="small")
+    bottom.annotate(binning, (0.0, -0.28), xycoords="axes fraction", fontsize="x-small")
+    paths.append(_save(fig, directory / PLOTS[0], plt, span_s))
 
-    if PLOTS[1] in names:
-        fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
-        _band(top, stats, 6, "|v|", "tab:blue")
-        _band(bottom, stats, 7, "|w|", "tab:orange")
-        for axis, extreme, unit in ((top, stats.largest_linear_speed, "m/s"),
-                                    (bottom, stats.largest_angular_speed, "rad/s")):
-            if extreme.value is not None:
-                axis.plot([extreme.time_s], [extreme.value], "v", color="black",
-                          label=f"largest {extreme.value:.4g} {unit} at {extreme.time_s:.3f} s")
-                axis.legend(loc="best", fontsize="small")
-            axis.grid(True, alpha=0.3)
-        top.set_ylabel("|linear| of relative_twist [m/s]")
-        bottom.set_ylabel("|angular| of relative_twist [rad/s]")
-        bottom.set_xlabel(time_label)
-        top.set_title(f"Relative speed of the tool seen from the part (frame '{part_frame}')\n"
-                      f"{title}")
-        bottom.annotate(binning, (0.0, -0.3), xycoords="axes fraction", fontsize="x-small")
-        paths.append(_save(fig, directory / PLOTS[1], plt, span_s))
-
-    if PLOTS[2] in names:
-        fig, axis = plt.subplots(figsize=(10, 4.5))
-        _band(axis, stats, 8, "smallest singular value", "tab:green")
-        extreme = stats.smallest_sigma
+    fig, (top, bottom) = plt.subplots(2, 1, figsize=(10, 6), sharex=True)
+    _band(top, stats, 6, "|v|", "tab:blue")
+    _band(bottom, stats, 7, "|w|", "tab:orange")
+    for axis, extreme, unit in ((top, stats.largest_linear_speed, "m/s"),
+                                (bottom, stats.largest_angular_speed, "rad/s")):
         if extreme.value is not None:
-            axis.plot([extreme.time_s], [extreme.value], "^", color="black",
-                      label=f"minimum {extreme.value:.4g} at {extreme.time_s:.3f} s")
+            axis.plot([extreme.time_s], [extreme.value], "v", color="black",
+                      label=f"largest {extreme.value:.4g} {unit} at {extreme.time_s:.3f} s")
             axis.legend(loc="best", fontsize="small")
-        axis.set_ylabel("smallest singular value of\nrelative_jacobian (6 rows: m/s and rad/s "
-                        "per joint rate)")
-        axis.set_xlabel(time_label)
-        axis.set_title(f"Distance to a singularity of the pair (0 = singular)\n{title}")
         axis.grid(True, alpha=0.3)
-        paths.append(_save(fig, directory / PLOTS[2], plt, span_s))
+    top.set_ylabel("|linear| of relative_twist [m/s]")
+    bottom.set_ylabel("|angular| of relative_twist [rad/s]")
+    bottom.set_xlabel(time_label)
+    top.set_title(f"Relative speed of the tool seen from the part (frame '{part_frame}')\n"
+                  f"{title}")
+    bottom.annotate(binning, (0.0, -0.3), xycoords="axes fraction", fontsize="x-small")
+    paths.append(_save(fig, directory / PLOTS[1], plt, span_s))
 
-    if PLOTS[3] in names:
-        fig, axis = plt.subplots(figsize=(8, 4.5))
-        histogram = stats.skew_histogram.reshape(100, -1).sum(axis=1)  # 100 bins for the eye
-        width_ms = stats.skew_bin_s * (stats.skew_histogram.shape[0] // 100) * 1e3
-        edges = np.arange(100) * width_ms
-        axis.bar(edges, histogram, width=width_ms, align="edge", color="tab:blue")
-        axis.axvline(stats.max_skew_s * 1e3, color="tab:red", linestyle="--",
-                     label=f"max_skew {stats.max_skew_s * 1e3:g} ms")
-        axis.set_xlabel("skew of a pair: |tool stamp - part stamp| [ms]")
-        axis.set_ylabel("pairs")
-        axis.set_title(f"Stamp skew of the {stats.pairs} pairs\n{title}")
+    fig, axis = plt.subplots(figsize=(10, 4.5))
+    _band(axis, stats, 8, "smallest singular value", "tab:green")
+    extreme = stats.smallest_sigma
+    if extreme.value is not None:
+        axis.plot([extreme.time_s], [extreme.value], "^", color="black",
+                  label=f"minimum {extreme.value:.4g} at {extreme.time_s:.3f} s")
         axis.legend(loc="best", fontsize="small")
-        axis.grid(True, alpha=0.3)
-        paths.append(_save(fig, directory / PLOTS[3], plt))
+    axis.set_ylabel("smallest singular value of\nrelative_jacobian (6 rows: m/s and rad/s "
+                    "per joint rate)")
+    axis.set_xlabel(time_label)
+    axis.set_title(f"Distance to a singularity of the pair (0 = singular)\n{title}")
+    axis.grid(True, alpha=0.3)
+    paths.append(_save(fig, directory / PLOTS[2], plt, span_s))
 
-    if PLOTS[4] in names:
-        fig, axis = plt.subplots(figsize=(10, 4.5))
-        rejected = stats.rejected
-        used = rejected.used()
-        shown = False
-        for role_index, role in enumerate(("tool", "part")):
-            for reason_index, reason in enumerate(REJECT_REASONS):
-                column = role_index * len(REJECT_REASONS) + reason_index
-                counts = rejected.sum[used, column]
-                some = counts > 0
-                if not some.any():
-                    continue
-                shown = True
-                axis.plot(rejected.centres_s()[used][some], counts[some],
-                          "o" if role == "tool" else "s", markersize=4,
-                          label=f"{role}: {reason} ({int(counts.sum())})")
-        for k, (role, t_s) in enumerate(stale_events):
-            axis.axvline(t_s, color="tab:red" if role == "tool" else "tab:purple",
-                         linestyle=":", label=f"{role} robot stale" if k < 2 else None)
+    fig, axis = plt.subplots(figsize=(8, 4.5))
+    histogram = stats.skew_histogram.reshape(100, -1).sum(axis=1)  # 100 bins for the eye
+    width_ms = stats.skew_bin_s * (stats.skew_histogram.shape[0] // 100) * 1e3
+    edges = np.arange(100) * width_ms
+    axis.bar(edges, histogram, width=width_ms, align="edge", color="tab:blue")
+    axis.axvline(stats.max_skew_s * 1e3, color="tab:red", linestyle="--",
+                 label=f"max_skew {stats.max_skew_s * 1e3:g} ms")
+    axis.set_xlabel("skew of a pair: |tool stamp - part stamp| [ms]")
+    axis.set_ylabel("pairs")
+    axis.set_title(f"Stamp skew of the {stats.pairs} pairs\n{title}")
+    axis.legend(loc="best", fontsize="small")
+    axis.grid(True, alpha=0.3)
+    paths.append(_save(fig, directory / PLOTS[3], plt))
+
+    fig, axis = plt.subplots(figsize=(10, 4.5))
+    rejected = stats.rejected
+    used = rejected.used()
+    shown = False
+    for role_index, role in enumerate(("tool", "part")):
+        for reason_index, reason in enumerate(REJECT_REASONS):
+            column = role_index * len(REJECT_REASONS) + reason_index
+            counts = rejected.sum[used, column]
+            some = counts > 0
+            if not some.any():
+                continue
             shown = True
-        if not shown:
-            axis.text(0.5, 0.5, "no rejected input, no robot went stale", ha="center",
-                      va="center", transform=axis.transAxes)
-        else:
-            axis.set_ylim(bottom=0)
-            axis.legend(loc="best", fontsize="small")
-        axis.set_xlabel(time_label)
-        axis.set_ylabel(f"rejected joint_states per {rejected.bin_s * 1e3:g} ms bin")
-        axis.set_title(f"Rejected inputs ({stats.rejections}) by robot and reason\n{title}")
-        axis.grid(True, alpha=0.3)
-        paths.append(_save(fig, directory / PLOTS[4], plt, span_s))
+            axis.plot(rejected.centres_s()[used][some], counts[some],
+                      "o" if role == "tool" else "s", markersize=4,
+                      label=f"{role}: {reason} ({int(counts.sum())})")
+    for k, (role, t_s) in enumerate(stale_events):
+        axis.axvline(t_s, color="tab:red" if role == "tool" else "tab:purple",
+                     linestyle=":", label=f"{role} robot stale" if k < 2 else None)
+        shown = True
+    if not shown:
+        axis.text(0.5, 0.5, "no rejected input, no robot went stale", ha="center",
+                  va="center", transform=axis.transAxes)
+    else:
+        axis.set_ylim(bottom=0)
+        axis.legend(loc="best", fontsize="small")
+    axis.set_xlabel(time_label)
+    axis.set_ylabel(f"rejected joint_states per {rejected.bin_s * 1e3:g} ms bin")
+    axis.set_title(f"Rejected inputs ({stats.rejections}) by robot and reason\n{title}")
+    axis.grid(True, alpha=0.3)
+    paths.append(_save(fig, directory / PLOTS[4], plt, span_s))
     return paths
 
 
@@ -209,104 +191,3 @@ def _save(fig, path: Path, plt, span_s: float | None = None) -> Path:
     plt.close(fig)
     return path
 
-
-# the plots each child draws: about the same drawing time each (relative_twist alone is
-# about a third of the whole)
-GROUPS = ((PLOTS[0], PLOTS[4]), (PLOTS[1], PLOTS[2], PLOTS[3]))
-
-
-def _plot_child(connection: Connection, names: tuple[str, ...]) -> None:
-    """A child of :class:`PlotProcess`: matplotlib imported at once, then one job.
-
-    The child starts with the collector off (:class:`PlotProcess` forks so) and freezes what
-    it inherited before turning it on: the collector never traverses the parent's objects,
-    some of which extension modules may have been changing at the fork (a child collecting
-    them crashed, once, in a test worker that had loaded coal, pinocchio, rclpy and pyarrow).
-    """
-    gc.freeze()
-    gc.enable()
-    try:
-        _pyplot()
-        job = connection.recv()
-        if job is not None:
-            connection.send(("done", [str(p) for p in write_plots(*job, names=names)]))
-    except BaseException:  # everything goes to the parent, which raises it
-        connection.send(("error", traceback.format_exc()))
-    finally:
-        connection.close()
-
-
-def available() -> bool:
-    """True when plotting processes can be forked safely: fork exists here and this process
-    runs no other thread (a thread holding a lock at the fork would leave it held in the
-    child). Starting a fresh interpreter instead (``spawn``) would re-import the caller's
-    main module, which a script without a ``__main__`` guard cannot survive."""
-    return "fork" in multiprocessing.get_all_start_methods() and threading.active_count() == 1
-
-
-class PlotProcess:
-    """:func:`write_plots` in child processes forked now (see the module docstring): one
-    per group of :data:`GROUPS`, drawn side by side.
-
-    Fork only while this process runs no other thread (:func:`available` says so).
-    ``start(...)`` takes :func:`write_plots`' arguments, ``result()`` returns its paths
-    (raising what went wrong in a child); ``close()`` ends the children.
-    """
-
-    def __init__(self, groups: Sequence[tuple[str, ...]] = GROUPS) -> None:
-        context = multiprocessing.get_context("fork")
-        self._children = []
-        collecting = gc.isenabled()
-        gc.disable()  # the children start with the collector off (see _plot_child)
-        try:
-            for k, names in enumerate(groups):
-                connection, child_end = context.Pipe(duplex=True)
-                child = context.Process(target=_plot_child, args=(child_end, tuple(names)),
-                                        daemon=True, name=f"analysis-plots-{k}")
-                child.start()
-                child_end.close()
-                self._children.append((child, connection))
-        finally:
-            if collecting:
-                gc.enable()
-
-    def start(self, directory: Path, stats: Statistics, part_frame: str, tool_frame: str,
-              title: str, stale_events: list[tuple[str, float]], span_s: float) -> None:
-        """Have the children draw the plots (:func:`write_plots`' arguments); returns at
-        once, :meth:`result` waits for them."""
-        job = (directory, stats, part_frame, tool_frame, title, stale_events, span_s)
-        for _, connection in self._children:
-            connection.send(job)
-
-    def result(self) -> list[Path]:
-        """The plots' paths once drawn, in :data:`PLOTS` order; raises what went wrong."""
-        paths = []
-        try:
-            for child, connection in self._children:
-                try:
-                    kind, result = connection.recv()
-                except EOFError as exc:
-                    raise RuntimeError(f"a plotting process ended without a result (exit "
-                                       f"code {child.exitcode})") from exc
-                if kind != "done":  # the traceback's last line: the error
-                    raise RuntimeError("drawing the plots failed in a plotting process: "
-                                       + result.strip().splitlines()[-1])
-                paths += [Path(p) for p in result]
-        finally:
-            self.close()
-        order = {name: k for k, name in enumerate(PLOTS)}
-        return sorted(paths, key=lambda path: order[path.name])
-
-    def close(self) -> None:
-        """End the children (at once if they have no job)."""
-        for child, connection in self._children:
-            if child.is_alive():
-                with contextlib.suppress(OSError):
-                    connection.send(None)
-        for child, connection in self._children:
-            child.join(5.0)
-            if child.is_alive():
-                child.terminate()
-                child.join()
-            connection.close()
-        self._children = []

@@ -175,15 +175,15 @@ def _one_line(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {text[0]}" if text else type(exc).__name__
 
 
-def _result(recording: Any, pipeline: Any, out_dir: Path, progress: bool | None, plots: bool,
-            plotter: Any = None) -> tuple[int, str, str, list[str]]:
+def _result(recording: Any, pipeline: Any, out_dir: Path, progress: bool | None, plots: bool
+            ) -> tuple[int, str, str, list[str]]:
     """One opened recording analysed: exit code, summary text, error, skipped parts. Any
     failure is one line and exit 2 (never a traceback, never a hang)."""
     from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT, analyze_recording, summary_text
 
     try:
         result = analyze_recording(recording, pipeline, out_dir, progress=progress,
-                                   plots=plots, plotter=plotter)
+                                   plots=plots)
     except Exception as exc:  # whatever fails: one line naming the recording, exit 2
         return EXIT_BAD_INPUT, "", f"{recording.path}: analysis failed ({_one_line(exc)})", []
     finally:
@@ -192,39 +192,12 @@ def _result(recording: Any, pipeline: Any, out_dir: Path, progress: bool | None,
     return result.exit_code, text, result.error, list(result.problems)
 
 
-def _plotter(options: argparse.Namespace) -> Any:
-    """For one recording on a machine with a core to spare: the plotting processes,
-    forked now so that they import matplotlib while this process loads its kernels and
-    checks the inputs (``analysis.plots.PlotProcess``); else None."""
-    from coop_kinematics.analysis.plots import available
-
-    if options.no_plots or len(options.recordings) != 1 or (os.cpu_count() or 1) < 2:
-        return None
-    single = Path(options.recordings[0])
-    if not (single.is_file() or (single / "metadata.yaml").is_file()):
-        return None  # a directory or pattern of recordings: a fleet run
-    if not available():
-        return None
-    from coop_kinematics.analysis.plots import PlotProcess
-
-    return PlotProcess()
-
-
 def _run(options: argparse.Namespace) -> int:
     from coop_kinematics.analysis.dependencies import check_dependencies
 
     problems = check_dependencies()
     if problems:  # a wrong version first on the path: stop before reading anything
         raise UsageError(problems[0])
-    plotter = _plotter(options)
-    try:
-        return _checked_run(options, plotter)
-    finally:
-        if plotter is not None:
-            plotter.close()
-
-
-def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
     from coop_kinematics.analysis.analyze import EXIT_BAD_INPUT
     from coop_kinematics.analysis.pipeline import CooperationPipeline
     from coop_kinematics.analysis.recording import RecordingError, open_recording
@@ -257,7 +230,7 @@ def _checked_run(options: argparse.Namespace, plotter: Any) -> int:
         print(f"{PROG}: error: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     exit_code, text, error, skipped = _result(recording, pipeline, out, None,
-                                              not options.no_plots, plotter)
+                                              not options.no_plots)
     if text:
         print(text, flush=True)
     for line in skipped:
