@@ -23,9 +23,7 @@ import os
 import shutil
 import sys
 import time
-from collections import deque
 from collections.abc import Iterator
-from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -116,18 +114,6 @@ class _Progress:
             self.bar.close()
 
 
-@dataclass
-class _Prepared:
-    """One chunk made ready to write: what :func:`_analyze_into` commits, in order."""
-
-    chunk: PairChunk
-    rejections: tuple
-    series: np.ndarray
-    bag: list
-    csv: np.ndarray | None
-    table: tuple[np.ndarray, np.ndarray] | None
-
-
 def analyze_recording(recording: Recording, pipeline: CooperationPipeline,
                       out_dir: Path | str, progress: bool | None = None,
                       label: str | None = None, plots: bool = True) -> AnalysisResult:
@@ -204,38 +190,19 @@ def _analyze_into(recording: Recording, pipeline: CooperationPipeline, staging: 
     try:
         with (staging / CSV_FILE).open("wb") as csv_file:
             csv_out.write_header(csv_file, ints + floats)
-
-            def prepare(chunk: PairChunk, rejections: tuple) -> _Prepared:
-                quaternion = quaternions(chunk.pose)
-                series = pair_series(chunk)
-                block = _table_block(chunk, quaternion, series, origin_ns) if len(chunk) \
-                    else None
-                text = None if block is None else csv_out.format_block(*block)
-                return _Prepared(chunk, rejections, series, bag.prepare(chunk, quaternion),
-                                 text, block)
-
-            def commit(ready: _Prepared) -> None:
-                bag.commit(ready.bag)
-                stats.add_pairs(ready.chunk, ready.series)
-                if ready.csv is not None:
-                    csv_file.write(ready.csv)
-                if ready.table is not None:
-                    table.write(*ready.table)
-                stats.add_rejections(*ready.rejections)
-
-            # each chunk prepared by one of two threads while the pipeline makes the next
-            # (the heavy parts release the GIL), committed here in order; at most 4 wait
-            pending: deque[Future] = deque()
-            with ThreadPoolExecutor(2) as pool:
-                for chunk in pipeline.run(all_batches()):
-                    pending.append(pool.submit(prepare, chunk, pipeline.rejections.drain()))
-                    while len(pending) > 4 or (pending and pending[0].done()):
-                        commit(pending.popleft().result())
-                    done = sum(pipeline.messages)
-                    bar.update(done - counted)
-                    counted = done
-                while pending:
-                    commit(pending.popleft().result())
+            for chunk in pipeline.run(all_batches()):
+                if len(chunk):
+                    quaternion = quaternions(chunk.pose)
+                    series = pair_series(chunk)
+                    block = _table_block(chunk, quaternion, series, origin_ns)
+                    bag.commit(bag.prepare(chunk, quaternion))
+                    stats.add_pairs(chunk, series)
+                    csv_file.write(csv_out.format_block(*block))
+                    table.write(*block)
+                stats.add_rejections(*pipeline.rejections.drain())
+                done = sum(pipeline.messages)
+                bar.update(done - counted)
+                counted = done
     except BaseException:
         bar.close()
         bag.abort()

@@ -21,11 +21,10 @@ the message that completed them.
 eigenvalues of its smaller Gram matrix (``numpy.linalg.eigvalsh``); the overall minimum is
 recomputed by SVD, so the reported value is accurate to rounding even near a singularity.
 
-``pair_series(chunk)`` computes a chunk's per-pair ``SERIES`` values (no state: any thread,
-any order; numpy's linear algebra releases the GIL), ``Statistics.add_pairs(chunk, values)``
-accumulates them, in the chunks' order. The time bins are filled by one compiled loop
-(:func:`_bin_into`: numba when enabled, ``jit.compiled``), the same sums in the
-same order as ``numpy.add.at``.
+``pair_series(chunk)`` computes a chunk's per-pair ``SERIES`` values (no state),
+``Statistics.add_pairs(chunk, values)`` accumulates them, in the chunks' order. The time
+bins are filled by one compiled loop (:func:`_bin_into`: numba when enabled,
+``jit.compiled``), the same sums in the same order as ``numpy.add.at``.
 """
 
 from __future__ import annotations
