@@ -11,6 +11,8 @@ backend on the random chains).
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 import pytest
 import sympy
@@ -94,23 +96,47 @@ def test_batch_equals_per_state(robot, path) -> None:
                 )
 
 
+SYMBOLIC_STATES = 5
+SYMBOLIC_DIGITS = 40  # the arguments' precision (sympy Floats): far beyond float64
+
+
+@functools.cache
+def symbolic_values(name: str, frame) -> tuple[tuple, list[dict[str, np.ndarray]]]:
+    """States and the symbolic form's exact values of every field at them, for both paths.
+
+    Each field's expression (``robot.symbolic``, lengths substituted) is turned once into a
+    function by ``sympy.lambdify`` (sympy's own functions) and evaluated at sympy Floats of
+    ``SYMBOLIC_DIGITS`` digits, then rounded to float64: the values of
+    ``subs(...).evalf()``, which cost 6 times the CPU (3r, 2026-12-25), and computed once
+    per robot and frame instead of once per path.
+    """
+    robot = load_robot(name)
+    sym = robot.symbolic(frame=frame)
+    lengths = sym.substitutions(robot)
+    symbols = [*sym.q, *sym.qd, *sym.qdd]
+    functions = {field: sympy.lambdify(symbols, getattr(sym, field).subs(lengths), "sympy")
+                 for field in KINEMATIC_FIELDS}
+    states = tuple(zip(*random_states(np.random.default_rng(3), robot.n_joints,
+                                      SYMBOLIC_STATES), strict=True))
+    exact = []
+    for state in states:
+        arguments = [sympy.Float(float(x), SYMBOLIC_DIGITS) for x in np.concatenate(state)]
+        exact.append({field: np.array(function(*arguments).tolist(), dtype=float)
+                      for field, function in functions.items()})
+    return states, exact
+
+
 @pytest.mark.parametrize("path", ["reference", "fast"])
 @pytest.mark.parametrize("name", BUILTIN_ROBOTS)
 @pytest.mark.parametrize("frame", [None, 1, 2])
 def test_symbolic_forms_equal_numeric_values(name: str, frame, path: str) -> None:
     robot = load_robot(name)
-    sym = robot.symbolic(frame=frame)
-    rng = np.random.default_rng(3)
-    for q, qd, qdd in zip(*random_states(rng, robot.n_joints, 5), strict=True):
-        values = sym.substitutions(robot)
-        values.update(zip(sym.q, q, strict=True))
-        values.update(zip(sym.qd, qd, strict=True))
-        values.update(zip(sym.qdd, qdd, strict=True))
+    states, exact = symbolic_values(name, frame)
+    for (q, qd, qdd), values in zip(states, exact, strict=True):
         st = robot.kinematics(q, qd, qdd, frame=frame, method=path)
         for field in KINEMATIC_FIELDS:
-            exact = np.array(getattr(sym, field).subs(values).evalf(), dtype=float)
             np.testing.assert_allclose(
-                exact.reshape(getattr(st, field).shape),
+                values[field].reshape(getattr(st, field).shape),
                 getattr(st, field),
                 atol=1e-12,
                 err_msg=f"{name} frame {frame} {field}",
