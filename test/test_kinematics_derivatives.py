@@ -35,22 +35,33 @@ def central_difference(f, h: float = H) -> np.ndarray:
     return (f(-2 * h) - 8 * f(-h) + 8 * f(h) - f(2 * h)) / (12 * h)
 
 
-def robots():
+RANDOM_CHAINS = {f"random{n}": n for n in (1, 3, 5, 7)}
+ROBOT_NAMES = (*BUILTIN_ROBOTS, *RANDOM_CHAINS)
+
+
+@functools.cache
+def robot_named(name: str):
+    """A seed robot, or one of the random chains (drawn together from one seeded generator,
+    so each is the same whichever test asks first). Built when a test runs, not when pytest
+    collects: each xdist worker collects every file, and loading the seed robots' compiled
+    evaluators then cost the other worker about 3 s."""
+    if name in BUILTIN_ROBOTS:
+        return builtin(name)
     rng = np.random.default_rng(5)
-    yield from (builtin(name) for name in BUILTIN_ROBOTS)
-    for n in (1, 3, 5, 7):
-        yield random_chain(rng, n, name=f"random{n}")
+    chains = {key: random_chain(rng, n, name=key) for key, n in RANDOM_CHAINS.items()}
+    return chains[name]
 
 
 def cases():
-    for robot in robots():
-        generated = "fast" if robot.name in BUILTIN_ROBOTS else "fast-python"
+    for name in ROBOT_NAMES:
+        generated = "fast" if name in BUILTIN_ROBOTS else "fast-python"
         for path in ("reference", generated):
-            yield pytest.param(robot, path, id=f"{robot.name}-{path}")
+            yield pytest.param(name, path, id=f"{name}-{path}")
 
 
-@pytest.mark.parametrize("robot", list(robots()), ids=lambda robot: robot.name)
-def test_derivatives_match_finite_differences(robot) -> None:
+@pytest.mark.parametrize("name", ROBOT_NAMES)
+def test_derivatives_match_finite_differences(name: str) -> None:
+    robot = robot_named(name)
     path = "reference"
     rng = np.random.default_rng(17)
     for q0, qd0, qdd in zip(*random_states(rng, robot.n_joints, 25), strict=True):
@@ -81,8 +92,9 @@ def test_derivatives_match_finite_differences(robot) -> None:
         np.testing.assert_allclose(st.twist, st.jacobian @ qd0, rtol=0, atol=1e-14)
 
 
-@pytest.mark.parametrize(("robot", "path"), list(cases()))
-def test_batch_equals_per_state(robot, path) -> None:
+@pytest.mark.parametrize(("name", "path"), list(cases()))
+def test_batch_equals_per_state(name: str, path: str) -> None:
+    robot = robot_named(name)
     rng = np.random.default_rng(23)
     q, qd, qdd = random_states(rng, robot.n_joints, 50)
     for frame in (None, 1, robot.n_joints):
