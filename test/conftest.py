@@ -98,23 +98,35 @@ def rclpy_context():
 
 
 # make test's two workers take whole files (`--dist loadfile`), each the next file in the
-# queue when it is nearly done with its own; the run ends when the last file does. So the
-# files that take longest go first and the short ones fill in at the end (the Makefile passes
-# --no-loadscope-reorder, which keeps this order; pytest-xdist's own order, by number of
-# tests, put the two slowest, 5 tests each, last of all). Seconds are pytest's for the file
-# alone, measured one after the other on the shared machine at load average 9 to 14
-# (2026-12-25, issue 21): only their order matters here.
+# queue when it is done with its own; the run ends when the last file does. So the files that
+# take longest go first and the short ones fill in at the end (the Makefile passes
+# --no-loadscope-reorder, which keeps this order; pytest-xdist's own order is by number of
+# tests). Seconds: each file's wall time inside the whole make test (two workers, this
+# branch, 2026-12-25 13:15 UTC, load average 15 falling to 5 from the other sessions on
+# the machine; 1270 passed in 441 s, the two workers' files summed to 417 s and 398 s);
+# only their order matters here. Measure a single file the way make test runs it: with
+# PYTHONDONTWRITEBYTECODE unset (the Makefile unexports it; inherited, every process
+# compiles its imports again, which made test_reliability_fuzz.py 2.5 times the CPU).
+# In a fresh clone the first file of each worker also compiles the package's numba kernels:
+# the first two below need different ones (analysis; servo and streams), so the two workers
+# do not compile the same kernels at the same time.
 SLOWEST_FILES_FIRST = (
-    "test_reliability_fuzz.py",     # 179 s: 5 node processes, 120 generated cases each
-    "test_reliability_overload.py",  # 174 s: 5 node processes, bursts of 3000
-    "test_demo.py",                 # 95 s: coop_demo, then analyze_bag on its recording
-    "test_packaging.py",            # 88 s: a colcon build and a pip install
-    "test_reliability_faults.py",   # 81 s: 7 node processes
-    "test_kinematics_derivatives.py",  # 54 s
-    "test_network_hosts.py",        # 47 s: two three-host runs
-    "test_ros_robot_description_pair.py",  # 43 s
-    "test_ros_robot_node.py",       # 42 s
-    "test_ros_cooperation.py",      # 33 s
+    "test_analyze_bag.py",          # 67 s: analyze_bag runs (subprocesses)
+    "test_ros_servo.py",            # 65 s
+    "test_fleet_dask.py",           # 63 s: a Dask LocalCluster
+    "test_reliability_overload.py",  # 51 s: 5 node processes, bursts of 3000
+    "test_reliability_fuzz.py",     # 46 s: 5 node processes, 120 generated cases each
+    "test_servo_law.py",            # 35 s
+    "test_collision_scene.py",      # 32 s
+    "test_reliability_faults.py",   # 32 s: 6 node processes
+    "test_ros_robot_node_process.py",  # 27 s
+    "test_cli_derive.py",           # 27 s
+    "test_fleet_dataset.py",        # 27 s
+    "test_fast_path.py",            # 27 s
+    "test_network_hosts.py",        # 26 s: two three-host runs
+    "test_packaging.py",            # 25 s: a colcon build and a pip install
+    "test_kinematics_derivatives.py",  # 21 s
+    "test_analyze_bag_live.py",     # 18 s
 )
 
 
