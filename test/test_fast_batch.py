@@ -1,7 +1,7 @@
 """The compiled batch loop and batch outputs written in place (``out=``).
 
 - numba batch == reference sweep to 1e-12 on the real arms and mixed R/T chains, for batch
-  sizes around the loop's block and prefetch distance, and for angles of any size;
+  sizes around the loop's block, and for angles of any size;
 - its vectorised sin/cos (coop_kinematics.kinematics.numba_support) agrees with the C
   library to a few units in the last place, and its constants are what they say;
 - ``out=`` gives the same numbers as a fresh call, returns the buffer it was given, and
@@ -55,12 +55,12 @@ def _assert_same(batch, reference, what: str) -> None:
 
 @needs_numba
 @pytest.mark.parametrize("name", ["panda", "ur5", "3tr", "random5", "random7"])
-def test_numba_batch_equals_reference_for_sizes_around_block_and_prefetch(name: str) -> None:
+def test_numba_batch_equals_reference_for_sizes_around_block(name: str) -> None:
     robot = _robot(name)
     evaluator = evaluator_for(robot.model, use_numba=True)
-    block, ahead = emit.BATCH_BLOCK, emit.PREFETCH_AHEAD
+    block = emit.BATCH_BLOCK
     q, qd, qdd = random_states(np.random.default_rng(21), robot.n_joints, 3 * block + 5)
-    for count in (1, ahead - 1, ahead + 1, block - 1, block, block + 1, 3 * block + 5):
+    for count in (1, 2, block - 1, block, block + 1, 3 * block + 5):
         batch = evaluator.batch(q[:count], qd[:count], qdd[:count])
         assert len(batch) == count
         _assert_same(batch, frame_kinematics_batch(robot.model, q[:count], qd[:count],
@@ -142,7 +142,7 @@ def test_generated_numba_source_names_the_helpers_it_was_compiled_with() -> None
     program = trace.trace_frame_kinematics(builtin("2r").model)
     text = emit.generate_source(program, True, cache.support_fingerprint())
     assert f"# numba_support {cache.support_fingerprint()}" in text
-    assert "prefetch_row(OUT, k + " in text and "sincos_into(angles[" in text
+    assert "sincos_into(angles[" in text
     assert "numba_support" not in emit.generate_source(program, False)
     # the text names what it was generated from, and a change of helpers changes the name
     assert text != emit.generate_source(program, True, "another fingerprint")

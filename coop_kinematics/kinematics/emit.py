@@ -7,8 +7,7 @@ how inputs are read and outputs written differs:
   ``evaluate_into(q, qd, qdd, out)`` -- 1-D float64 arrays in, the flat row ``out`` filled;
   ``evaluate_batch_into(Q, QD, QDD, OUT)`` -- a loop over the N rows, ``BATCH_BLOCK`` states
   at a time: sin/cos of the block's angles in one vectorised pass
-  (:func:`~.numba_support.sincos_into`), each output row asked for ``PREFETCH_AHEAD``
-  states before it is written (:func:`~.numba_support.prefetch_row`);
+  (:func:`~.numba_support.sincos_into`);
 - plain Python backend (no numba, or ``COOP_KINEMATICS_NO_NUMBA=1``):
   ``evaluate_lists_into(q, qd, qdd, out)`` -- lists of floats in, the row packed with one
   ``struct.pack_into``; each variable used once is written into the expression that uses
@@ -37,11 +36,9 @@ from collections.abc import Sequence
 from coop_kinematics.kinematics.algebra import atom
 from coop_kinematics.kinematics.trace import Program
 
-EMIT_VERSION = "3"
+EMIT_VERSION = "4"
 #: States per block of the compiled batch loop (its work arrays stay in the L1/L2 cache).
 BATCH_BLOCK = 64
-#: The compiled batch loop asks for the output row this many states ahead of writing it.
-PREFETCH_AHEAD = 6
 
 _NUMBER = r"\(?-?[\d.e+-]+\)?"
 _TITLE = re.compile(r"[A-Za-z0-9 ,+]*")
@@ -192,10 +189,7 @@ def generate_source(program: Program, use_numba: bool, support_fingerprint: str 
     src += [
         "from numba import njit",
         "",
-        "from coop_kinematics.kinematics.numba_support import (",
-        "    prefetch_row,",
-        "    sincos_into,",
-        ")",
+        "from coop_kinematics.kinematics.numba_support import sincos_into",
         "",
         f"# numba_support {support_fingerprint}",
         "",
@@ -233,8 +227,6 @@ def _batch_loop(program: Program, outputs: Sequence[str]) -> list[str]:
     src += [
         "        for r in range(count):",
         "            k = first + r",
-        f"            if k + {PREFETCH_AHEAD} < n_states:",
-        f"                prefetch_row(OUT, k + {PREFETCH_AHEAD})",
     ]
     src += _read_inputs(program, "            ", "k", block_trig=program.angles is not None)
     src += _body(program, "            ")

@@ -1,18 +1,16 @@
 """Compiled helpers of the generated batch evaluators (imported only when numba is used).
 
-Two things the batch loop of :mod:`.emit` spends its time on besides arithmetic:
-
-- ``sin``/``cos`` of every rotation joint. The C library's ``sincos`` is a scalar call
+What the batch loop of :mod:`.emit` spends its time on besides arithmetic: ``sin``/``cos``
+of every rotation joint. The C library's ``sincos`` is a scalar call
   (about 20 ns here); :func:`sincos_into` computes both for a whole block of angles in a
   loop LLVM turns into SIMD code: Cody-Waite reduction by pi/2 (three-part pi/2, its
   products exact for ``|x| <= SINCOS_REDUCTION_LIMIT``), Taylor polynomials on
   ``|r| <= pi/4`` (truncation below 2e-19 relative), quadrant by ``n mod 4``. Angles
   beyond the limit, infinities and NaN go to ``math.sin``/``math.cos``. Agreement with the
   C library: within a few units in the last place (test/test_fast_batch.py checks it).
-- writing the outputs (148 doubles a state for a 6-joint arm, 1.2 KB): a store to a line
-  that is not in cache waits for it to be read first. :func:`prefetch_row` asks for the
-  lines of a row a few states ahead (a hint: it never faults and changes no value), so the
-  reads overlap the arithmetic of the states in between.
+
+(A software prefetch of the output rows a few states ahead was here: 5-10 % on the Panda's
+batch, 2026-12-25, which the batch target does not need, and it took numba internals.)
 
 No ``fastmath`` beyond ``contract``: the results are ordinary IEEE arithmetic.
 """
@@ -23,11 +21,7 @@ import math
 from fractions import Fraction
 
 import numpy as np
-from llvmlite import ir
-from llvmlite.binding import llvm_version_info
 from numba import njit
-from numba.core import cgutils, types
-from numba.extending import intrinsic
 
 # pi to 64 digits: more than the 120 bits that pi/2 = P1 + P2 + P3 holds (to 2e-37).
 _PI_DIGITS = "3.141592653589793238462643383279502884197169399375105820974944592"
@@ -90,42 +84,3 @@ def sincos_into(angles: np.ndarray, sines: np.ndarray, cosines: np.ndarray) -> N
         if not abs(x) <= SINCOS_REDUCTION_LIMIT:
             sines[i] = math.sin(x)
             cosines[i] = math.cos(x)
-
-
-# ``llvm.prefetch.p0`` is the opaque-pointer name (LLVM >= 16); older LLVMs name it by the
-# pointee type, so there the hint is simply not emitted.
-_PREFETCH_BY_NAME = llvm_version_info[0] >= 16
-
-
-@intrinsic
-def _prefetch_for_write(typingctx, array, row, column):
-    """Hint: ``array[row, column]``'s cache line will be written soon (no fault, no check)."""
-    if not (isinstance(array, types.Array) and array.ndim == 2):
-        return None
-    signature = types.void(array, row, column)
-
-    def codegen(context, builder, sig, args):
-        if not _PREFETCH_BY_NAME:
-            return context.get_dummy_value()  # a hint only: leave it out
-        array_type = sig.args[0]
-        arr = context.make_array(array_type)(context, builder, args[0])
-        pointer = cgutils.get_item_pointer(context, builder, array_type, arr,
-                                           [args[1], args[2]])
-        i32 = ir.IntType(32)
-        byte_pointer = ir.IntType(8).as_pointer()
-        prefetch = cgutils.get_or_insert_function(
-            builder.module, ir.FunctionType(ir.VoidType(), [byte_pointer, i32, i32, i32]),
-            "llvm.prefetch.p0")
-        write, keep_in_all_caches, data = (ir.Constant(i32, v) for v in (1, 3, 1))
-        builder.call(prefetch, [builder.bitcast(pointer, byte_pointer), write,
-                                keep_in_all_caches, data])
-        return context.get_dummy_value()
-
-    return signature, codegen
-
-
-@njit(nogil=True, inline="always")
-def prefetch_row(out: np.ndarray, row: int) -> None:
-    """Ask for the cache lines of ``out[row, :]`` ahead of writing them (row < len(out))."""
-    for j in range(0, out.shape[1], 8):
-        _prefetch_for_write(out, row, j)
