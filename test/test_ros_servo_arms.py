@@ -19,10 +19,10 @@ its code is used here.
 - ``halt``: the twist takes the UR5's wrist onto the Panda's hand; both are fixed to their
   tips, so no spare joint can keep them apart: the servo slows along the commanded direction
   and stops at d_s (``collision_slowing``, then ``collision_halt``).
-- ``sag`` (a known defect, xfail): the UR5's forearm sliding along the Panda's link 5 goes
-  below d_s - 1 mm (8.94 mm at 10 ms periods): the damper (eq. D2) is the first-order rate of
-  the distance, and between convex hulls of meshes the nearest features change from one
-  period to the next, so the one-period-ahead bound does not hold there.
+- ``sag``: the UR5's forearm slides along the Panda's link 5. The damper (eq. D2) is the
+  first-order rate of the distance, and between convex hulls of meshes the nearest features
+  change from one period to the next: alone, it let the distance sag to 8.94 mm. The check
+  one period ahead (eqs. D3-D4) keeps it at d_s.
 
 ``nullspace_gain`` is 0 in ``around`` and ``halt``: with eq. S4's pull at its default (1/s)
 these random-looking starts, far from mid-range, drive joints at their velocity limit, and the
@@ -86,7 +86,7 @@ SCENARIOS = {
                      (1.06, -0.48, -1.78, -0.85, 0.21, 1.09, 1.25),
                      (0.0249, 0.028, -0.0331, 0.0, 0.0, 0.0), 400),
     # found while choosing the two above: the UR5's forearm slides along the Panda's link 5
-    # (convex hulls of meshes) and the distance sags to 8.94 mm, below d_s - 1 mm
+    # (convex hulls of meshes); the first-order dampers alone let the distance sag to 8.94 mm
     "sag": Scenario((1.52, -1.84, 2.19, -2.52, -2.06, -0.92),
                     (-0.41, 1.39, 1.91, -0.64, 1.57, 1.23, 0.63),
                     (-0.024, 0.026, 0.058, 0.079, 0.072, 0.101), 160, nullspace_gain=1.0),
@@ -182,7 +182,8 @@ def twist_msg(stamp_ns: int, values) -> TwistStamped:
 
 
 def run_cell(scenario: Scenario, srdf: Path, collision_check: bool):
-    """The scenario in the lockstep cell: (tool states, part states, servo records, codes)."""
+    """The scenario in the lockstep cell: (tool states, part states, servo records, codes,
+    the node's CooperativeServo, for its counters)."""
     chains = {role: example_robot_chain(name)[:2] for role, name in (("tool", "ur5"),
                                                                     ("part", "panda"))}
     robots = {"tool": str(example_robot_urdf("ur5")), "part": str(example_robot_urdf("panda"))}
@@ -199,14 +200,15 @@ def run_cell(scenario: Scenario, srdf: Path, collision_check: bool):
         tool_states, part_states = cell.run(scenario.periods,
                                             lambda now: twist_msg(now, scenario.twist))
         codes = [m.data for m in cell.status.wait_for(scenario.periods)]
-    return tool_states, part_states, [record.step for record in cell.records], codes
+        servo = cell.servo.servo
+    return tool_states, part_states, [record.step for record in cell.records], codes, servo
 
 
 @pytest.mark.parametrize("collision_check", [True, False])
 def test_around_the_panda_the_spare_joints_avoid_while_the_twist_stays_exact(
         arms, tmp_path, collision_check):
     scenario = SCENARIOS["around"]
-    tool_states, part_states, steps, _ = run_cell(scenario, cell_srdf(tmp_path / "cell.srdf"),
+    tool_states, part_states, steps, _, _ = run_cell(scenario, cell_srdf(tmp_path / "cell.srdf"),
                                                   collision_check)
     measured = [arms.closest(t, p) for t, p in zip(tool_states, part_states, strict=True)]
     closest, where = min(measured)
@@ -237,7 +239,7 @@ def test_around_the_panda_the_spare_joints_avoid_while_the_twist_stays_exact(
 def test_the_twist_onto_the_panda_slows_and_halts_at_the_safety_distance(
         arms, tmp_path, collision_check):
     scenario = SCENARIOS["halt"]
-    tool_states, part_states, steps, codes = run_cell(
+    tool_states, part_states, steps, codes, _ = run_cell(
         scenario, cell_srdf(tmp_path / "cell.srdf"), collision_check)
     measured = [arms.closest(t, p) for t, p in zip(tool_states, part_states, strict=True)]
     closest, where = min(measured)
@@ -258,12 +260,18 @@ def test_the_twist_onto_the_panda_slows_and_halts_at_the_safety_distance(
     assert np.linalg.norm(last) < 0.05 * np.linalg.norm(scenario.twist)
 
 
-@pytest.mark.xfail(strict=True, reason="known defect: between convex hulls of meshes the "
-                   "one-period-ahead damper bound sags to 8.94 mm (d_s 10 mm); docs/collision.md")
-def test_sliding_along_a_mesh_hull_keeps_d_s_minus_1mm(arms, tmp_path):
+def test_sliding_along_a_mesh_hull_never_goes_below_d_s(arms, tmp_path):
+    """The forearm slides along the Panda's link 5 (convex hulls of meshes): the first-order
+    dampers alone let the distance sag to 8.94 mm; checked one period ahead (eqs. D3-D4,
+    coop_kinematics/servo/lookahead.py) it never goes below d_s, by more than the scene's and
+    this test's distances differ (1e-6 m)."""
     scenario = SCENARIOS["sag"]
-    tool_states, part_states, _, _ = run_cell(scenario, cell_srdf(tmp_path / "cell.srdf"), True)
+    tool_states, part_states, _, _, servo = run_cell(scenario,
+                                                     cell_srdf(tmp_path / "cell.srdf"), True)
+    corrections, holds = servo.lookahead_corrections, servo.lookahead_holds
     closest, where = min(arms.closest(t, p)
                          for t, p in zip(tool_states, part_states, strict=True))
-    print(f"sag: closest {closest * 1e3:.3f} mm ({where})")
-    assert closest >= D_S - 1e-3
+    print(f"sag: closest {closest * 1e3:.4f} mm ({where}); {corrections} periods corrected, "
+          f"{holds} held")
+    assert D_S - 1e-5 <= closest < D_S + 1e-4  # it slid along d_s, never below it
+    assert corrections > 0 and holds == 0  # the re-solves did it, not the zero motion

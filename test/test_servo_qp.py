@@ -16,7 +16,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
+from hypothesis import assume, given, settings
 from hypothesis import strategies as st
 from pinocchio_reference import example_robot_chain, example_robot_urdf
 from test_servo_law import ARM_Q, SEED_LIMITS, SEED_Q, T0, pose_matrix
@@ -531,6 +531,38 @@ def test_non_finite_damper_rows_are_counted_and_never_output(seed_pair):
     assert servo.non_finite_results == 5
 
 
+def test_a_period_that_no_re_solve_makes_safe_is_output_as_zero_and_counted(seed_pair):
+    """A source whose distances one period ahead always fall short of d_s (eq. D3): every
+    period is re-solved three times, then output as zero, and counted; one whose distances are
+    the exactly linear ones passes the check unchanged."""
+    q = np.concatenate(SEED_Q)
+    g = np.ones((1, 6)) * 0.1
+
+    class Short(LinearSource):
+        def pair_distances(self, q_tool, q_part, pairs):
+            return np.full(len(pairs), D_SAFETY - 1e-3)
+
+    class Exact(LinearSource):
+        def pair_distances(self, q_tool, q_part, pairs):
+            return self.distances(np.concatenate((q_tool, q_part)))
+
+    start = np.array([D_SAFETY + 2e-3]) - g @ q  # 2 mm above d_s: within the band
+    v = np.array([0.01, 0.0, 0.0, 0.0, 0.0, 0.0])
+    short = CooperativeServo(seed_pair, SEED_LIMITS, ServoConfig(period_s=DT),
+                             collision=Short(g, start, gain=0.1))
+    for _, out in run(short, q, 5, v):
+        assert not out.qd.any() and out.path is constrained.SolvePath.STOP
+    assert short.lookahead_holds == 5 and short.lookahead_corrections == 0
+    exact = CooperativeServo(seed_pair, SEED_LIMITS, ServoConfig(period_s=DT),
+                             collision=Exact(g, start, gain=0.1))
+    plain = CooperativeServo(seed_pair, SEED_LIMITS, ServoConfig(period_s=DT),
+                             collision=LinearSource(g, start, gain=0.1))
+    for (_, checked), (_, unchecked) in zip(run(exact, q, 20, v), run(plain, q, 20, v),
+                                            strict=True):
+        np.testing.assert_array_equal(checked.qd, unchecked.qd)
+    assert exact.lookahead_holds == 0 and exact.lookahead_corrections == 0
+
+
 def test_a_damper_that_could_pass_d_s_in_one_period_is_refused(seed_pair):
     source = LinearSource(np.zeros((0, 6)), np.zeros(0), gain=25.0)  # 25 m/s x 2 ms = 5 cm
     with pytest.raises(ValueError, match="exceeds influence_distance - safety_distance"):
@@ -581,3 +613,136 @@ def test_the_constructor_takes_every_branch_and_nothing_compiles_afterwards(
         for _ in run(servo, q0, 20):  # no command: the stop
             pass
     assert _kernels() == before
+
+
+# ----------------------------------------------------------------------------- mesh hulls
+
+SAG_Q = (np.array([1.52, -1.84, 2.19, -2.52, -2.06, -0.92]),
+         np.array([-0.41, 1.39, 1.91, -0.64, 1.57, 1.23, 0.63]))
+SAG_TWIST = np.array([-0.024, 0.026, 0.058, 0.079, 0.072, 0.101])  # in the part tip frame
+HULL_DT = 0.01
+
+
+@pytest.fixture(scope="module")
+def hull_cell():
+    """UR5 + Panda with their URDFs' collision meshes as convex hulls, the Panda 0.9 m ahead
+    facing the UR5; the scene checks the 135 UR5 / Panda pairs that a joint moves (its self
+    pairs are off)."""
+    from coop_kinematics.collision import CollisionScene
+    from coop_kinematics.model.urdf_collision import model_with_collision_from_urdf_file
+
+    robots = []
+    for name in ("ur5", "panda"):
+        base, tip, _ = example_robot_chain(name)
+        robots.append(load_robot(model_with_collision_from_urdf_file(
+            example_robot_urdf(name), base, tip)))
+    part_base = pose_matrix([0.9, 0.0, 0.0, 0.0, 0.0, math.pi])
+    bodies = (robots[0].model.collision_bodies, robots[1].model.collision_bodies)
+    everything = CollisionScene(*robots, np.eye(4), part_base, *bodies)
+    own = [frozenset(pair) for pair in everything.pairs
+           if pair[0].split("/")[0] == pair[1].split("/")[0]]
+    scene = CollisionScene(*robots, np.eye(4), part_base, *bodies, disabled_pairs=own)
+    assert len(scene.pairs) == len(bodies[0]) * len(bodies[1]) - 1  # less the two bases
+    return Cooperation(*robots, np.eye(4), part_base), scene, robots, part_base
+
+
+class HullDistances:
+    """The smallest UR5 / Panda distance, computed here: coal's distance between coal's own
+    hulls of each body's vertices, placed from the robots' frame poses (not the scene's)."""
+
+    def __init__(self, robots, part_base: np.ndarray) -> None:
+        import coal
+
+        self.coal = coal
+        self.request = coal.DistanceRequest()
+        self.request.enable_signed_distance = True
+        self.sides = []
+        for robot, base in zip(robots, (np.eye(4), part_base), strict=True):
+            shapes = []
+            for body in robot.model.collision_bodies:
+                if hasattr(body.shape, "size"):  # a box (full edge lengths)
+                    shape = coal.Box(*(float(edge) for edge in body.shape.size))
+                else:  # a convex mesh: coal's hull of its vertices
+                    points = coal.StdVec_Vec3s()
+                    points.extend(np.asarray(v, dtype=float) for v in body.shape.vertices)
+                    shape = coal.Convex.convexHull(points, False, None)
+                shapes.append((body.frame, body.origin, shape))
+            self.sides.append((robot, base, shapes))
+
+    def closest(self, q: np.ndarray, n_tool: int) -> float:
+        placed = []
+        for (robot, base, shapes), q_side in zip(self.sides, (q[:n_tool], q[n_tool:]),
+                                                 strict=True):
+            objects = []
+            for frame, origin, shape in shapes:
+                pose = base @ (robot.kinematics(q_side, frame=frame).pose if frame else
+                               np.eye(4)) @ origin
+                objects.append(self.coal.CollisionObject(
+                    shape, self.coal.Transform3s(pose[:3, :3], pose[:3, 3])))
+            placed.append(objects)
+        return min(float(self.coal.distance(a, b, self.request, self.coal.DistanceResult()))
+                   for a in placed[0] for b in placed[1])
+
+
+def slide(hull_cell, q: np.ndarray, v: np.ndarray, gain: float, late: bool,
+          periods: int = 150) -> tuple[list[float], CooperativeServo]:
+    """Drive UR5 + Panda with the twist ``v`` (part tip frame) for ``periods`` 10 ms periods,
+    the robots moving by ``q += qd dt`` with the servo's output (``late``: with the previous
+    period's output, as a driver that applies a command at its next cycle, and as
+    test/servo_cell.py's sims do); returns the distances measured here after each period,
+    and the servo (for its counters)."""
+    coop, scene, robots, part_base = hull_cell
+    measured = hull_distances(robots, part_base)
+    lim = JointLimitSet(np.full(13, -2.9), np.full(13, 2.9), np.full(13, 1.0), np.full(13, 5.0))
+    servo = CooperativeServo(coop, lim, ServoConfig(period_s=HULL_DT, nullspace_gain=gain),
+                             collision=scene)
+    moving, distances = np.zeros(13), []
+    for k in range(periods):
+        now = T0 + k * round(HULL_DT * 1e9)
+        servo.accept(twist_command(now, "part", v, "part", "tool"), now)
+        out = servo.step(now, q[:6], q[6:], True)
+        assert np.isfinite(out.qd).all() and np.all(np.abs(out.qd) <= lim.velocity)
+        q = q + (moving if late else out.qd) * HULL_DT
+        moving = out.qd.copy()
+        distances.append(measured.closest(q, 6))
+    assert servo.solver_failures == 0 and servo.non_finite_results == 0
+    return distances, servo
+
+
+@settings(max_examples=12, deadline=None)
+@given(seed=st.integers(0, 2**32 - 1), gain=st.sampled_from([0.0, 1.0]), late=st.booleans())
+def test_fuzz_mesh_hulls_sliding_past_each_other_never_below_d_s_one_period_ahead(
+        hull_cell, seed, gain, late):
+    """The UR5's forearm driven along and into the Panda's link 5 and hand (starts and
+    twists scattered about the ``sag`` scenario of test/test_ros_servo_arms.py): with the
+    first-order dampers alone such slides went to 9.73 mm (d_s 10 mm); checked one period
+    ahead (eqs. D3-D4), the distance measured here after every period never goes below d_s
+    by more than the scene's and this distance differ (1e-6 m)."""
+    robots, part_base = hull_cell[2:]
+    rng = np.random.default_rng(seed)
+    q = np.concatenate(SAG_Q) + rng.normal(0.0, 0.03, 13)
+    v = SAG_TWIST * rng.uniform(0.5, 1.5) + rng.normal(0.0, 0.02, 6)
+    assume(hull_distances(robots, part_base).closest(q, 6) >= D_SAFETY)
+    distances, _ = slide(hull_cell, q, v, gain, late)
+    assert min(distances) >= D_SAFETY - 1e-5
+
+
+@pytest.mark.parametrize("late", [False, True])
+def test_the_sag_slide_is_held_at_d_s_by_the_re_solves(hull_cell, late):
+    """The ``sag`` start and twist itself: the slide comes to d_s, the check one period ahead
+    corrects periods there (no zero motion), and the distance stays within 0.1 mm above d_s
+    and never 0.01 mm below it."""
+    distances, servo = slide(hull_cell, np.concatenate(SAG_Q), SAG_TWIST, 1.0, late)
+    assert D_SAFETY - 1e-5 <= min(distances) < D_SAFETY + 1e-4
+    assert servo.lookahead_corrections > 0 and servo.lookahead_holds == 0
+
+
+_HULLS: dict[int, HullDistances] = {}
+
+
+def hull_distances(robots, part_base) -> HullDistances:
+    """One HullDistances per cell (hypothesis runs the test many times in one fixture)."""
+    key = id(robots)
+    if key not in _HULLS:
+        _HULLS[key] = HullDistances(robots, part_base)
+    return _HULLS[key]

@@ -225,6 +225,7 @@ class CollisionScene:
         self._geometries = [coal_geometry(e.body.shape) for e in entries]
         pairs = checked_pairs(entries, disabled_pairs, tool_workpiece_margin is not None)
         self.pairs = tuple((names[i], names[j]) for i, j in pairs)
+        self._pair_index = {pair: k for k, pair in enumerate(self.pairs)}
         self._pair_a = np.array([i for i, _ in pairs], dtype=int)
         self._pair_b = np.array([j for _, j in pairs], dtype=int)
         self._functors = [coal.ComputeDistance(self._geometries[i], self._geometries[j])
@@ -324,6 +325,14 @@ class CollisionScene:
         """The signed distance of every checked pair at (q_tool, q_part) (no broadphase)."""
         self._update(q_tool, q_part)
         return {self.pairs[k]: self._measure(k) for k in range(len(self.pairs))}
+
+    def pair_distances(self, q_tool: np.ndarray, q_part: np.ndarray,
+                       pairs: Sequence[tuple[str, str]]) -> np.ndarray:
+        """The signed distances of the checked ``pairs`` (names as in ``DamperRows.pairs``)
+        at (q_tool, q_part): one frame evaluation and one coal query per pair."""
+        self._update(q_tool, q_part)
+        return np.array([self._measure(self._pair_index[tuple(pair)]) for pair in pairs],
+                        dtype=float)
 
     def witness_points(self, q_tool: np.ndarray, q_part: np.ndarray, pair: tuple[str, str]
                        ) -> tuple[float, np.ndarray, np.ndarray, np.ndarray]:

@@ -318,6 +318,8 @@ def servo_status(node: Any, status: DiagnosticStatus) -> None:
         ("solver_failures", node.servo.solver_failures),
         ("infeasible_periods", node.servo.infeasible_periods),
         ("acceleration_overrides", node.servo.acceleration_overrides),
+        ("lookahead_corrections", node.servo.lookahead_corrections),
+        ("lookahead_holds", node.servo.lookahead_holds),
         ("internal_errors", node.internal_errors),
         ("commands_without_model", node.commands_without_model),
         *description_pairs,

@@ -81,6 +81,7 @@ from coop_kinematics.servo.limits import (
     motion_bounds,
     stop_within,
 )
+from coop_kinematics.servo.lookahead import LookaheadOutcome, PairDistances, one_period_ahead
 
 __all__ = ["CooperativeServo", "ServoConfig", "ServoState", "ServoStep"]
 
@@ -239,6 +240,8 @@ class CooperativeServo:
         self.solver_failures = 0
         self.infeasible_periods = 0
         self.acceleration_overrides = 0
+        self.lookahead_corrections = 0
+        self.lookahead_holds = 0
         self.solver = ConstrainedSolver(self.n_joints)
         self._no_dampers = no_dampers(self.n_joints)
         self._row: FloatArray | None = None
@@ -353,7 +356,7 @@ class CooperativeServo:
                 if "sigma_min" not in info:
                     info["sigma_min"] = _smallest_singular_value(jacobian)
             if solution is None:
-                solution = self._halt(stop, bounds, dampers)
+                solution = self._halt(q, stop, bounds, dampers)
         out = stop_within(stop, bounds) if solution is None else solution.qd
         if not np.isfinite(out).all():
             self.non_finite_results += 1
@@ -390,13 +393,14 @@ class CooperativeServo:
             return None
         return rows
 
-    def _halt(self, stop: FloatArray, bounds: MotionBounds,
+    def _halt(self, q: FloatArray, stop: FloatArray, bounds: MotionBounds,
               dampers: DamperRows) -> ConstrainedSolution | None:
         """No live command: the decelerating stop, made safe if a damper forbids it."""
         if np.size(dampers.b) == 0:
             return None
         a, b = _rows(dampers)
-        return self.solver.safe_stop(stop, bounds, a, b)
+        return self._ahead(q, self.solver.safe_stop(stop, bounds, a, b), dampers, a, b,
+                           lambda tightened: self.solver.safe_stop(stop, bounds, a, tightened))
 
     def _track(self, q: FloatArray, pose: FloatArray, jacobian: FloatArray,
                bounds: MotionBounds, dampers: DamperRows, stop: FloatArray,
@@ -418,14 +422,34 @@ class CooperativeServo:
             self.non_finite_results += 1
             return None, ServoState.HALTING
         a, b = _rows(dampers)
-        result = self.solver.solve(solution.qd, solution.qd + solution.qd_null,
-                                   solution.null_basis, secondary, bounds, a, b, stop)
+        qd_direct = solution.qd + solution.qd_null
+
+        def resolve(rows_b: FloatArray) -> ConstrainedSolution:
+            return self.solver.solve(solution.qd, qd_direct, solution.null_basis, secondary,
+                                     bounds, a, rows_b, stop)
+
+        result = self._ahead(q, resolve(b), dampers, a, b, resolve)
         self.infeasible_periods += result.path in (SolvePath.SAFE_STOP,
                                                    SolvePath.ACCELERATION_OVERRIDE,
                                                    SolvePath.STOP)
         s = result.task_scale
         info["task_scale"] = s
         return result, tracking_state(result, solution.sigma_min < cfg.singularity_threshold)
+
+    def _ahead(self, q: FloatArray, solution: ConstrainedSolution, dampers: DamperRows,
+               a: FloatArray, b: FloatArray, resolve) -> ConstrainedSolution:
+        """The solution checked one period ahead by the collision source's own distances
+        (:mod:`coop_kinematics.servo.lookahead`, eqs. D3-D4), when it can measure them."""
+        source = self.collision
+        if b.size == 0 or not isinstance(source, PairDistances):
+            return solution
+        margin_ratio = (source.influence_distance - source.safety_distance) / source.gain
+        checked, outcome = one_period_ahead(
+            solution, resolve, source, q, self.previous, self.n_tool, self.config.period_s, a, b,
+            np.asarray(dampers.distance, dtype=float), dampers.pairs, margin_ratio)
+        self.lookahead_corrections += outcome is LookaheadOutcome.CORRECTED
+        self.lookahead_holds += outcome is LookaheadOutcome.HELD
+        return checked
 
     # -- warm-up -----------------------------------------------------------------------
 
@@ -441,7 +465,7 @@ class CooperativeServo:
         """
         saved = (self.previous.copy(), self.command, self.feedforward.copy(),
                  self.non_finite_results, self.solver_failures, self.infeasible_periods,
-                 self.acceleration_overrides)
+                 self.acceleration_overrides, self.lookahead_corrections, self.lookahead_holds)
         warm_up_solver(self.solver)
         q = mid_range(self.limits)
         now = 1
@@ -453,7 +477,8 @@ class CooperativeServo:
         self.step(now + 1000, q[: self.n_tool], q[self.n_tool:], True)
         self.step(now + 1000, q[: self.n_tool], q[self.n_tool:], False)
         (previous, self.command, self.feedforward, self.non_finite_results,
-         self.solver_failures, self.infeasible_periods, self.acceleration_overrides) = saved
+         self.solver_failures, self.infeasible_periods, self.acceleration_overrides,
+         self.lookahead_corrections, self.lookahead_holds) = saved
         self.previous = previous
 
 
