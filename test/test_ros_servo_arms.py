@@ -24,11 +24,12 @@ its code is used here.
   change from one period to the next: alone, it let the distance sag to 8.94 mm. The check
   one period ahead (eqs. D3-D4) keeps it at d_s.
 
-``nullspace_gain`` is 0 in ``around`` and ``halt``: with eq. S4's pull at its default (1/s)
-these random-looking starts, far from mid-range, drive joints at their velocity limit, and the
-relative twist measured over a 10 ms period is then 17 % off the command (the servo makes
-``J(q_k) qd_k = v`` at the start of each period only): the finite differences could not show
-whether the dampers keep the task exact.
+``nullspace_gain`` is 0 in ``around`` and ``halt``, so that only the dampers use the spare
+joints. Unbounded (``nullspace_speed_share`` 100, as ``sag`` runs), eq. S4's pull at 1/s from
+these starts far from mid-range drives joints at their velocity limit, and the relative twist
+measured over a 10 ms period was 17 % off the command (the servo makes ``J(q_k) qd_k = v`` at
+the start of each period only); the default bound (0.1 of each velocity limit) keeps it within
+0.6 % (test/test_servo_qp.py).
 """
 
 from __future__ import annotations
@@ -70,6 +71,7 @@ class Scenario:
     twist: tuple[float, ...]  # in the part frame
     periods: int
     nullspace_gain: float = 0.0  # eq. S4's pull, off: only the dampers use the spare joints
+    nullspace_speed_share: float = 0.1  # eq. S4's bound on the pull (the default)
 
 
 SCENARIOS = {
@@ -86,10 +88,12 @@ SCENARIOS = {
                      (1.06, -0.48, -1.78, -0.85, 0.21, 1.09, 1.25),
                      (0.0249, 0.028, -0.0331, 0.0, 0.0, 0.0), 400),
     # found while choosing the two above: the UR5's forearm slides along the Panda's link 5
-    # (convex hulls of meshes); the first-order dampers alone let the distance sag to 8.94 mm
+    # (convex hulls of meshes); the first-order dampers alone let the distance sag to 8.94 mm;
+    # eq. S4's pull unbounded (share 100: its joints at their velocity limit), as it was found
     "sag": Scenario((1.52, -1.84, 2.19, -2.52, -2.06, -0.92),
                     (-0.41, 1.39, 1.91, -0.64, 1.57, 1.23, 0.63),
-                    (-0.024, 0.026, 0.058, 0.079, 0.072, 0.101), 160, nullspace_gain=1.0),
+                    (-0.024, 0.026, 0.058, 0.079, 0.072, 0.101), 160, nullspace_gain=1.0,
+                    nullspace_speed_share=100.0),
 }
 
 
@@ -189,6 +193,7 @@ def run_cell(scenario: Scenario, srdf: Path, collision_check: bool):
     robots = {"tool": str(example_robot_urdf("ur5")), "part": str(example_robot_urdf("panda"))}
     parameters = {"part_base_pose": PART_BASE, "collision_check": collision_check,
                   "nullspace_gain": scenario.nullspace_gain,
+                  "nullspace_speed_share": scenario.nullspace_speed_share,
                   "srdf": str(srdf), "tool_velocity_limits": [1.0], "part_velocity_limits": [1.0],
                   "tool_acceleration_limits": [5.0], "part_acceleration_limits": [5.0]}
     for role, (base, tip) in chains.items():

@@ -166,8 +166,10 @@ def test_null_space_motion_leaves_the_relative_twist_and_pulls_toward_mid_range(
     limits = arm_limits(arm_pair)
     from coop_kinematics.servo.law import mid_range_velocity
 
-    qd0 = mid_range_velocity(q, limits.lower, limits.upper, 1.0)
+    qd0 = mid_range_velocity(q, limits.lower, limits.upper, 1.0, np.full(13, np.inf))
     np.testing.assert_allclose(qd0, -q, rtol=0, atol=0)  # mid-range is 0 for +-2.8
+    bounded = mid_range_velocity(q, limits.lower, limits.upper, 1.0, np.full(13, 0.5))
+    np.testing.assert_array_equal(bounded, np.clip(-q, -0.5, 0.5))
     for share in (0.5, 0.3):
         solution = solve_relative_velocity(jac, np.zeros(6), column_scale(share, 6, 7), 0.1,
                                            0.1, secondary=qd0)

@@ -225,7 +225,8 @@ def test_away_from_every_limit_the_redundant_pair_gets_the_damped_solution_with_
         if k < 20:  # the acceleration limit holds the first periods from rest
             continue
         jac = relative_jacobian(arm_pair, q, 6)
-        expected = damped_least_squares(jac, v, pull=-0.2 * q)  # mid-range is 0 for +-2.8
+        # mid-range is 0 for +-2.8; the pull within 0.1 of the 2 rad/s limits (eq. S4)
+        expected = damped_least_squares(jac, v, pull=np.clip(-0.2 * q, -0.2, 0.2))
         np.testing.assert_allclose(out.qd, expected, rtol=0, atol=1e-9)
         assert out.task_scale == 1.0 and out.state is ServoState.TRACKING
         assert out.active_constraints == 0
@@ -621,6 +622,8 @@ SAG_Q = (np.array([1.52, -1.84, 2.19, -2.52, -2.06, -0.92]),
          np.array([-0.41, 1.39, 1.91, -0.64, 1.57, 1.23, 0.63]))
 SAG_TWIST = np.array([-0.024, 0.026, 0.058, 0.079, 0.072, 0.101])  # in the part tip frame
 HULL_DT = 0.01
+HULL_LIMITS = JointLimitSet(np.full(13, -2.9), np.full(13, 2.9), np.full(13, 1.0),
+                            np.full(13, 5.0))
 
 
 @pytest.fixture(scope="module")
@@ -684,35 +687,40 @@ class HullDistances:
                    for a in placed[0] for b in placed[1])
 
 
-def slide(hull_cell, q: np.ndarray, v: np.ndarray, gain: float, late: bool,
-          periods: int = 150) -> tuple[list[float], CooperativeServo]:
-    """Drive UR5 + Panda with the twist ``v`` (part tip frame) for ``periods`` 10 ms periods,
-    the robots moving by ``q += qd dt`` with the servo's output (``late``: with the previous
-    period's output, as a driver that applies a command at its next cycle, and as
-    test/servo_cell.py's sims do); returns the distances measured here after each period,
-    and the servo (for its counters)."""
-    coop, scene, robots, part_base = hull_cell
-    measured = hull_distances(robots, part_base)
-    lim = JointLimitSet(np.full(13, -2.9), np.full(13, 2.9), np.full(13, 1.0), np.full(13, 5.0))
-    servo = CooperativeServo(coop, lim, ServoConfig(period_s=HULL_DT, nullspace_gain=gain),
-                             collision=scene)
-    moving, distances = np.zeros(13), []
+def drive(servo: CooperativeServo, q: np.ndarray, v: np.ndarray, late: bool, periods: int):
+    """Step ``servo`` with the twist ``v`` (part tip frame) for ``periods`` 10 ms periods,
+    the robots moving by ``q += qd dt`` with its output (``late``: with the previous period's
+    output, as a driver that applies a command at its next cycle, and as test/servo_cell.py's
+    sims do); yields (q before the period, q after it, step)."""
+    moving = np.zeros(q.size)
     for k in range(periods):
         now = T0 + k * round(HULL_DT * 1e9)
         servo.accept(twist_command(now, "part", v, "part", "tool"), now)
         out = servo.step(now, q[:6], q[6:], True)
-        assert np.isfinite(out.qd).all() and np.all(np.abs(out.qd) <= lim.velocity)
-        q = q + (moving if late else out.qd) * HULL_DT
+        assert np.isfinite(out.qd).all() and np.all(np.abs(out.qd) <= servo.limits.velocity)
+        before, q = q, q + (moving if late else out.qd) * HULL_DT
         moving = out.qd.copy()
-        distances.append(measured.closest(q, 6))
+        yield before, q, out
     assert servo.solver_failures == 0 and servo.non_finite_results == 0
-    return distances, servo
+
+
+def slide(hull_cell, q: np.ndarray, v: np.ndarray, gain: float, late: bool,
+          periods: int = 150, share: float = 0.1) -> tuple[list[float], CooperativeServo]:
+    """:func:`drive` UR5 + Panda with collision checking (``gain``, ``share``: eq. S4's pull);
+    returns the distances measured here after each period, and the servo (its counters)."""
+    coop, scene, robots, part_base = hull_cell
+    measured = hull_distances(robots, part_base)
+    config = ServoConfig(period_s=HULL_DT, nullspace_gain=gain, nullspace_speed_share=share)
+    servo = CooperativeServo(coop, HULL_LIMITS, config, collision=scene)
+    return [measured.closest(q_after, 6) for _, q_after, _ in drive(servo, q, v, late, periods)
+            ], servo
 
 
 @settings(max_examples=12, deadline=None)
-@given(seed=st.integers(0, 2**32 - 1), gain=st.sampled_from([0.0, 1.0]), late=st.booleans())
+@given(seed=st.integers(0, 2**32 - 1), gain=st.sampled_from([0.0, 1.0]), late=st.booleans(),
+       share=st.sampled_from([0.1, 100.0]))
 def test_fuzz_mesh_hulls_sliding_past_each_other_never_below_d_s_one_period_ahead(
-        hull_cell, seed, gain, late):
+        hull_cell, seed, gain, late, share):
     """The UR5's forearm driven along and into the Panda's link 5 and hand (starts and
     twists scattered about the ``sag`` scenario of test/test_ros_servo_arms.py): with the
     first-order dampers alone such slides went to 9.73 mm (d_s 10 mm); checked one period
@@ -723,16 +731,18 @@ def test_fuzz_mesh_hulls_sliding_past_each_other_never_below_d_s_one_period_ahea
     q = np.concatenate(SAG_Q) + rng.normal(0.0, 0.03, 13)
     v = SAG_TWIST * rng.uniform(0.5, 1.5) + rng.normal(0.0, 0.02, 6)
     assume(hull_distances(robots, part_base).closest(q, 6) >= D_SAFETY)
-    distances, _ = slide(hull_cell, q, v, gain, late)
+    distances, _ = slide(hull_cell, q, v, gain, late, share=share)
     assert min(distances) >= D_SAFETY - 1e-5
 
 
 @pytest.mark.parametrize("late", [False, True])
 def test_the_sag_slide_is_held_at_d_s_by_the_re_solves(hull_cell, late):
-    """The ``sag`` start and twist itself: the slide comes to d_s, the check one period ahead
+    """The ``sag`` start and twist itself, with eq. S4's pull unbounded (its joints at their
+    velocity limit, the case found): the slide comes to d_s, the check one period ahead
     corrects periods there (no zero motion), and the distance stays within 0.1 mm above d_s
     and never 0.01 mm below it."""
-    distances, servo = slide(hull_cell, np.concatenate(SAG_Q), SAG_TWIST, 1.0, late)
+    distances, servo = slide(hull_cell, np.concatenate(SAG_Q), SAG_TWIST, 1.0, late,
+                             share=100.0)
     assert D_SAFETY - 1e-5 <= min(distances) < D_SAFETY + 1e-4
     assert servo.lookahead_corrections > 0 and servo.lookahead_holds == 0
 
@@ -746,3 +756,37 @@ def hull_distances(robots, part_base) -> HullDistances:
     if key not in _HULLS:
         _HULLS[key] = HullDistances(robots, part_base)
     return _HULLS[key]
+
+
+AROUND_Q = np.array([-0.51, -1.43, 2.33, -1.71, 1.67, 1.75,
+                     -1.66, 0.87, 1.26, -2.22, 1.39, 2.04, -1.55])  # far from mid-range
+AROUND_TWIST = np.array([0.041, 0.036, -0.095, -0.114, 0.148, 0.157])
+
+
+@pytest.mark.parametrize("late", [False, True])
+def test_the_bounded_null_space_pull_keeps_the_measured_twist_from_a_far_start(arm_pair,
+                                                                              late):
+    """UR5 + Panda from a start far from mid-range, 1 rad/s limits, 10 ms periods, a constant
+    twist: with eq. S4's pull at its defaults (1/s, bounded to 0.1 of each velocity limit)
+    the relative twist measured from the motion (finite differences of the relative pose
+    over each period) stays within 0.6 % of the command (``late``: the robots move by the
+    previous period's output); unbounded (share 100, as before the bound), the joints run at
+    their limit and it is 5.1 % (16 %) off. The bounded pull still takes the joints toward
+    mid-range."""
+    results = {}
+    for name, config in (("bounded", ServoConfig(period_s=HULL_DT)),
+                         ("unbounded", ServoConfig(period_s=HULL_DT,
+                                                   nullspace_speed_share=100.0)),
+                         ("no pull", ServoConfig(period_s=HULL_DT, nullspace_gain=0.0))):
+        servo = CooperativeServo(arm_pair, HULL_LIMITS, config)
+        errors = []
+        for k, (before, q, out) in enumerate(drive(servo, AROUND_Q, AROUND_TWIST, late, 100)):
+            if k >= 30:  # past the acceleration from rest
+                twist = measured_twist(relative_pose(arm_pair, before, 6),
+                                       relative_pose(arm_pair, q, 6), HULL_DT)
+                errors.append(np.linalg.norm(twist - out.twist) / np.linalg.norm(out.twist))
+        results[name] = (max(errors), float(q @ q))  # mid-range is 0 for +-2.9
+    bounded, unbounded, free = results["bounded"], results["unbounded"], results["no pull"]
+    assert bounded[0] < 6e-3 and unbounded[0] > 3e-2  # 1.7e-3 / 5.1e-2 measured (late:
+    # 5.0e-3 / 0.16); without the pull 6e-4 (1.8e-3)
+    assert bounded[1] < free[1]  # |q - q_mid|^2 at the end: the pull still pulls

@@ -106,6 +106,12 @@ PARAMETERS = (
         "limits, for redundant pairs (more than 6 joints); 0 = off.",
         minimum=0.0, maximum=1000.0),
     ParameterSpec(
+        "nullspace_speed_share", 0.1,
+        "The null-space pull is bounded to this share of each joint's velocity limit (the "
+        "relative twist drifts within a period by the second order of the joint motion); "
+        "above 1 the pull may exceed the limit before its projection onto the null space.",
+        minimum=0.0, maximum=1000.0),
+    ParameterSpec(
         "pose_gain", 10.0,
         "Proportional gain (1/s) on the pose error of relative_pose_cmd; pose_gain x "
         "publish_period must be <= 1.",
@@ -179,6 +185,7 @@ def servo_config(values: Mapping[str, Any]) -> ServoConfig:
             max_damping=values["max_damping"],
             part_motion_share=values["part_motion_share"],
             nullspace_gain=values["nullspace_gain"],
+            nullspace_speed_share=values["nullspace_speed_share"],
             pose_gain=values["pose_gain"],
             pose_feedforward=values["pose_feedforward"],
         )

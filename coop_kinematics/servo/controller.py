@@ -122,6 +122,8 @@ class ServoConfig:
     - ``max_damping``: ``lambda_max`` of eq. S3 (>= 0);
     - ``part_motion_share``: ``s`` of eq. S1, in [0, 1];
     - ``nullspace_gain``: ``k_null`` of eq. S4 (1/s, >= 0; used only when n > 6);
+    - ``nullspace_speed_share``: ``c`` of eq. S4 (>= 0): the pull is bounded to this share of
+      each joint's velocity limit;
     - ``pose_gain``: ``K_p`` of eq. S6 (1/s, >= 0, ``K_p dt <= 1`` so that one period never
       overshoots the target);
     - ``pose_feedforward``: add ``v_ff`` of eq. S6 (the twist between successive targets).
@@ -133,6 +135,7 @@ class ServoConfig:
     max_damping: float = 0.1
     part_motion_share: float = 0.5
     nullspace_gain: float = 1.0
+    nullspace_speed_share: float = 0.1
     pose_gain: float = 10.0
     pose_feedforward: bool = True
 
@@ -144,6 +147,7 @@ class ServoConfig:
             "max_damping": self.max_damping >= 0.0,
             "part_motion_share": 0.0 <= self.part_motion_share <= 1.0,
             "nullspace_gain": self.nullspace_gain >= 0.0,
+            "nullspace_speed_share": self.nullspace_speed_share >= 0.0,
             "pose_gain": 0.0 <= self.pose_gain * self.period_s <= 1.0,
         }
         for name, ok in checks.items():
@@ -233,6 +237,9 @@ class CooperativeServo:
         self.scale = column_scale(config.part_motion_share, self.n_tool, self.n_part)
         self.unscaled = bool(np.all(self.scale == 1.0))
         self.redundant = self.n_joints > REDUNDANT_ABOVE
+        share = config.nullspace_speed_share  # eq. S4's bound on the pull, per joint
+        self.pull_bound = share * np.where(np.isfinite(limits.velocity), limits.velocity,
+                                           math.inf if share > 0.0 else 0.0)
         self.previous = np.zeros(self.n_joints)
         self.command: TwistCommand | PoseCommand | None = None
         self.feedforward = np.zeros(6)
@@ -411,7 +418,7 @@ class CooperativeServo:
         secondary = None
         if self.redundant and cfg.nullspace_gain > 0.0:
             secondary = mid_range_velocity(q, self.limits.lower, self.limits.upper,
-                                           cfg.nullspace_gain)
+                                           cfg.nullspace_gain, self.pull_bound)
         solution = solve_relative_velocity(jacobian, v, self.scale, cfg.singularity_threshold,
                                            cfg.max_damping, secondary)
         info.update(sigma_min_weighted=solution.sigma_min, damping=solution.damping, twist=v)

@@ -38,8 +38,18 @@ J. Intelligent and Robotic Systems 14:43-68) survey these choices.
 of their position ranges inside the null space of ``J_w`` (Liegeois 1977, IEEE Trans. SMC
 7(12):868-871: a gradient projected onto the null space):
 
-    qd_0 = -k_null (q - q_mid)    (joints with both position limits finite; 0 otherwise)  (eq. S4)
+    qd_0 = clip(-k_null (q - q_mid), -c qd_max, c qd_max)   (joints with both position
+           limits finite; 0 otherwise)                                                  (eq. S4)
     qd_null = D (I - V_r V_r^T) D qd_0                                                    (eq. S5)
+
+The pull is bounded to a share ``c`` of each joint's velocity limit ``qd_max``
+(``nullspace_speed_share``, 0.1 by default): ``J qd = v`` holds at the start of each period
+only, and the relative twist drifts within it by the second order of the joint motion. From a
+start far from mid-range the unbounded pull (1/s) ran UR5 + Panda's joints at their 1 rad/s
+velocity limits, and the relative twist measured over 10 ms periods was
+5.1 % off the command (16 % with a period of command latency, 17 % through ROS); bounded to
+0.1 rad/s, 0.17 % (0.5 %), near the 0.06 % (0.18 %) without the pull
+(test/test_servo_qp.py).
 
 ``V_r`` holds the right singular vectors of the ``r`` singular values above the rank tolerance,
 so ``J qd_null = J_w (I - V_r V_r^T) D qd_0 = 0`` to rounding: the null-space motion never
@@ -219,12 +229,14 @@ def damped_solution_into(u, s, vt, twist, scale, threshold, max_damping, seconda
 
 @compiled
 def mid_range_velocity(q: FloatArray, lower: FloatArray, upper: FloatArray,
-                       gain: float) -> FloatArray:  # pragma: no cover - numba or plain
-    """``qd_0`` of eq. S4: ``-gain (q - (lower + upper) / 2)`` where both limits are finite."""
+                       gain: float, bound: FloatArray) -> FloatArray:  # pragma: no cover
+    """``qd_0`` of eq. S4: ``-gain (q - (lower + upper) / 2)`` where both limits are finite,
+    within ``+-bound`` (per joint)."""
     qd0 = np.zeros(q.size)
     for i in range(q.size):
         if math.isfinite(lower[i]) and math.isfinite(upper[i]):
-            qd0[i] = -gain * (q[i] - 0.5 * (lower[i] + upper[i]))  # eq. S4
+            pull = -gain * (q[i] - 0.5 * (lower[i] + upper[i]))
+            qd0[i] = min(max(pull, -bound[i]), bound[i])  # eq. S4
     return qd0
 
 
