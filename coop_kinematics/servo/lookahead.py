@@ -9,17 +9,17 @@ moves the robots one more period with the previous one. So, after the solve, the
 robots will be, ``q + dt qd`` (the command applied at once) and ``q + dt (qd_prev + qd)``
 (applied one period late), and each must reach its target there:
 
-    d_k(ahead)  >=  t_k = min(d_s,k, d_k + dt b_k)                                   (eq. D3)
+    d_k(ahead)  >=  t_k = min(d_s,k, d_k)                                            (eq. D3)
 
-(d_s, or, for a pair already below d_s, the separation its damper asks for this period).
+(d_s; a pair already below it, whose damper row asks it to separate, must not come closer).
 A pair that falls short has its row tightened by the error just observed, a secant step on
 the true distance (slope ``sigma_k = dt`` to first order, or the one the last re-solve showed):
 
     b_k  <-  max(b_k, A_k qd + (t_k + LOOKAHEAD_AIM - d_k(ahead)) / sigma_k)         (eq. D4)
 
 and the period is solved again (at most ``LOOKAHEAD_RESOLVES`` times). If a pair still falls
-short, the output is the zero motion (``LookaheadOutcome.HELD``): applied at once, no pair
-gets closer than it is. Outside the band no coal query is added, and away from every
+short, the output is the zero motion (``LookaheadOutcome.HELD``), which meets eq. D3 when
+applied at once: no pair moves. Outside the band no coal query is added, and away from every
 obstacle (no damper row) nothing changes.
 """
 
@@ -83,7 +83,7 @@ def one_period_ahead(solution: ConstrainedSolution, resolve: Callable[[FloatArra
     if near.size == 0:
         return solution, LookaheadOutcome.KEPT
     names = [pairs[k] for k in near]
-    target = np.minimum(safety[near], distance[near] + dt * b[near])  # eq. D3
+    target = np.minimum(safety[near], distance[near])  # eq. D3
     latency = dt * np.asarray(qd_previous, dtype=float)
     tightened = b.copy()
     rate, reached = np.zeros(near.size), np.zeros(near.size)  # the last A_k qd and distance
