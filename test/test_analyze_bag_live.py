@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 from geometry_msgs.msg import AccelStamped, PoseStamped, TwistStamped, VelocityStamped
-from reliability_ros import NodeProcess, Probe, reliable_qos
+from reliability_ros import MATCH_TIMEOUT_S, NodeProcess, Probe, reliable_qos
 from std_msgs.msg import Float64MultiArray
 
 from coop_kinematics.cli.analyze_bag import main
@@ -166,12 +166,21 @@ def test_analyze_bag_outputs_what_the_live_node_published(tmp_path, capsys):
             subscriptions.append(probe.node.create_subscription(
                 MESSAGE_CLASSES[name], topic, keep, reliable_qos(), raw=True))
         probe.record_diagnostics()
+        # matched both ways before the first input: the probe's writers and readers see the
+        # node's (here), and the node's output writers see the probe's readers (its
+        # diagnostics' output_subscribers, wait_heard): a volatile writer drops what it
+        # publishes before it matches. The node process may still be importing and
+        # compiling (a fresh clone, a loaded machine): the waits end as soon as it is done.
         assert probe.wait_for(lambda: all(p.get_subscription_count() for p in
                                           publishers.values())
                               and all(s.get_publisher_count() for s in subscriptions)
                               and _processed(probe, namespace, "tool") == 0
-                              and probe.diagnostic_values(namespace) is not None, 30.0), (
+                              and probe.diagnostic_values(namespace) is not None,
+                              MATCH_TIMEOUT_S), (
             "cooperation did not match the probe", node.output())
+        assert probe.wait_heard(f"{namespace}/cooperation"), (
+            "cooperation's outputs did not match the probe's readers",
+            probe.diagnostic_values(namespace), node.output())
         sent = {"tool": 0, "part": 0}
         for role, data in input_plan():
             with probe.lock:

@@ -4,6 +4,13 @@ Run as a subprocess in real time, as a user runs it: it asserts what the demo pr
 the servo tracked (or, with ``--scenario obstacle``, stopped by a collision state), not how
 small the error is on a shared machine (the lockstep tests in
 test/test_ros_servo.py measure that deterministically).
+
+The circle run is a stress test: the demo exits 1 if the servo never tracked, and on a loaded
+machine its wall-clock periods come late: the robots fall behind the circle and the servo
+scales the motion to its limits (state ``limited``): 120 of 300 periods in 3 s, 96 of them
+limited, at load 5 to 7 on 2 cores; no period tracking in 1 run of 3 at load 15 to 17. The
+same claim in lockstep, the demo's own nodes on a simulated clock, is in make test
+(test_servo_demo_stall.py: every period tracking after the first second, error under 1 mm).
 """
 
 from __future__ import annotations
@@ -32,7 +39,7 @@ def _demo_command() -> list[str]:
     return [found] if found else [sys.executable, "-m", "coop_kinematics.ros.servo_demo"]
 
 
-@pytest.mark.slow
+@pytest.mark.stress
 def test_servo_demo_runs_prints_finite_errors_and_tracks():
     result = subprocess.run([*_demo_command(), "--duration", "3"], capture_output=True,
                             text=True, timeout=180, env=dict(os.environ))
