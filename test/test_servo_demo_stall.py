@@ -23,6 +23,7 @@ than on how many a loaded machine lets run in wall time.
 from __future__ import annotations
 
 import argparse
+import collections
 import math
 import os
 from collections.abc import Callable
@@ -70,13 +71,14 @@ def _state(sim) -> JointState:
 def _run_cell(options: argparse.Namespace, stall_periods: int = 0,
               target_at: Callable[[np.ndarray, float], np.ndarray] | None = None,
               record: list[tuple[float, np.ndarray, ServoState]] | None = None,
-              periods: int = PERIODS) -> tuple[list[float], object]:
+              periods: int = PERIODS, state_delay: int = 0) -> tuple[list[float], object]:
     """Distances (m, measured at every tick) and the servo node of one lockstep run.
 
     The target is ``target_at(start, t)`` (default: the obstacle scenario's, ``start`` moved
     by ``OBSTACLE_OFFSET``), ``start`` the relative pose the test measures at the start;
     ``record`` collects, each period the servo runs, (t, the relative pose measured at t,
-    the servo's state)."""
+    the servo's state). With ``state_delay`` the servo steps on the sims' positions of that
+    many periods before (joint states that reach it late)."""
     context = Context()
     context.init(domain_id=int(os.environ["ROS_DOMAIN_ID"]))
     clock = SimulatedClock()
@@ -93,18 +95,19 @@ def _run_cell(options: argparse.Namespace, stall_periods: int = 0,
         t0 = clock()
         distances: list[float] = []
         stalled = None
+        late = collections.deque(maxlen=state_delay + 1)  # positions, oldest first
         for k in range(periods):
             now = clock()
             t = (now - t0) * 1e-9
             d, _ = meter.between_robots(_state(tool_sim), _state(part_sim))
             distances.append(d)
+            late.append((tool_sim.position.copy(), part_sim.position.copy()))
             if stalled is None and d < servo.collision.influence_distance:
                 stalled = k  # the spindle is within d_i: the servo now misses its periods
             if stalled is None or k >= stalled + stall_periods:
                 target = _obstacle_target(start) if target_at is None else target_at(start, t)
                 servo.accept(PoseCommand(now, target), now)
-                out = servo.step(now, tool_sim.position.copy(), part_sim.position.copy(),
-                                 True)
+                out = servo.step(now, *late[0], True)
                 if record is not None:
                     record.append((t, meter.pair.pose(_state(tool_sim), _state(part_sim)),
                                    out.state))
@@ -140,6 +143,18 @@ def test_without_the_stall_the_demo_cell_stops_at_the_safety_distance():
     distances, servo = _run_cell(parse_args(["--scenario", "obstacle"]), 0)
     d_s = servo.collision.safety_distance
     assert min(distances) >= d_s - 1e-3
+    assert distances[-1] == pytest.approx(d_s, abs=1e-4)
+
+
+@pytest.mark.slow
+def test_joint_states_two_periods_late_keep_the_demo_cell_from_the_part_robot():
+    """The demo's design claim (SIM_COMMAND_TIMEOUT): commands computed from positions that
+    are not current, two in a row from the same ones, keep d_s. Here every command is computed
+    from the positions of two periods before. (The dampers take the positions as current:
+    50 ms late the same cell came to 4.2 mm, 80 ms late 3.4 mm into the table.)"""
+    distances, servo = _run_cell(parse_args(["--scenario", "obstacle"]), state_delay=2)
+    d_s = servo.collision.safety_distance
+    assert min(distances) >= d_s - 1e-3, f"closest {min(distances) * 1e3:.3f} mm"
     assert distances[-1] == pytest.approx(d_s, abs=1e-4)
 
 
