@@ -191,7 +191,8 @@ def _solve_inputs(servo: CooperativeServo, q_tool: np.ndarray, q_part: np.ndarra
     q = np.concatenate((q_tool, q_part))
     cfg = servo.config
     _, jac = servo.relative_state(q_tool, q_part)
-    pull = mid_range_velocity(q, servo.limits.lower, servo.limits.upper, cfg.nullspace_gain)
+    pull = mid_range_velocity(q, servo.limits.lower, servo.limits.upper, cfg.nullspace_gain,
+                               servo.pull_bound)
     solution = solve_relative_velocity(jac, v, servo.scale, cfg.singularity_threshold,
                                        cfg.max_damping, pull)
     bounds = motion_bounds(q, servo.previous, servo.limits, cfg.period_s)
